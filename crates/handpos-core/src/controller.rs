@@ -1,0 +1,306 @@
+//! The hand-position controller: feedback linearization (eq. 9) and the outer loops of
+//! eq. (12) (trajectory tracking) and eq. (34) (path following).
+
+use nalgebra::Vector2;
+
+use crate::error::{finite, positive, Error};
+use crate::line::Line;
+use crate::vessel::{Coefficients, Vessel, VesselState};
+use crate::{c, to_f64, Real};
+
+/// What the outer loop makes the hand position do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Track the moving reference point of the line (eq. 12, Theorem 1).
+    Tracking,
+    /// Reach the line and move along it at relative speed `u_d`, with no along-line time
+    /// constraint (eq. 34, Corollary 1).
+    PathFollowing,
+}
+
+/// PID gains of the outer loop, per axis of the line frame (`x` along, `y` across).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains<T: Real> {
+    /// Position gains `[k_px, k_py]` (1/s^2).
+    pub kp: Vector2<T>,
+    /// Velocity gains `[k_vx, k_vy]` (1/s).
+    pub kv: Vector2<T>,
+    /// Integral gains `[k_Ix, k_Iy]` (1/s^3).
+    pub ki: Vector2<T>,
+}
+
+impl<T: Real> Gains<T> {
+    /// The same gains on both axes.
+    pub fn uniform(kp: T, kv: T, ki: T) -> Self {
+        Self { kp: Vector2::new(kp, kp), kv: Vector2::new(kv, kv), ki: Vector2::new(ki, ki) }
+    }
+
+    fn validate(&self) -> Result<(), Error> {
+        positive("kp x", self.kp.x)?;
+        positive("kp y", self.kp.y)?;
+        positive("kv x", self.kv.x)?;
+        positive("kv y", self.kv.y)?;
+        positive("ki x", self.ki.x)?;
+        positive("ki y", self.ki.y)?;
+        Ok(())
+    }
+}
+
+/// One evaluation of the control law, with the terms that made it (for logging and plots).
+/// Vectors marked "line frame" have x along the line and y across it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput<T: Real> {
+    /// `[tau_u, tau_r]`, the model inputs of eq. (3) (eq. 9).
+    pub tau: Vector2<T>,
+    /// `[thrust (N), rudder (rad)]`, the physical inputs that make `tau`.
+    pub f: Vector2<T>,
+    /// `[mu_1, mu_2]`, the outer-loop inputs of eq. (12) or (34), line frame (m/s^2).
+    pub mu: Vector2<T>,
+    /// Hand position `h = p + l (cos psi, sin psi)`, NED (m).
+    pub hand_position_m: Vector2<T>,
+    /// Reference point of the line at this time, NED (m).
+    pub reference_m: Vector2<T>,
+    /// `h - p_d`, line frame: `[along-track, cross-track]` (m).
+    pub error_m: Vector2<T>,
+    /// `[xi_3 - u_d, xi_4]`, line frame (m/s).
+    pub velocity_error_m_s: Vector2<T>,
+    /// Integral states `int (h - p_d) dt`, line frame (m s); the along-track one stays 0 in
+    /// path following.
+    pub integral_m_s: Vector2<T>,
+    /// What the integral states integrate: `error_m`, with the along-track part 0 in path
+    /// following.
+    pub integral_rate_m: Vector2<T>,
+    /// Current estimate from the integral states (eq. 23 corrected: `V_i = k_Ii int e_i / k_vi`),
+    /// NED (m/s); `None` in path following, which has no along-track integral.
+    pub current_estimate_m_s: Option<Vector2<T>>,
+}
+
+/// The controller of the paper for one vessel, one line and one set of gains.
+///
+/// [`Controller::evaluate`] is the control law as a pure function of time, state and integral
+/// states (what the theorem's continuous-time closed loop uses); [`Controller::update`] is the
+/// sampled controller an autopilot calls at a fixed rate: it integrates the position error
+/// between calls itself (trapezoid rule) and starts with zero integral states.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller<T: Real> {
+    k: Coefficients<T>,
+    line: Line<T>,
+    hand_distance_m: T,
+    gains: Gains<T>,
+    mode: Mode,
+    integral_m_s: Vector2<T>,
+    /// Time and integral rate of the previous update.
+    last: Option<(T, Vector2<T>)>,
+}
+
+impl<T: Real> Controller<T> {
+    /// A controller for `vessel` (only its coefficients are used: the model the controller
+    /// believes), tracking or following `line` with hand distance `hand_distance_m` (> 0).
+    pub fn new(
+        vessel: &Vessel<T>,
+        line: Line<T>,
+        hand_distance_m: T,
+        gains: Gains<T>,
+        mode: Mode,
+    ) -> Result<Self, Error> {
+        positive("hand distance l (m)", hand_distance_m)?;
+        gains.validate()?;
+        Ok(Self {
+            k: *vessel.coefficients(),
+            line,
+            hand_distance_m,
+            gains,
+            mode,
+            integral_m_s: Vector2::zeros(),
+            last: None,
+        })
+    }
+
+    /// The reference line.
+    pub fn line(&self) -> &Line<T> {
+        &self.line
+    }
+
+    /// The gains.
+    pub fn gains(&self) -> &Gains<T> {
+        &self.gains
+    }
+
+    /// Tracking or path following.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The hand distance `l` (m).
+    pub fn hand_distance_m(&self) -> T {
+        self.hand_distance_m
+    }
+
+    /// The vessel coefficients the controller uses.
+    pub fn coefficients(&self) -> &Coefficients<T> {
+        &self.k
+    }
+
+    /// The integral states `int (h - p_d) dt`, line frame (m s).
+    pub fn integral_m_s(&self) -> Vector2<T> {
+        self.integral_m_s
+    }
+
+    /// The current estimate from the present integral states (NED, m/s); `None` in path
+    /// following.
+    pub fn current_estimate_m_s(&self) -> Option<Vector2<T>> {
+        self.current_from_integral(&self.integral_m_s)
+    }
+
+    /// Back to the state after construction: zero integral states, no previous update.
+    pub fn reset(&mut self) {
+        self.integral_m_s = Vector2::zeros();
+        self.last = None;
+    }
+
+    /// The sampled controller: integrates the position error since the previous call by the
+    /// trapezoid rule (the first call starts the integral at zero), then evaluates the law.
+    ///
+    /// Fails if `t_s` is earlier than the previous call or anything is non-finite; the
+    /// controller is left unchanged then.
+    pub fn update(&mut self, t_s: T, state: &VesselState<T>) -> Result<ControlOutput<T>, Error> {
+        finite("controller time t (s)", t_s)?;
+        state.check_finite("controller state")?;
+        let coords = self.coordinates(t_s, state);
+        let rate_now = self.integral_rate(&coords.error);
+        let integral = match self.last {
+            None => self.integral_m_s,
+            Some((t_last, _)) if t_s < t_last => {
+                return Err(Error::TimeWentBackwards { t_s: to_f64(t_s), last_t_s: to_f64(t_last) });
+            }
+            Some((t_last, rate_last)) => {
+                self.integral_m_s + (rate_last + rate_now) * ((t_s - t_last) * c(0.5))
+            }
+        };
+        let out = self.law(&coords, state, &integral);
+        finite("controller output tau_u", out.tau.x)?;
+        finite("controller output tau_r", out.tau.y)?;
+        self.integral_m_s = integral;
+        self.last = Some((t_s, rate_now));
+        Ok(out)
+    }
+
+    /// Sets the integral states as of time `t_s` (for a caller that integrates them itself,
+    /// as the continuous-sampling simulator does); the next [`Controller::update`] integrates
+    /// from there.
+    pub fn set_integral(&mut self, t_s: T, state: &VesselState<T>, integral_m_s: Vector2<T>) {
+        let rate = self.integral_rate(&self.coordinates(t_s, state).error);
+        self.integral_m_s = integral_m_s;
+        self.last = Some((t_s, rate));
+    }
+
+    /// The control law at time `t_s` for `state` and integral states `integral_m_s` (line
+    /// frame): eq. (6) coordinates, eq. (12) or (34) outer loop, eq. (9) linearization.
+    #[inline]
+    pub fn evaluate(&self, t_s: T, state: &VesselState<T>, integral_m_s: &Vector2<T>) -> ControlOutput<T> {
+        self.law(&self.coordinates(t_s, state), state, integral_m_s)
+    }
+
+    /// eq. (6) in the line frame, and the errors against the reference of eq. (12).
+    #[inline]
+    fn coordinates(&self, t_s: T, state: &VesselState<T>) -> Coordinates<T> {
+        let l = self.hand_distance_m;
+        let u_d = self.line.speed_m_s();
+        let (u, v, r) = (state.velocity.x, state.velocity.y, state.velocity.z);
+        // Heading in the line frame; the model is invariant under rotation, so the paper's
+        // x-axis equations hold there.
+        let (sin, cos) = (state.heading_rad - self.line.course_rad()).sin_cos();
+        // eq. (6c-f): xi_1,2 = h; xi_3,4 = R(psi) [u_r, v_r + l r] (velocity of h relative to
+        // the water).
+        let pivot = self.line.to_line_frame(&state.position_m);
+        let hand_offset = Vector2::new(cos, sin) * l;
+        let side = v + l * r;
+        let xi34 = Vector2::new(u * cos - side * sin, u * sin + side * cos);
+        // eq. (12): xi_1d = u_d t, xi_2d = 0, xi_3d = u_d, xi_4d = 0.
+        Coordinates {
+            t_s,
+            sin,
+            cos,
+            hand_offset,
+            error: pivot + hand_offset - Vector2::new(u_d * t_s, T::zero()),
+            velocity_error: xi34 - Vector2::new(u_d, T::zero()),
+        }
+    }
+
+    /// What the integral states integrate: the position error, without its along-track part
+    /// in path following (eq. 34a has no integral term).
+    #[inline]
+    fn integral_rate(&self, error: &Vector2<T>) -> Vector2<T> {
+        match self.mode {
+            Mode::Tracking => *error,
+            Mode::PathFollowing => Vector2::new(T::zero(), error.y),
+        }
+    }
+
+    #[inline]
+    fn law(&self, q: &Coordinates<T>, state: &VesselState<T>, integral_m_s: &Vector2<T>) -> ControlOutput<T> {
+        let k = &self.k;
+        let l = self.hand_distance_m;
+        let g = &self.gains;
+        let (u, v, r) = (state.velocity.x, state.velocity.y, state.velocity.z);
+        let (e, ev) = (&q.error, &q.velocity_error);
+
+        // eq. (12b) / (34b).
+        let mu_cross = -g.kv.y * ev.y - g.kp.y * e.y - g.ki.y * integral_m_s.y;
+        let mu_along = match self.mode {
+            Mode::Tracking => -g.kv.x * ev.x - g.kp.x * e.x - g.ki.x * integral_m_s.x, // (12a)
+            Mode::PathFollowing => -g.kv.x * ev.x,                                      // (34a)
+        };
+        let mu = Vector2::new(mu_along, mu_cross);
+
+        // eq. (5)/(8) in body axes (with `l r^2` in the surge row, ERRATA item 2):
+        // d/dt xi_34 = R(psi) ([a1, a2] + [tau_u, l tau_r]).
+        let a1 = k.f_ur(u, v, r) - v * r - l * r * r;
+        let a2 = u * r + k.x_of(u) * r + k.y_of(u) * v + l * k.f_r(u, v, r);
+        // eq. (9): [tau_u, l tau_r] = R(psi)^T mu - [a1, a2].
+        let tau_u = q.cos * mu.x + q.sin * mu.y - a1;
+        let tau_r = (-q.sin * mu.x + q.cos * mu.y - a2) / l;
+
+        ControlOutput {
+            tau: Vector2::new(tau_u, tau_r),
+            f: Vector2::new(tau_u / k.tau_u_per_thrust, tau_r / k.tau_r_per_rudder),
+            mu,
+            hand_position_m: state.position_m + self.line.vector_to_ned(&q.hand_offset),
+            reference_m: self.line.point(q.t_s),
+            error_m: *e,
+            velocity_error_m_s: *ev,
+            integral_m_s: *integral_m_s,
+            integral_rate_m: self.integral_rate(e),
+            current_estimate_m_s: self.current_from_integral(integral_m_s),
+        }
+    }
+
+    /// eq. (23), corrected (ERRATA item 5): at steady state `k_Ii int e_i = k_vi V_i` per axis
+    /// of the line frame; rotated to NED.
+    fn current_from_integral(&self, integral_m_s: &Vector2<T>) -> Option<Vector2<T>> {
+        match self.mode {
+            Mode::Tracking => {
+                let g = &self.gains;
+                let v_line = Vector2::new(
+                    g.ki.x * integral_m_s.x / g.kv.x,
+                    g.ki.y * integral_m_s.y / g.kv.y,
+                );
+                Some(self.line.vector_to_ned(&v_line))
+            }
+            Mode::PathFollowing => None,
+        }
+    }
+}
+
+/// The coordinates of eq. (6) in the line frame at one instant, shared by the law and the
+/// integrator of the sampled controller (one sin/cos per sample).
+#[derive(Debug, Clone, Copy)]
+struct Coordinates<T: Real> {
+    t_s: T,
+    sin: T,
+    cos: T,
+    /// `l (cos psi, sin psi)`, line frame.
+    hand_offset: Vector2<T>,
+    error: Vector2<T>,
+    velocity_error: Vector2<T>,
+}

@@ -1,0 +1,168 @@
+//! The one error type of the crate.
+
+use core::fmt;
+
+/// Every way a handpos-core call can fail. Values are carried as `f64` whatever the working
+/// precision, so that messages can name them.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// A number that must be finite is NaN or infinite.
+    NonFinite {
+        /// What the number is (`"mass[1][2]"`, `"initial state"`, ...).
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// An entry of a vessel matrix is NaN or infinite.
+    NonFiniteEntry {
+        /// `"mass"`, `"damping"` or `"actuation"`.
+        matrix: &'static str,
+        /// Row (0-based).
+        row: usize,
+        /// Column (0-based).
+        col: usize,
+        /// The entry.
+        value: f64,
+    },
+    /// A parameter is outside its domain (`dt_s <= 0`, a gain that is not positive, ...).
+    InvalidParameter {
+        /// The parameter's name, with its unit.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        expected: &'static str,
+    },
+    /// The mass matrix is not symmetric.
+    MassNotSymmetric {
+        /// Row of the offending entry (0-based).
+        row: usize,
+        /// Column of the offending entry (0-based).
+        col: usize,
+        /// `M[row][col]`.
+        value: f64,
+        /// `M[col][row]`.
+        transposed: f64,
+    },
+    /// The mass matrix is not positive definite (a leading minor is not positive).
+    MassNotPositiveDefinite {
+        /// Which minor: `"m11"`, `"m22"` or `"m22*m33 - m23^2"`.
+        minor: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// An entry that port-starboard symmetry (Assumption 2, eq. 2) makes zero is not zero.
+    NotPortStarboardSymmetric {
+        /// `"mass"`, `"damping"` or `"actuation"`.
+        matrix: &'static str,
+        /// Row (0-based).
+        row: usize,
+        /// Column (0-based).
+        col: usize,
+        /// The entry.
+        value: f64,
+    },
+    /// The thrust column of B makes no surge force (`b11 = 0`).
+    NoThrust {
+        /// `b11`.
+        b11: f64,
+    },
+    /// The rudder makes no yaw acceleration, so no pivot point exists (Assumption 5).
+    NoPivotPoint {
+        /// `(M^-1 B)[yaw][rudder]`.
+        yaw_per_rudder: f64,
+    },
+    /// A vessel said to be given at its pivot point is not: the rudder still makes sway there.
+    NotAtPivot {
+        /// Where the pivot point is, ahead of the given origin (m).
+        pivot_offset_m: f64,
+    },
+    /// The controller was updated with a time earlier than the previous one.
+    TimeWentBackwards {
+        /// The time given (s).
+        t_s: f64,
+        /// The previous time (s).
+        last_t_s: f64,
+    },
+    /// A run became non-finite or left the [`crate::Envelope`].
+    Diverged {
+        /// The step that failed (1-based: the first step is 1).
+        step: u64,
+        /// The time the failed step would have reached (s).
+        t_s: f64,
+        /// Which quantity left the envelope.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::NonFinite { what, value } => write!(f, "{what} must be finite, got {value}"),
+            Error::NonFiniteEntry { matrix, row, col, value } => {
+                write!(f, "{matrix} matrix entry [{row}][{col}] must be finite, got {value}")
+            }
+            Error::InvalidParameter { name, value, expected } => {
+                write!(f, "{name} must be {expected}, got {value}")
+            }
+            Error::MassNotSymmetric { row, col, value, transposed } => write!(
+                f,
+                "mass matrix must be symmetric: M[{row}][{col}] = {value} but M[{col}][{row}] = {transposed}"
+            ),
+            Error::MassNotPositiveDefinite { minor, value } => write!(
+                f,
+                "mass matrix must be positive definite: {minor} = {value} is not positive"
+            ),
+            Error::NotPortStarboardSymmetric { matrix, row, col, value } => write!(
+                f,
+                "{matrix} matrix must have the port-starboard symmetric structure of eq. (2): \
+                 entry [{row}][{col}] = {value} must be 0"
+            ),
+            Error::NoThrust { b11 } => {
+                write!(f, "actuation[0][0] (surge force per unit thrust) must be non-zero, got {b11}")
+            }
+            Error::NoPivotPoint { yaw_per_rudder } => write!(
+                f,
+                "the rudder makes no yaw acceleration ((M^-1 B)[2][1] = {yaw_per_rudder}): \
+                 no pivot point exists (Assumption 5)"
+            ),
+            Error::NotAtPivot { pivot_offset_m } => write!(
+                f,
+                "vessel given with frame = pivot, but the rudder still makes sway there: the pivot \
+                 point is {pivot_offset_m} m ahead of the given origin (use frame = centre)"
+            ),
+            Error::TimeWentBackwards { t_s, last_t_s } => write!(
+                f,
+                "controller updated at t = {t_s} s, earlier than the previous update at {last_t_s} s"
+            ),
+            Error::Diverged { step, t_s, what, value } => write!(
+                f,
+                "run diverged at step {step} (t = {t_s} s): {what} = {value} left the envelope"
+            ),
+        }
+    }
+}
+
+impl core::error::Error for Error {}
+
+/// Fails with [`Error::NonFinite`] unless `x` is finite.
+pub(crate) fn finite<T: crate::Real>(what: &'static str, x: T) -> Result<T, Error> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(Error::NonFinite { what, value: crate::to_f64(x) })
+    }
+}
+
+/// Fails with [`Error::InvalidParameter`] unless `x` is finite and strictly positive.
+pub(crate) fn positive<T: crate::Real>(name: &'static str, x: T) -> Result<T, Error> {
+    let x = finite(name, x)?;
+    if x > T::zero() {
+        Ok(x)
+    } else {
+        Err(Error::InvalidParameter { name, value: crate::to_f64(x), expected: "> 0" })
+    }
+}

@@ -1,0 +1,62 @@
+//! # handpos-core
+//!
+//! Hand-position trajectory tracking for under-actuated marine vehicles, after
+//! D. Paliotta, E. Lefeber, K. Y. Pettersen, "Trajectory tracking of under-actuated marine
+//! vehicles", IEEE CDC 2016 ("the paper" below; equation numbers are the paper's).
+//!
+//! A vehicle with thrust and rudder but no sway actuator is controlled through a point
+//! `h = p + l (cos psi, sin psi)` at distance `l` ahead of the pivot point `p`. Input-output
+//! feedback linearization (eq. 9) makes `h` a double integrator; a PID outer loop (eq. 12, or
+//! eq. 34 for path following) makes it track a straight line in an unknown constant current,
+//! and the integral states estimate that current (eq. 23, corrected form in `ERRATA`).
+//!
+//! Layout:
+//! - [`vessel`]: the 3-DOF model (eq. 1-3, Appendix I), moved to its pivot point (Assumption 5);
+//! - [`line`]: the straight reference line;
+//! - [`controller`]: the control law, stateless ([`Controller::evaluate`]) or sampled
+//!   ([`Controller::update`]);
+//! - [`rk4`]: a classic fixed-step Runge-Kutta integrator, generic over the state dimension;
+//! - [`simulator`]: plant plus controller stepped at a fixed rate, `hold` or `continuous` sampling;
+//! - [`conditions`]: the conditions of Theorem 1 / Corollary 1 and the predicted steady state.
+//!
+//! Everything is generic over the float type (`f32`, `f64`), allocation-free, and builds
+//! without `std` (`--no-default-features --features libm`).
+#![cfg_attr(not(feature = "std"), no_std)]
+#![deny(missing_docs)]
+#![forbid(unsafe_code)]
+
+#[cfg(not(any(feature = "std", feature = "libm")))]
+compile_error!("handpos-core needs a source of sin/cos: enable the `std` (default) or the `libm` feature");
+
+pub use nalgebra;
+
+pub mod conditions;
+pub mod controller;
+pub mod error;
+pub mod line;
+pub mod rk4;
+pub mod simulator;
+pub mod vessel;
+
+pub use conditions::{check_conditions, Condition, ConditionReport, Relation, SteadyState};
+pub use controller::{ControlOutput, Controller, Gains, Mode};
+pub use error::Error;
+pub use line::Line;
+pub use simulator::{Envelope, Sample, Sampling, Simulator};
+pub use vessel::{Coefficients, Frame, Vessel, VesselState};
+
+/// The float types the crate works with (`f32`, `f64`).
+pub trait Real: nalgebra::RealField + Copy {}
+impl<T: nalgebra::RealField + Copy> Real for T {}
+
+/// A constant in the working precision (`na::convert`, exact for f64, rounded for f32).
+#[inline(always)]
+pub(crate) fn c<T: Real>(x: f64) -> T {
+    nalgebra::convert(x)
+}
+
+/// A value as f64, for error messages and reports (NaN if it cannot be represented).
+#[inline]
+pub(crate) fn to_f64<T: Real>(x: T) -> f64 {
+    x.to_subset().unwrap_or(f64::NAN)
+}

@@ -1,0 +1,260 @@
+//! Plant plus controller, stepped at a fixed rate with RK4.
+
+use nalgebra::{SVector, Vector2, Vector6};
+
+use crate::controller::{ControlOutput, Controller};
+use crate::error::{finite, positive, Error};
+use crate::rk4::rk4_step;
+use crate::vessel::{Vessel, VesselState};
+use crate::{c, to_f64, Real};
+
+/// How the controller is sampled inside a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sampling {
+    /// Once at the start of each step, its output held over the step (zero-order hold), as an
+    /// embedded autopilot runs it; the integral states by the trapezoid rule.
+    #[default]
+    Hold,
+    /// Inside every RK4 stage, with the integral states part of the integrated state: the
+    /// continuous-time closed loop that Theorem 1 is about.
+    Continuous,
+}
+
+/// The region a run must stay in; leaving it (or any value becoming non-finite) stops the run
+/// with [`Error::Diverged`]. The defaults are far outside anything a marine vehicle does and
+/// far inside what floats hold, so they only catch runs that have blown up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Envelope<T: Real> {
+    /// Largest |x|, |y| of the pivot point (m). Default 1e7 (beyond the Earth's size).
+    pub max_position_m: T,
+    /// Largest |u_r|, |v_r| (m/s). Default 1e3.
+    pub max_speed_m_s: T,
+    /// Largest |r| (rad/s). Default 1e3.
+    pub max_yaw_rate_rad_s: T,
+    /// Largest |psi| (rad); psi is not wrapped, so it may wind up. Default 1e6.
+    pub max_heading_rad: T,
+}
+
+impl<T: Real> Default for Envelope<T> {
+    fn default() -> Self {
+        Self {
+            max_position_m: c(1e7),
+            max_speed_m_s: c(1e3),
+            max_yaw_rate_rad_s: c(1e3),
+            max_heading_rad: c(1e6),
+        }
+    }
+}
+
+impl<T: Real> Envelope<T> {
+    /// The first quantity outside the envelope (NaN counts as outside), if any.
+    pub fn violation(&self, s: &VesselState<T>) -> Option<(&'static str, T)> {
+        let checks = [
+            ("x (m)", s.position_m.x, self.max_position_m),
+            ("y (m)", s.position_m.y, self.max_position_m),
+            ("psi (rad)", s.heading_rad, self.max_heading_rad),
+            ("u_r (m/s)", s.velocity.x, self.max_speed_m_s),
+            ("v_r (m/s)", s.velocity.y, self.max_speed_m_s),
+            ("r (rad/s)", s.velocity.z, self.max_yaw_rate_rad_s),
+        ];
+        checks.into_iter().find(|(_, x, max)| !(x.abs() <= *max)).map(|(what, x, _)| (what, x))
+    }
+}
+
+/// One recorded instant: the state and the control output computed from it (the output that
+/// is applied over the following step in `hold` sampling).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample<T: Real> {
+    /// Steps taken so far.
+    pub step: u64,
+    /// Time (s).
+    pub t_s: T,
+    /// Vessel state.
+    pub state: VesselState<T>,
+    /// Control output at this state.
+    pub output: ControlOutput<T>,
+}
+
+/// A plant (a [`Vessel`], which may differ from the controller's model) and a [`Controller`],
+/// stepped at a fixed `dt_s` in a constant current.
+///
+/// Invariant: [`Simulator::sample`] is always consistent, its output computed from its state.
+#[derive(Debug, Clone)]
+pub struct Simulator<T: Real> {
+    plant: Vessel<T>,
+    controller: Controller<T>,
+    current_m_s: Vector2<T>,
+    dt_s: T,
+    t0_s: T,
+    sampling: Sampling,
+    envelope: Envelope<T>,
+    sample: Sample<T>,
+}
+
+impl<T: Real> Simulator<T> {
+    /// A simulator from `initial` at time `t0_s`; the controller is reset (integral states 0).
+    pub fn new(
+        plant: Vessel<T>,
+        mut controller: Controller<T>,
+        current_m_s: Vector2<T>,
+        initial: VesselState<T>,
+        dt_s: T,
+        sampling: Sampling,
+        t0_s: T,
+    ) -> Result<Self, Error> {
+        finite("current x (m/s)", current_m_s.x)?;
+        finite("current y (m/s)", current_m_s.y)?;
+        positive("dt (s)", dt_s)?;
+        finite("t0 (s)", t0_s)?;
+        initial.check_finite("initial state")?;
+        let envelope = Envelope::default();
+        if let Some((what, value)) = envelope.violation(&initial) {
+            return Err(Error::InvalidParameter {
+                name: what,
+                value: to_f64(value),
+                expected: "inside the envelope (|position| <= 1e7 m, |speed| <= 1e3 m/s, |r| <= 1e3 rad/s, |psi| <= 1e6 rad)",
+            });
+        }
+        controller.reset();
+        let output = controller.update(t0_s, &initial)?;
+        let sample = Sample { step: 0, t_s: t0_s, state: initial, output };
+        Ok(Self { plant, controller, current_m_s, dt_s, t0_s, sampling, envelope, sample })
+    }
+
+    /// The present sample.
+    pub fn sample(&self) -> &Sample<T> {
+        &self.sample
+    }
+
+    /// The step (s).
+    pub fn dt_s(&self) -> T {
+        self.dt_s
+    }
+
+    /// The sampling mode.
+    pub fn sampling(&self) -> Sampling {
+        self.sampling
+    }
+
+    /// The controller (with its present integral states).
+    pub fn controller(&self) -> &Controller<T> {
+        &self.controller
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &Vessel<T> {
+        &self.plant
+    }
+
+    /// The true current (NED, m/s).
+    pub fn current_m_s(&self) -> Vector2<T> {
+        self.current_m_s
+    }
+
+    /// Replaces the envelope (see [`Envelope`]).
+    pub fn set_envelope(&mut self, envelope: Envelope<T>) {
+        self.envelope = envelope;
+    }
+
+    /// How many steps make `duration_s`, rounded to the nearest whole step; fails unless the
+    /// duration is finite, positive and at least one step long.
+    pub fn steps_for(&self, duration_s: T) -> Result<u64, Error> {
+        positive("duration (s)", duration_s)?;
+        let steps = to_f64((duration_s / self.dt_s).round());
+        if steps < 1.0 {
+            return Err(Error::InvalidParameter {
+                name: "duration (s)",
+                value: to_f64(duration_s),
+                expected: "at least one step dt long",
+            });
+        }
+        if !(steps < 9.0e15) {
+            return Err(Error::InvalidParameter {
+                name: "duration (s)",
+                value: to_f64(duration_s),
+                expected: "fewer than 9e15 steps",
+            });
+        }
+        Ok(steps as u64)
+    }
+
+    /// Advances one step. On [`Error::Diverged`] the simulator keeps its last good sample.
+    pub fn step(&mut self) -> Result<&Sample<T>, Error> {
+        let now = &self.sample;
+        let step = now.step + 1;
+        // Time from the step count, so that it does not accumulate rounding over long runs.
+        let t_next = self.t0_s + self.dt_s * c::<T>(step as f64);
+        let y = now.state.to_vector();
+        let diverged = |what: &'static str, value: T| Error::Diverged {
+            step,
+            t_s: to_f64(t_next),
+            what,
+            value: to_f64(value),
+        };
+        let (state, output) = match self.sampling {
+            Sampling::Hold => {
+                let f = now.output.f;
+                let (plant, current) = (&self.plant, &self.current_m_s);
+                let y_next = rk4_step(|_, y| plant.derivative(y, &f, current), now.t_s, &y, self.dt_s);
+                let state = VesselState::from_vector(&y_next);
+                if let Some((what, value)) = self.envelope.violation(&state) {
+                    return Err(diverged(what, value));
+                }
+                // The state is finite and time moves forward, so only a non-finite output
+                // can fail here; report it as the divergence it is.
+                let output = self.controller.update(t_next, &state).map_err(|e| match e {
+                    Error::NonFinite { what, value } => Error::Diverged { step, t_s: to_f64(t_next), what, value },
+                    other => other,
+                })?;
+                (state, output)
+            }
+            Sampling::Continuous => {
+                let mut y8 = SVector::<T, 8>::zeros();
+                y8.fixed_rows_mut::<6>(0).copy_from(&y);
+                y8.fixed_rows_mut::<2>(6).copy_from(&now.output.integral_m_s);
+                let (plant, controller, current) = (&self.plant, &self.controller, &self.current_m_s);
+                let y8_next = rk4_step(
+                    |t, y8: &SVector<T, 8>| {
+                        let y6: Vector6<T> = y8.fixed_rows::<6>(0).into_owned();
+                        let integral = Vector2::new(y8[6], y8[7]);
+                        let out = controller.evaluate(t, &VesselState::from_vector(&y6), &integral);
+                        let d6 = plant.derivative(&y6, &out.f, current);
+                        let mut d8 = SVector::<T, 8>::zeros();
+                        d8.fixed_rows_mut::<6>(0).copy_from(&d6);
+                        d8.fixed_rows_mut::<2>(6).copy_from(&out.integral_rate_m);
+                        d8
+                    },
+                    now.t_s,
+                    &y8,
+                    self.dt_s,
+                );
+                let state = VesselState::from_vector(&y8_next.fixed_rows::<6>(0).into_owned());
+                let integral = Vector2::new(y8_next[6], y8_next[7]);
+                if let Some((what, value)) = self.envelope.violation(&state) {
+                    return Err(diverged(what, value));
+                }
+                for (what, x) in [("integral x (m s)", integral.x), ("integral y (m s)", integral.y)] {
+                    if !x.is_finite() {
+                        return Err(diverged(what, x));
+                    }
+                }
+                let output = self.controller.evaluate(t_next, &state, &integral);
+                if !(output.tau.x.is_finite() && output.tau.y.is_finite()) {
+                    return Err(diverged("controller output tau", output.tau.x + output.tau.y));
+                }
+                self.controller.set_integral(t_next, &state, integral);
+                (state, output)
+            }
+        };
+        self.sample = Sample { step, t_s: t_next, state, output };
+        Ok(&self.sample)
+    }
+
+    /// Takes `steps` steps, handing each new sample to `on_sample`; stops at the first error.
+    pub fn run(&mut self, steps: u64, mut on_sample: impl FnMut(&Sample<T>)) -> Result<(), Error> {
+        for _ in 0..steps {
+            on_sample(self.step()?);
+        }
+        Ok(())
+    }
+}

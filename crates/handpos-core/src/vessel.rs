@@ -1,0 +1,363 @@
+//! The vessel model of the paper: eq. (1)-(3) and Appendix I, at the pivot point.
+
+use nalgebra::{Matrix3, Matrix3x2, Vector2, Vector3, Vector6};
+
+use crate::error::{finite, Error};
+use crate::{c, to_f64, Real};
+
+/// Where the origin of the given matrices lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Frame {
+    /// Any point on the centre line (e.g. the centre of gravity): the pivot point is found and
+    /// the model is moved there.
+    Centre,
+    /// Already the pivot point of Assumption 5 (checked: the rudder must make no sway there).
+    Pivot,
+}
+
+/// Pose and relative velocities of the vessel (eq. 1): `position_m` is the pivot point in NED,
+/// `heading_rad` is psi, `velocity` is `nu_r = [u_r (m/s), v_r (m/s), r (rad/s)]`, the body-frame
+/// velocity relative to the water.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VesselState<T: Real> {
+    /// Pivot point `[x, y]` in NED (m).
+    pub position_m: Vector2<T>,
+    /// Heading psi (rad), clockwise from north.
+    pub heading_rad: T,
+    /// `[u_r (m/s), v_r (m/s), r (rad/s)]`, relative to the water, body frame.
+    pub velocity: Vector3<T>,
+}
+
+impl<T: Real> VesselState<T> {
+    /// From `[x, y, psi, u_r, v_r, r]`.
+    pub fn from_vector(y: &Vector6<T>) -> Self {
+        Self {
+            position_m: Vector2::new(y[0], y[1]),
+            heading_rad: y[2],
+            velocity: Vector3::new(y[3], y[4], y[5]),
+        }
+    }
+
+    /// As `[x, y, psi, u_r, v_r, r]`, the layout the integrator works on.
+    pub fn to_vector(&self) -> Vector6<T> {
+        Vector6::new(
+            self.position_m.x,
+            self.position_m.y,
+            self.heading_rad,
+            self.velocity.x,
+            self.velocity.y,
+            self.velocity.z,
+        )
+    }
+
+    /// Fails with [`Error::NonFinite`] unless every component is finite.
+    pub fn check_finite(&self, what: &'static str) -> Result<(), Error> {
+        for x in self.to_vector().iter() {
+            finite(what, *x)?;
+        }
+        Ok(())
+    }
+}
+
+/// The scalar coefficients of eq. (3) and Appendix I, at the pivot point.
+///
+/// `det = m22 m33 - m23^2` in every denominator (the printed eq. 40-41 drop the square; see
+/// `ERRATA.md` item 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(missing_docs)] // the fields are the paper's symbols
+pub struct Coefficients<T: Real> {
+    pub m11: T,
+    pub m22: T,
+    pub m23: T,
+    pub m33: T,
+    pub d11: T,
+    pub d22: T,
+    pub d23: T,
+    pub d32: T,
+    pub d33: T,
+    pub b11: T,
+    pub b22: T,
+    pub b32: T,
+    /// `m22 m33 - m23^2`.
+    pub det: T,
+    /// eq. (40): `(m11 m33 - m23^2) / det`.
+    pub x1: T,
+    /// eq. (40): `(d33 m23 - d23 m33) / det`.
+    pub x2: T,
+    /// eq. (41): `(m11 - m22) m23 / det`.
+    pub y1: T,
+    /// eq. (41): `(d22 m33 - d32 m23) / det`.
+    pub y2: T,
+    /// `tau_u / thrust = b11 / m11` (Assumption 5: `M^-1 B f = [tau_u, 0, tau_r]`).
+    pub tau_u_per_thrust: T,
+    /// `tau_r / rudder = (m22 b32 - m23 b22) / det`.
+    pub tau_r_per_rudder: T,
+}
+
+impl<T: Real> Coefficients<T> {
+    /// eq. (39): `F_ur = ((m22 v_r + m23 r) r - d11 u_r) / m11`.
+    #[inline]
+    pub fn f_ur(&self, u_r: T, v_r: T, r: T) -> T {
+        ((self.m22 * v_r + self.m23 * r) * r - self.d11 * u_r) / self.m11
+    }
+
+    /// eq. (42): `X(u_r) = -X1 u_r + X2`.
+    #[inline]
+    pub fn x_of(&self, u_r: T) -> T {
+        -self.x1 * u_r + self.x2
+    }
+
+    /// eq. (42): `Y(u_r) = -Y1 u_r - Y2`.
+    #[inline]
+    pub fn y_of(&self, u_r: T) -> T {
+        -self.y1 * u_r - self.y2
+    }
+
+    /// eq. (43): `F_r(u_r, v_r, r)`.
+    #[inline]
+    pub fn f_r(&self, u_r: T, v_r: T, r: T) -> T {
+        let k = self;
+        let v_coef = k.m23 * k.d22 - k.m22 * (k.d32 + (k.m22 - k.m11) * u_r);
+        let r_coef = k.m23 * (k.d23 + k.m11 * u_r) - k.m22 * (k.d33 + k.m23 * u_r);
+        (v_coef * v_r + r_coef * r) / k.det
+    }
+}
+
+/// A 3-DOF vessel (eq. 1-2), stored at its pivot point (Assumption 5).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vessel<T: Real> {
+    mass: Matrix3<T>,
+    damping: Matrix3<T>,
+    actuation: Matrix3x2<T>,
+    mass_inv: Matrix3<T>,
+    pivot_offset_m: T,
+    coefficients: Coefficients<T>,
+}
+
+/// `(M^-1 B)[sway][rudder]` and `[yaw][rudder]` for a block-structured M (eq. 2).
+fn rudder_accelerations<T: Real>(mass: &Matrix3<T>, actuation: &Matrix3x2<T>) -> (T, T) {
+    let (m22, m23, m33) = (mass[(1, 1)], mass[(1, 2)], mass[(2, 2)]);
+    let det = m22 * m33 - m23 * m23;
+    let (b22, b32) = (actuation[(1, 1)], actuation[(2, 1)]);
+    ((m33 * b22 - m23 * b32) / det, (m22 * b32 - m23 * b22) / det)
+}
+
+impl<T: Real> Vessel<T> {
+    /// Builds a vessel from `M` (added mass included), `D` and `B` (columns: thrust, rudder)
+    /// about an origin on the centre line, validating them, and moves it to its pivot point.
+    ///
+    /// The pivot point lies at `x_P = -G[1][1] / G[2][1]`, `G = M^-1 B`; with
+    /// `T = [[1,0,0],[0,1,-x_P],[0,0,1]]` (velocities at the origin = `T` velocities at the
+    /// pivot point) the model there is `M_P = T' M T`, `D_P = T' D T`, `B_P = T' B`, and
+    /// `M_P^-1 B_P` has a zero sway row.
+    pub fn from_matrices(
+        mass: Matrix3<T>,
+        damping: Matrix3<T>,
+        actuation: Matrix3x2<T>,
+        frame: Frame,
+    ) -> Result<Self, Error> {
+        check_entries("mass", mass.as_slice(), 3)?;
+        check_entries("damping", damping.as_slice(), 3)?;
+        check_entries("actuation", actuation.as_slice(), 3)?;
+        check_mass(&mass)?;
+        // Assumption 2 (port-starboard symmetry) gives the zero pattern of eq. (2).
+        for &(row, col) in &[(0, 1), (0, 2), (1, 0), (2, 0)] {
+            check_zero("mass", row, col, mass[(row, col)], &mass)?;
+            check_zero("damping", row, col, damping[(row, col)], &damping)?;
+        }
+        let b_scale = actuation.abs().max();
+        for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
+            let value = actuation[(row, col)];
+            if value.abs() > c::<T>(1e-12) * b_scale {
+                return Err(Error::NotPortStarboardSymmetric {
+                    matrix: "actuation",
+                    row,
+                    col,
+                    value: to_f64(value),
+                });
+            }
+        }
+        if actuation[(0, 0)] == T::zero() {
+            return Err(Error::NoThrust { b11: 0.0 });
+        }
+        let (sway, yaw) = rudder_accelerations(&mass, &actuation);
+        if !(yaw.abs() > T::zero()) || !(sway / yaw).is_finite() {
+            return Err(Error::NoPivotPoint { yaw_per_rudder: to_f64(yaw) });
+        }
+        let x_p = -sway / yaw;
+        let pivot_offset_m = match frame {
+            Frame::Centre => x_p,
+            // A hand-rounded pivot-frame model leaves a tiny residual; a micrometre is far below
+            // anything that matters for the model, a millimetre would not be.
+            Frame::Pivot if x_p.abs() <= c(1e-6) => T::zero(),
+            Frame::Pivot => return Err(Error::NotAtPivot { pivot_offset_m: to_f64(x_p) }),
+        };
+        let mut t = Matrix3::identity();
+        t[(1, 2)] = -pivot_offset_m;
+        let tt = t.transpose();
+        let mut mass_p = tt * mass * t;
+        // Exact symmetry (T' M T is symmetric in exact arithmetic; keep it so in floats).
+        let m23 = (mass_p[(1, 2)] + mass_p[(2, 1)]) * c(0.5);
+        mass_p[(1, 2)] = m23;
+        mass_p[(2, 1)] = m23;
+        let damping_p = tt * damping * t;
+        let actuation_p = tt * actuation;
+        let mass_inv = mass_p
+            .try_inverse()
+            .ok_or(Error::MassNotPositiveDefinite { minor: "det M", value: 0.0 })?;
+        let coefficients = coefficients_of(&mass_p, &damping_p, &actuation_p);
+        Ok(Self { mass: mass_p, damping: damping_p, actuation: actuation_p, mass_inv, pivot_offset_m, coefficients })
+    }
+
+    /// The LAUV (OceanScan / LSTS) of the paper's case study, from `data/vessels/lauv.toml`
+    /// (the one public coefficient set; sources listed there), given at its centre and moved to
+    /// its pivot point, 0.154 m ahead.
+    pub fn lauv() -> Result<Self, Error> {
+        // M = M_RB + M_A: m = 18 kg, X_udot = -1, Y_vdot = -16, Iz - N_rdot = 2.1 kg m^2.
+        let mass = Matrix3::new(c(19.0), c(0.0), c(0.0), c(0.0), c(34.0), c(0.0), c(0.0), c(0.0), c(2.1));
+        // D = -[[X_u, 0, 0], [0, Y_v, Y_r], [0, N_v, N_r]].
+        let damping =
+            Matrix3::new(c(2.4), c(0.0), c(0.0), c(0.0), c(23.0), c(-11.5), c(0.0), c(3.1), c(9.7));
+        // Thrust (N); fin force 19.2 N/rad at x = -0.4 m, evaluated at u = 1 m/s.
+        let actuation = Matrix3x2::new(c(1.0), c(0.0), c(0.0), c(19.2), c(0.0), c(-7.68));
+        Self::from_matrices(mass, damping, actuation, Frame::Centre)
+    }
+
+    /// Mass matrix at the pivot point (kg, kg m, kg m^2).
+    pub fn mass(&self) -> &Matrix3<T> {
+        &self.mass
+    }
+
+    /// Damping matrix at the pivot point.
+    pub fn damping(&self) -> &Matrix3<T> {
+        &self.damping
+    }
+
+    /// Actuation matrix at the pivot point (columns: thrust, rudder).
+    pub fn actuation(&self) -> &Matrix3x2<T> {
+        &self.actuation
+    }
+
+    /// How far the pivot point lies ahead of the origin the matrices were given about (m).
+    pub fn pivot_offset_m(&self) -> T {
+        self.pivot_offset_m
+    }
+
+    /// The coefficients of eq. (3) and Appendix I.
+    pub fn coefficients(&self) -> &Coefficients<T> {
+        &self.coefficients
+    }
+
+    /// Model inputs `[tau_u, tau_r]` of eq. (3) from physical inputs `f = [thrust, rudder]`.
+    pub fn tau_from_f(&self, f: &Vector2<T>) -> Vector2<T> {
+        let k = &self.coefficients;
+        Vector2::new(f.x * k.tau_u_per_thrust, f.y * k.tau_r_per_rudder)
+    }
+
+    /// Physical inputs `f = [thrust, rudder]` from model inputs `[tau_u, tau_r]`.
+    pub fn f_from_tau(&self, tau: &Vector2<T>) -> Vector2<T> {
+        let k = &self.coefficients;
+        Vector2::new(tau.x / k.tau_u_per_thrust, tau.y / k.tau_r_per_rudder)
+    }
+
+    /// Right-hand side of eq. (1) for `y = [x, y, psi, u_r, v_r, r]`, physical inputs `f` and a
+    /// constant current `current_m_s` (NED):
+    /// `eta' = R(psi) nu_r + V`, `nu_r' = M^-1 (B f - C(nu_r) nu_r - D nu_r)`, with
+    /// `C(nu) = [[0, 0, -(m22 v + m23 r)], [0, 0, m11 u], [m22 v + m23 r, -m11 u, 0]]`.
+    ///
+    /// This works from the matrices, not from the coefficients of eq. (3), so that the
+    /// controller (which uses the coefficients) is tested against an independent form.
+    #[inline]
+    pub fn derivative(&self, y: &Vector6<T>, f: &Vector2<T>, current_m_s: &Vector2<T>) -> Vector6<T> {
+        let (u, v, r) = (y[3], y[4], y[5]);
+        let (s, co) = y[2].sin_cos();
+        let m = &self.mass;
+        let coriolis_a = m[(1, 1)] * v + m[(1, 2)] * r;
+        let coriolis_b = m[(0, 0)] * u;
+        let c_nu = Vector3::new(-coriolis_a * r, coriolis_b * r, coriolis_a * u - coriolis_b * v);
+        let nu = Vector3::new(u, v, r);
+        let accel = self.mass_inv * (self.actuation * f - c_nu - self.damping * nu);
+        Vector6::new(
+            u * co - v * s + current_m_s.x,
+            u * s + v * co + current_m_s.y,
+            r,
+            accel.x,
+            accel.y,
+            accel.z,
+        )
+    }
+}
+
+fn coefficients_of<T: Real>(m: &Matrix3<T>, d: &Matrix3<T>, b: &Matrix3x2<T>) -> Coefficients<T> {
+    let (m11, m22, m23, m33) = (m[(0, 0)], m[(1, 1)], m[(1, 2)], m[(2, 2)]);
+    let (d11, d22, d23, d32, d33) = (d[(0, 0)], d[(1, 1)], d[(1, 2)], d[(2, 1)], d[(2, 2)]);
+    let (b11, b22, b32) = (b[(0, 0)], b[(1, 1)], b[(2, 1)]);
+    let det = m22 * m33 - m23 * m23;
+    Coefficients {
+        m11,
+        m22,
+        m23,
+        m33,
+        d11,
+        d22,
+        d23,
+        d32,
+        d33,
+        b11,
+        b22,
+        b32,
+        det,
+        x1: (m11 * m33 - m23 * m23) / det,
+        x2: (d33 * m23 - d23 * m33) / det,
+        y1: (m11 - m22) * m23 / det,
+        y2: (d22 * m33 - d32 * m23) / det,
+        tau_u_per_thrust: b11 / m11,
+        tau_r_per_rudder: (m22 * b32 - m23 * b22) / det,
+    }
+}
+
+/// `entries` in nalgebra's column-major order, `rows` rows.
+fn check_entries<T: Real>(matrix: &'static str, entries: &[T], rows: usize) -> Result<(), Error> {
+    for (i, x) in entries.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(Error::NonFiniteEntry { matrix, row: i % rows, col: i / rows, value: to_f64(*x) });
+        }
+    }
+    Ok(())
+}
+
+fn check_mass<T: Real>(m: &Matrix3<T>) -> Result<(), Error> {
+    let tol = c::<T>(1e-9) * m.abs().max();
+    for &(row, col) in &[(0, 1), (0, 2), (1, 2)] {
+        if (m[(row, col)] - m[(col, row)]).abs() > tol {
+            return Err(Error::MassNotSymmetric {
+                row,
+                col,
+                value: to_f64(m[(row, col)]),
+                transposed: to_f64(m[(col, row)]),
+            });
+        }
+    }
+    // With the structure of eq. (2), M > 0 iff these leading minors are positive.
+    let det = m[(1, 1)] * m[(2, 2)] - m[(1, 2)] * m[(2, 1)];
+    for (minor, value) in [("m11", m[(0, 0)]), ("m22", m[(1, 1)]), ("m22*m33 - m23^2", det)] {
+        if !(value > T::zero()) {
+            return Err(Error::MassNotPositiveDefinite { minor, value: to_f64(value) });
+        }
+    }
+    Ok(())
+}
+
+fn check_zero<T: Real>(
+    matrix: &'static str,
+    row: usize,
+    col: usize,
+    value: T,
+    whole: &Matrix3<T>,
+) -> Result<(), Error> {
+    if value.abs() > c::<T>(1e-12) * whole.abs().max() {
+        Err(Error::NotPortStarboardSymmetric { matrix, row, col, value: to_f64(value) })
+    } else {
+        Ok(())
+    }
+}

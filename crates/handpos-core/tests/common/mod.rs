@@ -1,0 +1,57 @@
+//! The paper's case study (Section VII), shared by the integration tests.
+#![allow(dead_code)]
+
+use handpos_core::nalgebra::{Vector2, Vector3};
+use handpos_core::{Controller, Gains, Line, Mode, Real, Sampling, Simulator, Vessel, VesselState};
+
+/// Case study: LAUV, l = 1 m, kv = 10, kp = 0.5, kI = 0.007, u_d = 1 m/s along x, current
+/// (-0.05, 0.16) m/s, h(0) = (-10, 50) m, psi(0) = 45 deg, from rest.
+pub const CURRENT: [f64; 2] = [-0.05, 0.16];
+pub const HAND0: [f64; 2] = [-10.0, 50.0];
+
+pub fn c<T: Real>(x: f64) -> T {
+    handpos_core::nalgebra::convert(x)
+}
+
+pub fn paper_controller<T: Real>(speed_m_s: f64, mode: Mode) -> Controller<T> {
+    let vessel = Vessel::<T>::lauv().expect("LAUV preset is valid");
+    let line = Line::along_x(c(speed_m_s)).expect("valid line");
+    Controller::new(&vessel, line, c(1.0), Gains::uniform(c(0.5), c(10.0), c(0.007)), mode)
+        .expect("valid controller")
+}
+
+/// Initial pivot point from h(0): p = h - l (cos psi, sin psi), l = 1 m.
+pub fn paper_initial<T: Real>() -> VesselState<T> {
+    let psi = 45f64.to_radians();
+    VesselState {
+        position_m: Vector2::new(c(HAND0[0] - psi.cos()), c(HAND0[1] - psi.sin())),
+        heading_rad: c(psi),
+        velocity: Vector3::zeros(),
+    }
+}
+
+pub fn paper_simulator<T: Real>(dt_s: f64, sampling: Sampling, mode: Mode) -> Simulator<T> {
+    Simulator::new(
+        Vessel::lauv().unwrap(),
+        paper_controller(1.0, mode),
+        Vector2::new(c(CURRENT[0]), c(CURRENT[1])),
+        paper_initial(),
+        c(dt_s),
+        sampling,
+        T::zero(),
+    )
+    .expect("valid simulator")
+}
+
+/// The reference run (data/reference/case-study-reference.csv): rows of
+/// t,x,y,psi,u_r,v_r,r,hx,hy,eI_x,eI_y,tau_u,tau_r.
+pub fn reference_rows() -> Vec<[f64; 13]> {
+    let text = include_str!("../../../../data/reference/case-study-reference.csv");
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with('t'))
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            v.try_into().unwrap()
+        })
+        .collect()
+}

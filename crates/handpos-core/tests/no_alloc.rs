@@ -1,0 +1,47 @@
+//! A counting global allocator shows that stepping allocates nothing (this test binary has the
+//! allocator to itself).
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use handpos_core::nalgebra::Vector2;
+use handpos_core::{Mode, Sampling};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn stepping_and_updating_allocate_nothing() {
+    for sampling in [Sampling::Hold, Sampling::Continuous] {
+        for mode in [Mode::Tracking, Mode::PathFollowing] {
+            let mut sim = common::paper_simulator::<f64>(0.01, sampling, mode);
+            let mut ctrl = common::paper_controller::<f32>(1.0, mode);
+            let state = common::paper_initial::<f32>();
+            let before = ALLOCATIONS.load(Ordering::SeqCst);
+            let mut sum = 0.0;
+            for i in 0..1000 {
+                sum += sim.step().unwrap().output.tau.x;
+                sum += ctrl.update(i as f32 * 0.01, &state).unwrap().tau.x as f64;
+            }
+            let _ = handpos_core::check_conditions(&ctrl, Vector2::new(-0.05, 0.16));
+            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            assert!(sum.is_finite());
+            assert_eq!(after - before, 0, "{sampling:?} {mode:?}: {} allocations in 1000 steps", after - before);
+        }
+    }
+}
