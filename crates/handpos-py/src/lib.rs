@@ -1,0 +1,406 @@
+//! Python bindings of handpos-core: `handpos._handpos`.
+//!
+//! `#[pyclass]` cannot be generic, so each class is a concrete newtype over the f64 core type.
+//! Inputs are checked here for shape and type, and by the core for their domain; every
+//! failure is an exception of the `HandposError` hierarchy (see `errors.rs`), never a panic.
+
+mod convert;
+mod errors;
+mod record;
+
+use handpos_core::nalgebra::Vector2;
+use handpos_core::{
+    check_conditions, ConditionReport, Controller, Frame, Gains, Line, Mode, Sampling, Simulator, Vessel,
+};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use convert::{array2, floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, state, vector2};
+use errors::{config_error, to_pyerr, ConfigError, DivergenceError, HandposError, ModelError};
+use record::{Recorder, RUN_KEYS};
+
+/// 3-DOF surge-sway-yaw model (paper eq. 1-3), stored at its pivot point (Assumption 5).
+#[pyclass(name = "Vessel", module = "handpos._handpos", frozen)]
+#[derive(Clone)]
+struct PyVessel(Vessel<f64>);
+
+#[pymethods]
+impl PyVessel {
+    #[new]
+    #[pyo3(signature = (mass, damping, actuation, frame = "centre"))]
+    fn new(
+        mass: &Bound<'_, PyAny>,
+        damping: &Bound<'_, PyAny>,
+        actuation: &Bound<'_, PyAny>,
+        frame: &str,
+    ) -> PyResult<Self> {
+        let frame = match frame {
+            "centre" | "center" => Frame::Centre,
+            "pivot" => Frame::Pivot,
+            other => return Err(config_error(format!("frame must be 'centre' or 'pivot', got {other:?}"))),
+        };
+        let m = matrix3(mass, "mass")?;
+        let d = matrix3(damping, "damping")?;
+        let b = matrix3x2(actuation, "actuation")?;
+        Vessel::from_matrices(m, d, b, frame).map(Self).map_err(to_pyerr)
+    }
+
+    /// The LAUV of the paper's case study, moved to its pivot point.
+    #[staticmethod]
+    fn lauv() -> PyResult<Self> {
+        Vessel::lauv().map(Self).map_err(to_pyerr)
+    }
+
+    #[getter]
+    fn pivot_offset_m(&self) -> f64 {
+        self.0.pivot_offset_m()
+    }
+
+    #[getter]
+    fn mass<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix_to_numpy(py, self.0.mass())
+    }
+
+    #[getter]
+    fn damping<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix_to_numpy(py, self.0.damping())
+    }
+
+    #[getter]
+    fn actuation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        matrix_to_numpy(py, self.0.actuation())
+    }
+
+    #[getter]
+    fn coefficients<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let k = self.0.coefficients();
+        let d = PyDict::new(py);
+        for (name, value) in [
+            ("X1", k.x1),
+            ("X2", k.x2),
+            ("Y1", k.y1),
+            ("Y2", k.y2),
+            ("det", k.det),
+            ("m11", k.m11),
+            ("m22", k.m22),
+            ("m23", k.m23),
+            ("m33", k.m33),
+            ("d11", k.d11),
+            ("d22", k.d22),
+            ("d23", k.d23),
+            ("d32", k.d32),
+            ("d33", k.d33),
+            ("b11", k.b11),
+            ("b22", k.b22),
+            ("b32", k.b32),
+            ("tau_u_per_thrust", k.tau_u_per_thrust),
+            ("tau_r_per_rudder", k.tau_r_per_rudder),
+        ] {
+            d.set_item(name, value)?;
+        }
+        Ok(d)
+    }
+
+    fn tau_from_f<'py>(&self, py: Python<'py>, f: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(array2(py, &self.0.tau_from_f(&vector2(f, "f")?)))
+    }
+
+    fn f_from_tau<'py>(&self, py: Python<'py>, tau: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(array2(py, &self.0.f_from_tau(&vector2(tau, "tau")?)))
+    }
+
+    /// Right-hand side of eq. (1) for a state of length 6 and physical inputs f.
+    fn derivative<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'_, PyAny>,
+        f: &Bound<'_, PyAny>,
+        current_m_s: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let y = floats::<6>(state, "state")?;
+        let d = self.0.derivative(&y.into(), &vector2(f, "f")?, &vector2(current_m_s, "current_m_s")?);
+        Ok(d.as_slice().to_vec().into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        let k = self.0.coefficients();
+        format!(
+            "Vessel(pivot_offset_m={:.4}, X1={:.4}, X2={:.4}, Y1={:.4}, Y2={:.4})",
+            self.0.pivot_offset_m(),
+            k.x1,
+            k.x2,
+            k.y1,
+            k.y2
+        )
+    }
+}
+
+/// Straight reference: `start_m + speed_m_s * t * (cos course, sin course)`.
+#[pyclass(name = "Line", module = "handpos._handpos", frozen)]
+#[derive(Clone)]
+struct PyLine(Line<f64>);
+
+#[pymethods]
+impl PyLine {
+    #[new]
+    #[pyo3(signature = (start_m = None, course_rad = 0.0, speed_m_s = 1.0))]
+    fn new(start_m: Option<&Bound<'_, PyAny>>, course_rad: f64, speed_m_s: f64) -> PyResult<Self> {
+        let start = match start_m {
+            Some(s) => vector2(s, "start_m")?,
+            None => Vector2::zeros(),
+        };
+        Line::new(start, course_rad, speed_m_s).map(Self).map_err(to_pyerr)
+    }
+
+    #[getter]
+    fn start_m<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array2(py, &self.0.start_m())
+    }
+
+    #[getter]
+    fn course_rad(&self) -> f64 {
+        self.0.course_rad()
+    }
+
+    #[getter]
+    fn speed_m_s(&self) -> f64 {
+        self.0.speed_m_s()
+    }
+
+    fn point<'py>(&self, py: Python<'py>, t_s: f64) -> Bound<'py, PyArray1<f64>> {
+        array2(py, &self.0.point(t_s))
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.0.start_m();
+        format!("Line(start_m=({}, {}), course_rad={}, speed_m_s={})", s.x, s.y, self.0.course_rad(), self.0.speed_m_s())
+    }
+}
+
+fn mode_name(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Tracking => "tracking",
+        Mode::PathFollowing => "path_following",
+    }
+}
+
+/// Feedback linearization (eq. 9) with the PID outer loop of eq. 12 or eq. 34.
+#[pyclass(name = "Controller", module = "handpos._handpos")]
+#[derive(Clone)]
+struct PyController(Controller<f64>);
+
+#[pymethods]
+impl PyController {
+    #[new]
+    #[pyo3(signature = (vessel, line, hand_distance_m, kp, kv, ki, mode = "tracking"))]
+    fn new(
+        vessel: &PyVessel,
+        line: &PyLine,
+        hand_distance_m: f64,
+        kp: &Bound<'_, PyAny>,
+        kv: &Bound<'_, PyAny>,
+        ki: &Bound<'_, PyAny>,
+        mode: &str,
+    ) -> PyResult<Self> {
+        let mode = match mode {
+            "tracking" => Mode::Tracking,
+            "path_following" => Mode::PathFollowing,
+            other => {
+                return Err(config_error(format!("mode must be 'tracking' or 'path_following', got {other:?}")));
+            }
+        };
+        let gains = Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? };
+        Controller::new(&vessel.0, line.0, hand_distance_m, gains, mode).map(Self).map_err(to_pyerr)
+    }
+
+    /// One sample: integrates the error since the last call (trapezoid) and returns inputs.
+    fn update<'py>(&mut self, py: Python<'py>, t_s: f64, state: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let s = convert::state(state, "state")?;
+        let out = self.0.update(t_s, &s).map_err(to_pyerr)?;
+        output_dict(py, &out)
+    }
+
+    fn reset(&mut self) {
+        self.0.reset();
+    }
+
+    #[getter]
+    fn integral<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array2(py, &self.0.integral_m_s())
+    }
+
+    #[getter]
+    fn current_estimate<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array2(py, &self.0.current_estimate_m_s().unwrap_or(Vector2::new(f64::NAN, f64::NAN)))
+    }
+
+    #[getter]
+    fn mode(&self) -> &'static str {
+        mode_name(self.0.mode())
+    }
+
+    #[getter]
+    fn hand_distance_m(&self) -> f64 {
+        self.0.hand_distance_m()
+    }
+
+    fn check<'py>(&self, py: Python<'py>, current_m_s: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        report_dict(py, &check_conditions(&self.0, vector2(current_m_s, "current_m_s")?))
+    }
+}
+
+fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let list = PyList::empty(py);
+    for c in &r.conditions {
+        let d = PyDict::new(py);
+        d.set_item("name", c.name)?;
+        d.set_item("equation", c.equation)?;
+        d.set_item("description", c.description)?;
+        d.set_item("value", c.value)?;
+        d.set_item("relation", c.relation.symbol())?;
+        d.set_item("bound", c.bound)?;
+        d.set_item("holds", c.holds)?;
+        list.append(d)?;
+    }
+    let s = &r.steady_state;
+    let ss = PyDict::new(py);
+    ss.set_item("crab_angle_rad", s.crab_angle_rad)?;
+    ss.set_item("heading_rad", s.heading_rad)?;
+    ss.set_item("relative_speed_m_s", s.relative_speed_m_s)?;
+    ss.set_item("tau_u", s.tau_u)?;
+    ss.set_item("tau_r", s.tau_r)?;
+    ss.set_item("thrust_N", s.thrust_n)?;
+    ss.set_item("rudder_rad", s.rudder_rad)?;
+    let d = PyDict::new(py);
+    d.set_item("ok", r.ok())?;
+    d.set_item("conditions", list)?;
+    d.set_item("steady_state", ss)?;
+    Ok(d)
+}
+
+/// The condition report of Theorem 1 / Corollary 1 for a controller in a current.
+#[pyfunction(name = "check_conditions")]
+fn check_conditions_py<'py>(
+    py: Python<'py>,
+    controller: &PyController,
+    current_m_s: &Bound<'_, PyAny>,
+) -> PyResult<Bound<'py, PyDict>> {
+    controller.check(py, current_m_s)
+}
+
+/// Fixed-step RK4 plant plus controller.
+#[pyclass(name = "Simulator", module = "handpos._handpos")]
+struct PySimulator(Simulator<f64>);
+
+#[pymethods]
+impl PySimulator {
+    #[new]
+    #[pyo3(signature = (vessel, controller, current_m_s, initial_state, dt_s, sampling = "hold", t0_s = 0.0))]
+    fn new(
+        vessel: &PyVessel,
+        controller: &PyController,
+        current_m_s: &Bound<'_, PyAny>,
+        initial_state: &Bound<'_, PyAny>,
+        dt_s: f64,
+        sampling: &str,
+        t0_s: f64,
+    ) -> PyResult<Self> {
+        let sampling = match sampling {
+            "hold" => Sampling::Hold,
+            "continuous" => Sampling::Continuous,
+            other => return Err(config_error(format!("sampling must be 'hold' or 'continuous', got {other:?}"))),
+        };
+        let current = vector2(current_m_s, "current_m_s")?;
+        let initial = state(initial_state, "initial_state")?;
+        Simulator::new(vessel.0.clone(), controller.0.clone(), current, initial, dt_s, sampling, t0_s)
+            .map(Self)
+            .map_err(to_pyerr)
+    }
+
+    /// Advances one step (the GIL is kept: one step is far cheaper than releasing it).
+    fn step(&mut self) -> PyResult<()> {
+        self.0.step().map(|_| ()).map_err(to_pyerr)
+    }
+
+    #[getter]
+    fn t(&self) -> f64 {
+        self.0.sample().t_s
+    }
+
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.0.sample().step
+    }
+
+    #[getter]
+    fn dt_s(&self) -> f64 {
+        self.0.dt_s()
+    }
+
+    #[getter]
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.0.sample().state.to_vector().as_slice().to_vec().into_pyarray(py)
+    }
+
+    #[getter]
+    fn output<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        output_dict(py, &self.0.sample().output)
+    }
+
+    /// Steps for `duration_s` (whole steps) with the GIL released; returns the current sample
+    /// and every `record_every`-th one after it (and always the last), keyed by RUN_KEYS. On
+    /// divergence raises DivergenceError carrying the data recorded up to the last good step.
+    #[pyo3(signature = (duration_s, record_every = 1))]
+    fn run<'py>(&mut self, py: Python<'py>, duration_s: f64, record_every: u64) -> PyResult<Bound<'py, PyDict>> {
+        if record_every == 0 {
+            return Err(config_error("record_every must be >= 1, got 0".into()));
+        }
+        let steps = self.0.steps_for(duration_s).map_err(to_pyerr)?;
+        let sim = &mut self.0;
+        let (recorder, result) = py.detach(|| {
+            let mut rec = Recorder::with_capacity(steps / record_every + 2);
+            rec.push(sim.sample());
+            let result = sim.run(steps, |s| {
+                if s.step % record_every == 0 {
+                    rec.push(s);
+                }
+            });
+            // Always end on the last good sample, recorded or not.
+            if rec.last_step() != Some(sim.sample().step) {
+                rec.push(sim.sample());
+            }
+            (rec, result)
+        });
+        let data = recorder.into_dict(py)?;
+        match result {
+            Ok(()) => Ok(data),
+            Err(e @ handpos_core::Error::Diverged { step, t_s, .. }) => {
+                let err = to_pyerr(e);
+                let value = err.value(py);
+                value.setattr("partial", data)?;
+                value.setattr("step", step)?;
+                value.setattr("t", t_s)?;
+                Err(err)
+            }
+            Err(e) => Err(to_pyerr(e)),
+        }
+    }
+}
+
+#[pymodule]
+fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("HandposError", py.get_type::<HandposError>())?;
+    m.add("ModelError", py.get_type::<ModelError>())?;
+    m.add("ConfigError", py.get_type::<ConfigError>())?;
+    m.add("DivergenceError", py.get_type::<DivergenceError>())?;
+    m.add("RUN_KEYS", RUN_KEYS.to_vec())?;
+    m.add_class::<PyVessel>()?;
+    m.add_class::<PyLine>()?;
+    m.add_class::<PyController>()?;
+    m.add_class::<PySimulator>()?;
+    m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,191 @@
+"""Type stubs for the compiled module ``handpos._handpos`` (crates/handpos-py).
+
+Conventions: SI units; angles in radians; NED (x north, y east, yaw clockwise from above).
+A vessel state is a length-6 array ``[x_m, y_m, psi_rad, u_r_m_s, v_r_m_s, r_rad_s]``: position of
+the pivot point in NED, heading, and the velocities relative to the water in the body frame.
+"""
+
+from typing import Literal, Sequence, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+FloatArray = npt.NDArray[np.float64]
+ArrayLike2 = Sequence[float] | FloatArray
+
+class HandposError(ValueError):
+    """Root of every error the package raises on bad input or a failed run."""
+
+class ModelError(HandposError):
+    """The vessel matrices are unusable (not symmetric, not positive definite, no pivot point...)."""
+
+class ConfigError(HandposError):
+    """A controller, line, simulation or scenario parameter is out of its domain."""
+
+class DivergenceError(HandposError):
+    """A run left the sane envelope or became non-finite.
+
+    ``partial`` holds the recorded trajectory up to the last good sample (same keys as
+    ``Simulator.run``); ``step`` and ``t`` say where it happened."""
+
+    partial: dict[str, FloatArray]
+    step: int
+    t: float
+
+class Coefficients(TypedDict):
+    X1: float
+    X2: float
+    Y1: float
+    Y2: float
+    det: float
+    m11: float
+    m22: float
+    m23: float
+    m33: float
+    d11: float
+    d22: float
+    d23: float
+    d32: float
+    d33: float
+    b11: float
+    b22: float
+    b32: float
+    tau_u_per_thrust: float
+    tau_r_per_rudder: float
+
+class Vessel:
+    """3-DOF surge-sway-yaw model (paper eq. 1-3), stored at its pivot point (Assumption 5)."""
+
+    def __init__(
+        self,
+        mass: Sequence[Sequence[float]] | FloatArray,
+        damping: Sequence[Sequence[float]] | FloatArray,
+        actuation: Sequence[Sequence[float]] | FloatArray,
+        frame: Literal["centre", "pivot"] = "centre",
+    ) -> None: ...
+    @staticmethod
+    def lauv() -> Vessel: ...
+    @property
+    def pivot_offset_m(self) -> float: ...
+    @property
+    def mass(self) -> FloatArray: ...
+    @property
+    def damping(self) -> FloatArray: ...
+    @property
+    def actuation(self) -> FloatArray: ...
+    @property
+    def coefficients(self) -> Coefficients: ...
+    def tau_from_f(self, f: ArrayLike2) -> FloatArray: ...
+    def f_from_tau(self, tau: ArrayLike2) -> FloatArray: ...
+    def derivative(self, state: ArrayLike2, f: ArrayLike2, current_m_s: ArrayLike2) -> FloatArray:
+        """Right-hand side of eq. (1) for a state of length 6 and physical inputs f."""
+
+class Line:
+    """Straight reference: ``start_m + speed_m_s * t * (cos course, sin course)``."""
+
+    def __init__(
+        self, start_m: ArrayLike2 = (0.0, 0.0), course_rad: float = 0.0, speed_m_s: float = 1.0
+    ) -> None: ...
+    @property
+    def start_m(self) -> FloatArray: ...
+    @property
+    def course_rad(self) -> float: ...
+    @property
+    def speed_m_s(self) -> float: ...
+    def point(self, t_s: float) -> FloatArray: ...
+
+class ControlOutput(TypedDict):
+    tau: FloatArray  # [tau_u, tau_r], model inputs of eq. (3)
+    f: FloatArray  # [thrust_N, rudder_rad]
+    mu: FloatArray  # outer-loop inputs, line frame (eq. 12 / 34)
+    hand_position: FloatArray  # NED
+    reference: FloatArray  # NED reference point
+    error: FloatArray  # hand position minus reference, line frame [along, cross]
+    velocity_error: FloatArray  # line frame
+    integral: FloatArray  # integral of `error`, line frame
+    current_estimate: FloatArray  # NED; NaN where not observable (path following)
+
+class Controller:
+    """Feedback linearization (eq. 9) with the PID outer loop of eq. 12 or eq. 34."""
+
+    def __init__(
+        self,
+        vessel: Vessel,
+        line: Line,
+        hand_distance_m: float,
+        kp: ArrayLike2,
+        kv: ArrayLike2,
+        ki: ArrayLike2,
+        mode: Literal["tracking", "path_following"] = "tracking",
+    ) -> None: ...
+    def update(self, t_s: float, state: ArrayLike2) -> ControlOutput:
+        """One sample: integrates the error since the last call (trapezoid) and returns inputs."""
+    def reset(self) -> None: ...
+    @property
+    def integral(self) -> FloatArray: ...
+    @property
+    def current_estimate(self) -> FloatArray: ...
+    @property
+    def mode(self) -> str: ...
+    @property
+    def hand_distance_m(self) -> float: ...
+    def check(self, current_m_s: ArrayLike2) -> ConditionReport: ...
+
+class Condition(TypedDict):
+    name: str
+    equation: str
+    description: str
+    value: float
+    bound: float
+    holds: bool
+
+class SteadyState(TypedDict):
+    crab_angle_rad: float  # line frame
+    heading_rad: float  # NED
+    relative_speed_m_s: float  # U_d (tracking) or U_d bar (path following)
+    tau_u: float
+    tau_r: float
+    thrust_N: float
+    rudder_rad: float
+
+class ConditionReport(TypedDict):
+    ok: bool
+    conditions: list[Condition]
+    steady_state: SteadyState
+
+def check_conditions(controller: Controller, current_m_s: ArrayLike2) -> ConditionReport: ...
+
+RUN_KEYS: list[str]
+"""Keys of the dict returned by ``Simulator.run``; the first 19 are the CSV columns."""
+
+class Simulator:
+    """Fixed-step RK4 plant plus controller. ``sampling='hold'`` samples the controller once per
+    step (zero-order hold, as an embedded autopilot); ``'continuous'`` evaluates it in every RK4
+    stage (the closed loop of Theorem 1)."""
+
+    def __init__(
+        self,
+        vessel: Vessel,
+        controller: Controller,
+        current_m_s: ArrayLike2,
+        initial_state: ArrayLike2,
+        dt_s: float,
+        sampling: Literal["hold", "continuous"] = "hold",
+        t0_s: float = 0.0,
+    ) -> None: ...
+    def step(self) -> None: ...
+    @property
+    def t(self) -> float: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def state(self) -> FloatArray: ...
+    @property
+    def output(self) -> ControlOutput: ...
+    @property
+    def dt_s(self) -> float: ...
+    def run(self, duration_s: float, record_every: int = 1) -> dict[str, FloatArray]:
+        """Steps for ``duration_s`` (rounded to whole steps) with the GIL released; returns
+        the current sample and every ``record_every``-th one after it, keyed by RUN_KEYS."""
