@@ -166,7 +166,14 @@ impl<T: Real> Controller<T> {
     pub fn update(&mut self, t_s: T, state: &VesselState<T>) -> Result<ControlOutput<T>, Error> {
         finite("controller time t (s)", t_s)?;
         state.check_finite("controller state")?;
-        let coords = self.coordinates(t_s, state);
+        self.update_trig(t_s, state, state.heading_rad.sin_cos())
+    }
+
+    /// [`Controller::update`] for a finite state whose `(sin psi, cos psi)` the caller has
+    /// (the simulator shares them with the plant's first RK4 stage).
+    #[inline]
+    pub(crate) fn update_trig(&mut self, t_s: T, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
+        let coords = self.coordinates(t_s, state, trig);
         let rate_now = self.integral_rate(&coords.error);
         let integral = match self.last {
             None => self.integral_m_s,
@@ -189,7 +196,7 @@ impl<T: Real> Controller<T> {
     /// as the continuous-sampling simulator does); the next [`Controller::update`] integrates
     /// from there.
     pub fn set_integral(&mut self, t_s: T, state: &VesselState<T>, integral_m_s: Vector2<T>) {
-        let rate = self.integral_rate(&self.coordinates(t_s, state).error);
+        let rate = self.integral_rate(&self.coordinates(t_s, state, state.heading_rad.sin_cos()).error);
         self.integral_m_s = integral_m_s;
         self.last = Some((t_s, rate));
     }
@@ -198,18 +205,35 @@ impl<T: Real> Controller<T> {
     /// frame): eq. (6) coordinates, eq. (12) or (34) outer loop, eq. (9) linearization.
     #[inline]
     pub fn evaluate(&self, t_s: T, state: &VesselState<T>, integral_m_s: &Vector2<T>) -> ControlOutput<T> {
-        self.law(&self.coordinates(t_s, state), state, integral_m_s)
+        self.evaluate_trig(t_s, state, integral_m_s, state.heading_rad.sin_cos())
     }
 
-    /// eq. (6) in the line frame, and the errors against the reference of eq. (12).
+    /// [`Controller::evaluate`] with `(sin psi, cos psi)` already computed.
     #[inline]
-    fn coordinates(&self, t_s: T, state: &VesselState<T>) -> Coordinates<T> {
+    pub(crate) fn evaluate_trig(
+        &self,
+        t_s: T,
+        state: &VesselState<T>,
+        integral_m_s: &Vector2<T>,
+        trig: (T, T),
+    ) -> ControlOutput<T> {
+        self.law(&self.coordinates(t_s, state, trig), state, integral_m_s)
+    }
+
+    /// eq. (6) in the line frame, and the errors against the reference of eq. (12);
+    /// `(sin_psi, cos_psi)` of the NED heading.
+    #[inline]
+    fn coordinates(&self, t_s: T, state: &VesselState<T>, (sin_psi, cos_psi): (T, T)) -> Coordinates<T> {
         let l = self.hand_distance_m;
         let u_d = self.line.speed_m_s();
         let (u, v, r) = (state.velocity.x, state.velocity.y, state.velocity.z);
-        // Heading in the line frame; the model is invariant under rotation, so the paper's
-        // x-axis equations hold there.
-        let (sin, cos) = (state.heading_rad - self.line.course_rad()).sin_cos();
+        // Heading in the line frame, psi - chi (by the angle-difference formulas, exact for
+        // chi = 0); the model is invariant under rotation, so the paper's x-axis equations
+        // hold there.
+        let rot = self.line.rotation();
+        let (cos_chi, sin_chi) = (rot[(0, 0)], rot[(1, 0)]);
+        let sin = sin_psi * cos_chi - cos_psi * sin_chi;
+        let cos = cos_psi * cos_chi + sin_psi * sin_chi;
         // eq. (6c-f): xi_1,2 = h; xi_3,4 = R(psi) [u_r, v_r + l r] (velocity of h relative to
         // the water).
         let pivot = self.line.to_line_frame(&state.position_m);

@@ -16,8 +16,21 @@ pub fn rk4_step<T: Real, const N: usize>(
     y: &SVector<T, N>,
     dt_s: T,
 ) -> SVector<T, N> {
-    let half = dt_s * c(0.5);
     let k1 = f(t_s, y);
+    rk4_step_from(f, t_s, y, &k1, dt_s)
+}
+
+/// [`rk4_step`] with `k1 = f(t_s, y)` already known (a caller that evaluated the right-hand
+/// side at the start of the step for another purpose need not evaluate it twice).
+#[inline]
+pub fn rk4_step_from<T: Real, const N: usize>(
+    mut f: impl FnMut(T, &SVector<T, N>) -> SVector<T, N>,
+    t_s: T,
+    y: &SVector<T, N>,
+    k1: &SVector<T, N>,
+    dt_s: T,
+) -> SVector<T, N> {
+    let half = dt_s * c(0.5);
     let k2 = f(t_s + half, &(y + k1 * half));
     let k3 = f(t_s + half, &(y + k2 * half));
     let k4 = f(t_s + dt_s, &(y + k3 * dt_s));

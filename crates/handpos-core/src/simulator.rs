@@ -4,7 +4,7 @@ use nalgebra::{SVector, Vector2, Vector6};
 
 use crate::controller::{ControlOutput, Controller};
 use crate::error::{finite, positive, Error};
-use crate::rk4::rk4_step;
+use crate::rk4::{rk4_step, rk4_step_from};
 use crate::vessel::{Vessel, VesselState};
 use crate::{c, to_f64, Real};
 
@@ -89,6 +89,9 @@ pub struct Simulator<T: Real> {
     sampling: Sampling,
     envelope: Envelope<T>,
     sample: Sample<T>,
+    /// `(sin psi, cos psi)` of the present state: computed once, used by the controller update
+    /// at the end of a step and by the first RK4 stage of the next.
+    trig: (T, T),
 }
 
 impl<T: Real> Simulator<T> {
@@ -118,7 +121,8 @@ impl<T: Real> Simulator<T> {
         controller.reset();
         let output = controller.update(t0_s, &initial)?;
         let sample = Sample { step: 0, t_s: t0_s, state: initial, output };
-        Ok(Self { plant, controller, current_m_s, dt_s, t0_s, sampling, envelope, sample })
+        let trig = initial.heading_rad.sin_cos();
+        Ok(Self { plant, controller, current_m_s, dt_s, t0_s, sampling, envelope, sample, trig })
     }
 
     /// The present sample.
@@ -195,14 +199,17 @@ impl<T: Real> Simulator<T> {
             Sampling::Hold => {
                 let f = now.output.f;
                 let (plant, current) = (&self.plant, &self.current_m_s);
-                let y_next = rk4_step(|_, y| plant.derivative(y, &f, current), now.t_s, &y, self.dt_s);
+                let k1 = plant.derivative_trig(&y, self.trig, &f, current);
+                let stage = |_, y: &Vector6<T>| plant.derivative(y, &f, current);
+                let y_next = rk4_step_from(stage, now.t_s, &y, &k1, self.dt_s);
                 let state = VesselState::from_vector(&y_next);
                 if let Some((what, value)) = self.envelope.violation(&state) {
                     return Err(diverged(what, value));
                 }
+                self.trig = state.heading_rad.sin_cos();
                 // The state is finite and time moves forward, so only a non-finite output
                 // can fail here; report it as the divergence it is.
-                let output = self.controller.update(t_next, &state).map_err(|e| match e {
+                let output = self.controller.update_trig(t_next, &state, self.trig).map_err(|e| match e {
                     Error::NonFinite { what, value } => Error::Diverged { step, t_s: to_f64(t_next), what, value },
                     other => other,
                 })?;
@@ -217,8 +224,10 @@ impl<T: Real> Simulator<T> {
                     |t, y8: &SVector<T, 8>| {
                         let y6: Vector6<T> = y8.fixed_rows::<6>(0).into_owned();
                         let integral = Vector2::new(y8[6], y8[7]);
-                        let out = controller.evaluate(t, &VesselState::from_vector(&y6), &integral);
-                        let d6 = plant.derivative(&y6, &out.f, current);
+                        // One sin/cos per stage, shared by the controller and the plant.
+                        let trig = y6[2].sin_cos();
+                        let out = controller.evaluate_trig(t, &VesselState::from_vector(&y6), &integral, trig);
+                        let d6 = plant.derivative_trig(&y6, trig, &out.f, current);
                         let mut d8 = SVector::<T, 8>::zeros();
                         d8.fixed_rows_mut::<6>(0).copy_from(&d6);
                         d8.fixed_rows_mut::<2>(6).copy_from(&out.integral_rate_m);
@@ -243,6 +252,7 @@ impl<T: Real> Simulator<T> {
                     return Err(diverged("controller output tau", output.tau.x + output.tau.y));
                 }
                 self.controller.set_integral(t_next, &state, integral);
+                self.trig = state.heading_rad.sin_cos();
                 (state, output)
             }
         };

@@ -269,8 +269,19 @@ impl<T: Real> Vessel<T> {
     /// controller (which uses the coefficients) is tested against an independent form.
     #[inline]
     pub fn derivative(&self, y: &Vector6<T>, f: &Vector2<T>, current_m_s: &Vector2<T>) -> Vector6<T> {
+        self.derivative_trig(y, y[2].sin_cos(), f, current_m_s)
+    }
+
+    /// [`Vessel::derivative`] with `(sin psi, cos psi)` already computed.
+    #[inline]
+    pub(crate) fn derivative_trig(
+        &self,
+        y: &Vector6<T>,
+        (s, co): (T, T),
+        f: &Vector2<T>,
+        current_m_s: &Vector2<T>,
+    ) -> Vector6<T> {
         let (u, v, r) = (y[3], y[4], y[5]);
-        let (s, co) = y[2].sin_cos();
         let m = &self.mass;
         let coriolis_a = m[(1, 1)] * v + m[(1, 2)] * r;
         let coriolis_b = m[(0, 0)] * u;

@@ -1,0 +1,106 @@
+//! `cargo bench -p handpos-core`: the control loop, in f64 and f32.
+//!
+//! - `controller_update`: one sampled controller update (eq. 6 + 12 + 9) from a state;
+//! - `closed_loop_step`: one simulator step, `hold` (controller once, RK4 plant) and
+//!   `continuous` (controller in every RK4 stage);
+//! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
+//!   recording every sample.
+//!
+//! Results per machine: benches/RESULTS.md.
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use handpos_core::nalgebra::{Vector2, Vector3};
+use handpos_core::{Controller, Gains, Line, Mode, Real, Sample, Sampling, Simulator, Vessel, VesselState};
+
+fn c<T: Real>(x: f64) -> T {
+    handpos_core::nalgebra::convert(x)
+}
+
+fn controller<T: Real>() -> Controller<T> {
+    let vessel = Vessel::<T>::lauv().unwrap();
+    Controller::new(&vessel, Line::along_x(c(1.0)).unwrap(), c(1.0), Gains::uniform(c(0.5), c(10.0), c(0.007)), Mode::Tracking)
+        .unwrap()
+}
+
+fn initial<T: Real>() -> VesselState<T> {
+    let psi = 45f64.to_radians();
+    VesselState {
+        position_m: Vector2::new(c(-10.0 - psi.cos()), c(50.0 - psi.sin())),
+        heading_rad: c(psi),
+        velocity: Vector3::zeros(),
+    }
+}
+
+fn simulator<T: Real>(sampling: Sampling) -> Simulator<T> {
+    Simulator::new(Vessel::lauv().unwrap(), controller(), Vector2::new(c(-0.05), c(0.16)), initial(), c(0.01), sampling, T::zero())
+        .unwrap()
+}
+
+fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
+    let mut group = cr.benchmark_group(name);
+    // A state from the middle of the case study, so that nothing is trivially zero.
+    let state = VesselState {
+        position_m: Vector2::new(c(27.44), c(8.12)),
+        heading_rad: c(-0.6517),
+        velocity: Vector3::new(c(1.499), c(-0.0046), c(0.0144)),
+    };
+    let mut ctrl = controller::<T>();
+    let mut t = T::zero();
+    group.bench_function("controller_update", |b| {
+        b.iter(|| {
+            t += c(0.01);
+            black_box(ctrl.update(black_box(t), black_box(&state)).unwrap());
+        })
+    });
+    for (label, sampling) in [("closed_loop_step/hold", Sampling::Hold), ("closed_loop_step/continuous", Sampling::Continuous)] {
+        let mut sim = simulator::<T>(sampling);
+        let mut n = 0u32;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                // Restart well before the envelope could matter; the restart is 1 in 50,000.
+                n += 1;
+                if n == 50_000 {
+                    n = 0;
+                    sim = simulator::<T>(sampling);
+                }
+                black_box(sim.step().unwrap());
+            })
+        });
+    }
+    group.sample_size(20);
+    group.bench_function("rollout/no_record", |b| {
+        b.iter_batched(
+            || simulator::<T>(Sampling::Hold),
+            |mut sim| {
+                sim.run(60_000, |s| {
+                    black_box(s);
+                })
+                .unwrap();
+                sim
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    group.bench_function("rollout/record", |b| {
+        b.iter_batched(
+            || (simulator::<T>(Sampling::Hold), Vec::<Sample<T>>::with_capacity(60_001)),
+            |(mut sim, mut rec)| {
+                rec.push(*sim.sample());
+                sim.run(60_000, |s| rec.push(*s)).unwrap();
+                rec
+            },
+            BatchSize::LargeInput,
+        )
+    });
+    group.finish();
+}
+
+fn benches(cr: &mut Criterion) {
+    bench_precision::<f64>(cr, "f64");
+    bench_precision::<f32>(cr, "f32");
+}
+
+criterion_group!(control_loop, benches);
+criterion_main!(control_loop);
