@@ -165,10 +165,13 @@ impl<T: Real> Vessel<T> {
             check_zero("mass", row, col, mass[(row, col)], &mass)?;
             check_zero("damping", row, col, damping[(row, col)], &damping)?;
         }
-        let b_scale = actuation.abs().max();
-        for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
+        // Thrust acts in surge only, the rudder in sway and yaw only (each against the size of
+        // its own column).
+        let thrust_scale = actuation[(0, 0)].abs();
+        let rudder_scale = actuation[(1, 1)].abs().max(actuation[(2, 1)].abs());
+        for &(row, col, scale) in &[(0, 1, rudder_scale), (1, 0, thrust_scale), (2, 0, thrust_scale)] {
             let value = actuation[(row, col)];
-            if value.abs() > c::<T>(1e-12) * b_scale {
+            if value.abs() > c::<T>(1e-12) * scale {
                 return Err(Error::NotPortStarboardSymmetric {
                     matrix: "actuation",
                     row,
@@ -206,6 +209,32 @@ impl<T: Real> Vessel<T> {
             .try_inverse()
             .ok_or(Error::MassNotPositiveDefinite { minor: "det M", value: 0.0 })?;
         let coefficients = coefficients_of(&mass_p, &damping_p, &actuation_p);
+        // Finite inputs can still overflow or underflow on the way (entries near 1e300 or
+        // 1e-300); refuse a model whose derived numbers are not finite and non-zero where
+        // they divide.
+        let k = &coefficients;
+        for (what, x) in [
+            ("pivot offset (m)", pivot_offset_m),
+            ("det = m22 m33 - m23^2 at the pivot", k.det),
+            ("X1", k.x1),
+            ("X2", k.x2),
+            ("Y1", k.y1),
+            ("Y2", k.y2),
+            ("tau_u per unit thrust", k.tau_u_per_thrust),
+            ("tau_r per unit rudder", k.tau_r_per_rudder),
+        ] {
+            finite(what, x)?;
+        }
+        check_entries("mass (at the pivot)", mass_p.as_slice(), 3)?;
+        check_entries("damping (at the pivot)", damping_p.as_slice(), 3)?;
+        check_entries("inverse mass", mass_inv.as_slice(), 3)?;
+        if k.tau_u_per_thrust == T::zero() || k.tau_r_per_rudder == T::zero() {
+            return Err(Error::InvalidParameter {
+                name: "actuation (thrust or rudder effect at the pivot)",
+                value: 0.0,
+                expected: "non-zero (it underflowed)",
+            });
+        }
         Ok(Self { mass: mass_p, damping: damping_p, actuation: actuation_p, mass_inv, pivot_offset_m, coefficients })
     }
 
@@ -337,16 +366,19 @@ fn check_entries<T: Real>(matrix: &'static str, entries: &[T], rows: usize) -> R
     Ok(())
 }
 
+/// The scale an off-diagonal entry `[i][j]` is compared with: `sqrt(|a_ii a_jj|)`, which bounds
+/// it for a positive definite matrix, so that a huge diagonal entry elsewhere cannot hide an
+/// asymmetry or a coupling.
+fn pair_scale<T: Real>(a: &Matrix3<T>, i: usize, j: usize) -> T {
+    (a[(i, i)] * a[(j, j)]).abs().sqrt()
+}
+
 fn check_mass<T: Real>(m: &Matrix3<T>) -> Result<(), Error> {
-    let tol = c::<T>(1e-9) * m.abs().max();
     for &(row, col) in &[(0, 1), (0, 2), (1, 2)] {
-        if (m[(row, col)] - m[(col, row)]).abs() > tol {
-            return Err(Error::MassNotSymmetric {
-                row,
-                col,
-                value: to_f64(m[(row, col)]),
-                transposed: to_f64(m[(col, row)]),
-            });
+        let (a, b) = (m[(row, col)], m[(col, row)]);
+        let tol = c::<T>(1e-9) * a.abs().max(b.abs()).max(pair_scale(m, row, col));
+        if (a - b).abs() > tol {
+            return Err(Error::MassNotSymmetric { row, col, value: to_f64(a), transposed: to_f64(b) });
         }
     }
     // With the structure of eq. (2), M > 0 iff these leading minors are positive.
@@ -366,7 +398,7 @@ fn check_zero<T: Real>(
     value: T,
     whole: &Matrix3<T>,
 ) -> Result<(), Error> {
-    if value.abs() > c::<T>(1e-12) * whole.abs().max() {
+    if value.abs() > c::<T>(1e-12) * pair_scale(whole, row, col) {
         Err(Error::NotPortStarboardSymmetric { matrix, row, col, value: to_f64(value) })
     } else {
         Ok(())
