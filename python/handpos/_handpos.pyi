@@ -5,10 +5,24 @@ A vessel state is a length-6 array ``[x_m, y_m, psi_rad, u_r_m_s, v_r_m_s, r_rad
 the pivot point in NED, heading, and the velocities relative to the water in the body frame.
 """
 
-from typing import Literal, Sequence, TypedDict
+from typing import Literal, Sequence, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "HandposError",
+    "ModelError",
+    "ConfigError",
+    "DivergenceError",
+    "Vessel",
+    "Line",
+    "Controller",
+    "Simulator",
+    "check_conditions",
+    "RUN_KEYS",
+    "__version__",
+]
 
 __version__: str
 
@@ -55,16 +69,17 @@ class Coefficients(TypedDict):
     tau_u_per_thrust: float
     tau_r_per_rudder: float
 
+@final
 class Vessel:
     """3-DOF surge-sway-yaw model (paper eq. 1-3), stored at its pivot point (Assumption 5)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         mass: Sequence[Sequence[float]] | FloatArray,
         damping: Sequence[Sequence[float]] | FloatArray,
         actuation: Sequence[Sequence[float]] | FloatArray,
         frame: Literal["centre", "pivot"] = "centre",
-    ) -> None: ...
+    ) -> Vessel: ...
     @staticmethod
     def lauv() -> Vessel: ...
     @property
@@ -82,12 +97,13 @@ class Vessel:
     def derivative(self, state: ArrayLike2, f: ArrayLike2, current_m_s: ArrayLike2) -> FloatArray:
         """Right-hand side of eq. (1) for a state of length 6 and physical inputs f."""
 
+@final
 class Line:
     """Straight reference: ``start_m + speed_m_s * t * (cos course, sin course)``."""
 
-    def __init__(
-        self, start_m: ArrayLike2 = (0.0, 0.0), course_rad: float = 0.0, speed_m_s: float = 1.0
-    ) -> None: ...
+    def __new__(
+        cls, start_m: ArrayLike2 | None = None, course_rad: float = 0.0, speed_m_s: float = 1.0
+    ) -> Line: ...
     @property
     def start_m(self) -> FloatArray: ...
     @property
@@ -107,11 +123,12 @@ class ControlOutput(TypedDict):
     integral: FloatArray  # integral of `error`, line frame
     current_estimate: FloatArray  # NED; NaN where not observable (path following)
 
+@final
 class Controller:
     """Feedback linearization (eq. 9) with the PID outer loop of eq. 12 or eq. 34."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         vessel: Vessel,
         line: Line,
         hand_distance_m: float,
@@ -119,7 +136,7 @@ class Controller:
         kv: ArrayLike2,
         ki: ArrayLike2,
         mode: Literal["tracking", "path_following"] = "tracking",
-    ) -> None: ...
+    ) -> Controller: ...
     def update(self, t_s: float, state: ArrayLike2) -> ControlOutput:
         """One sample: integrates the error since the last call (trapezoid) and returns inputs."""
     def reset(self) -> None: ...
@@ -138,6 +155,7 @@ class Condition(TypedDict):
     equation: str
     description: str
     value: float
+    relation: Literal[">", "<"]  # "<" means 0 < value < bound
     bound: float
     holds: bool
 
@@ -160,13 +178,14 @@ def check_conditions(controller: Controller, current_m_s: ArrayLike2) -> Conditi
 RUN_KEYS: list[str]
 """Keys of the dict returned by ``Simulator.run``; the first 19 are the CSV columns."""
 
+@final
 class Simulator:
     """Fixed-step RK4 plant plus controller. ``sampling='hold'`` samples the controller once per
     step (zero-order hold, as an embedded autopilot); ``'continuous'`` evaluates it in every RK4
     stage (the closed loop of Theorem 1)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         vessel: Vessel,
         controller: Controller,
         current_m_s: ArrayLike2,
@@ -174,7 +193,7 @@ class Simulator:
         dt_s: float,
         sampling: Literal["hold", "continuous"] = "hold",
         t0_s: float = 0.0,
-    ) -> None: ...
+    ) -> Simulator: ...
     def step(self) -> None: ...
     @property
     def t(self) -> float: ...

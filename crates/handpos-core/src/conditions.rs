@@ -126,8 +126,8 @@ pub fn check_conditions<T: Real>(controller: &Controller<T>, current_m_s: Vector
     let one = T::one();
 
     let (speed_name, speed_eq, speed_desc, along) = match controller.mode() {
-        Mode::Tracking => ("eq13_speed", "(13)", "0 < U_d < Y2/Y1, U_d = |(u_d - V_x, V_y)|", u_d - v.x),
-        Mode::PathFollowing => ("eq35_speed", "(35)", "0 < U_d < Y2/Y1, U_d = |(u_d, V_y)|", u_d),
+        Mode::Tracking => ("eq13_speed", "(13)", "0 < U_d < Y2/Y1, U_d = |(u_d - V_x, V_y)| (equivalently d > c)", u_d - v.x),
+        Mode::PathFollowing => ("eq35_speed", "(35)", "0 < U_d < Y2/Y1, U_d = |(u_d, V_y)| (equivalently d > c)", u_d),
     };
     let u_rel = (along * along + v.y * v.y).sqrt();
     let crab = (-v.y).atan2(along);
@@ -146,7 +146,9 @@ pub fn check_conditions<T: Real>(controller: &Controller<T>, current_m_s: Vector
         Condition::new("a_positive", "(16), corrected", "a = (Y1 - (X1 - 1)/l) U_d > 0", a, Greater, zero),
         Condition::new("b_positive", "(16), corrected", "b = Y2 + X2/l > 0, i.e. l > -X2/Y2", b, Greater, zero),
         Condition::new("c_positive", "proof of Thm 1", "c = Y1 U_d^2 / l > 0", c, Greater, zero),
-        Condition::new("d_greater_than_c", "proof of Thm 1", "d = Y2 U_d / l > c (saddle at psi = phi + pi)", d, Greater, c),
+        // d > c, which makes psi = phi + pi a saddle, is (13) again (d/c = Y2 / (Y1 U_d)); it
+        // is not listed twice.
+        Condition::new("d_positive", "proof of Thm 1", "d = Y2 U_d / l > 0", d, Greater, zero),
         Condition::new("gains_positive_x", "(14)", "min(k_vx, k_px, k_Ix) > 0", g.kv.x.min(g.kp.x).min(g.ki.x), Greater, zero),
         Condition::new("gains_positive_y", "(14)", "min(k_vy, k_py, k_Iy) > 0", g.kv.y.min(g.kp.y).min(g.ki.y), Greater, zero),
         Condition::new("hurwitz_x", "(15)", "k_vx k_px > k_Ix (s^3 + k_v s^2 + k_p s + k_I Hurwitz)", g.kv.x * g.kp.x, Greater, g.ki.x),

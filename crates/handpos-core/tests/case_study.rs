@@ -132,7 +132,7 @@ fn conditions_report_13_violated_for_the_case_study_and_met_at_half_speed() {
     assert!(!report.ok());
     // Everything else holds for the case study.
     let failed: Vec<_> = report.failures().map(|c| c.name).collect();
-    assert_eq!(failed, ["eq13_speed", "d_greater_than_c"]);
+    assert_eq!(failed, ["eq13_speed"]);
     let (crab, _) = predicted(1.0);
     assert!((report.steady_state.crab_angle_rad - crab).abs() < 1e-12);
 

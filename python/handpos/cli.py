@@ -1,0 +1,252 @@
+"""The ``handpos`` command (also ``python -m handpos``).
+
+``handpos run [SCENARIO.toml] [--out DIR] [--strict] [--quiet]``
+    Simulate a scenario (default: the paper's case study), write ``trajectory.csv``,
+    ``summary.json`` and the figures to DIR (default ``./handpos-out/<name>``) and print the
+    predicted steady state next to the reached one. A failed condition of Theorem 1 is a
+    warning; ``--strict`` refuses to run instead.
+``handpos check [SCENARIO.toml]``
+    Print the conditions of Theorem 1 (Corollary 1 for path following) as a table.
+
+Exit codes: 0 success; 1 a condition fails (``check``, ``run --strict``) or the results cannot
+be written; 2 bad scenario file or command line; 3 the run diverged (partial data written);
+130 interrupted (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO, Any
+
+import handpos
+from handpos.result import Result
+from handpos.scenario import Scenario, ScenarioError
+
+__all__ = ["main"]
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_BAD_SCENARIO = 2
+EXIT_DIVERGED = 3
+EXIT_INTERRUPTED = 130
+
+PROGRESS_AFTER_S = 0.5  # show progress only for runs that take longer than this
+
+
+def _error(message: str) -> None:
+    print(f"handpos: error: {message}", file=sys.stderr)
+
+
+def _warn(message: str) -> None:
+    print(f"handpos: warning: {message}", file=sys.stderr)
+
+
+def _number(value: Any, spec: str = ".6g") -> str:
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        return format(value, spec)
+    return "n/a"
+
+
+def _table(rows: Sequence[Sequence[str]], right: Sequence[bool]) -> list[str]:
+    """Align ``rows`` (the first is the header) in columns; ``right`` per column."""
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    lines = []
+    for row in rows:
+        cells = [
+            cell.rjust(width) if align else cell.ljust(width)
+            for cell, width, align in zip(row, widths, right)
+        ]
+        lines.append("  ".join(cells).rstrip())
+    return lines
+
+
+def _safe_dir_name(name: str) -> str:
+    """Scenario name turned into one safe path component."""
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")
+    return cleaned or "scenario"
+
+
+def _load(path: str | None) -> Scenario:
+    return Scenario.paper() if path is None else Scenario.from_toml(path)
+
+
+def _theorem(scenario: Scenario) -> str:
+    return "Corollary 1" if scenario.controller.mode == "path_following" else "Theorem 1"
+
+
+def _failed_conditions(report: Any) -> list[dict[str, Any]]:
+    return [dict(c) for c in report["conditions"] if not c["holds"]]
+
+
+class _Progress:
+    """``progress(fraction)`` callback: a self-erasing percentage on a terminal's stderr,
+    shown only once the run has taken longer than PROGRESS_AFTER_S."""
+
+    def __init__(self, label: str, stream: IO[str]) -> None:
+        self._label = label
+        self._stream = stream
+        self._start = time.monotonic()
+        self._width = 0
+        self._enabled = stream.isatty()
+
+    def __call__(self, fraction: float) -> None:
+        if not self._enabled or time.monotonic() - self._start < PROGRESS_AFTER_S:
+            return
+        text = f"\r{self._label}: {fraction:4.0%}"
+        self._width = max(self._width, len(text))
+        self._stream.write(text)
+        self._stream.flush()
+
+    def close(self) -> None:
+        if self._width:
+            self._stream.write("\r" + " " * self._width + "\r")
+            self._stream.flush()
+
+
+def _print_run_table(scenario: Scenario, result: Result) -> None:
+    summary = result.summary
+    estimate = summary["current_estimate"]
+    true_current = summary["true_current"]
+    sim = scenario.simulation
+    print(
+        f"{scenario.name}: {summary['steps']} steps of {sim.dt_s:g} s "
+        f"(t = {_number(summary['final_time_s'], 'g')} s), sampling {sim.sampling}, "
+        f"{scenario.controller.mode}"
+    )
+    rows = [
+        ["", "predicted", "reached"],
+        ["heading = crab angle [deg]", _number(summary["crab_angle_deg"]),
+         _number(summary["final_heading_deg"])],
+        ["current V_x [m/s]", _number(true_current[0]), _number(estimate[0])],
+        ["current V_y [m/s]", _number(true_current[1]), _number(estimate[1])],
+        ["along-track error [m]", "0", _number(summary["final_along_track_error_m"])],
+        ["cross-track error [m]", "0", _number(summary["final_cross_track_error_m"])],
+    ]
+    for line in _table(rows, [False, True, True]):
+        print("  " + line)
+    print("  (predicted current = the true current, which the estimate should reach)")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    scenario = _load(args.scenario)
+    report = scenario.check()
+    failed = _failed_conditions(report)
+    for condition in failed:
+        _warn(
+            f"condition {condition['name']} [{condition['equation']}] does not hold: "
+            f"{condition['description']}; value {_number(condition['value'])}, "
+            f"bound {_number(condition['bound'])}"
+        )
+    if failed and args.strict:
+        _error(f"refusing to run: {len(failed)} condition(s) fail (--strict)")
+        return EXIT_FAILED
+    out_dir = Path(args.out) if args.out is not None else (
+        Path("handpos-out") / _safe_dir_name(scenario.name)
+    )
+    progress = None if args.quiet else _Progress(f"handpos: running {scenario.name}", sys.stderr)
+    try:
+        result = scenario.run(progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
+    try:
+        written = result.write(out_dir)
+    except OSError as err:
+        _error(f"cannot write the results to {out_dir}: {err}")
+        return EXIT_FAILED
+    if not args.quiet:
+        _print_run_table(scenario, result)
+        print(f"wrote {', '.join(p.name for p in written)} to {out_dir}")
+    if result.diverged:
+        summary = result.summary
+        where = summary.get("divergence") or {}
+        _error(
+            f"the run diverged at step {where.get('step', '?')} "
+            f"(t = {_number(where.get('t'), 'g')} s): {result.error}; "
+            f"partial data written to {out_dir}"
+        )
+        return EXIT_DIVERGED
+    if result.interrupted:
+        _error(f"{result.error}; partial data written to {out_dir}")
+        return EXIT_INTERRUPTED
+    return EXIT_OK
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    scenario = _load(args.scenario)
+    report = scenario.check()
+    print(f"{scenario.name} ({scenario.controller.mode}): conditions of {_theorem(scenario)}")
+    rows = [["condition", "paper", "value", "bound", "holds", "requirement"]]
+    for c in report["conditions"]:
+        rows.append([
+            str(c["name"]), str(c["equation"]), _number(c["value"]), _number(c["bound"]),
+            "yes" if c["holds"] else "NO", str(c["description"]),
+        ])
+    for line in _table(rows, [False, False, True, True, False, False]):
+        print("  " + line)
+    steady = report["steady_state"]
+    print(
+        f"predicted steady state: heading {_number(math.degrees(steady['heading_rad']))} deg "
+        f"(crab angle {_number(math.degrees(steady['crab_angle_rad']))} deg to the line), "
+        f"relative speed {_number(steady['relative_speed_m_s'])} m/s, "
+        f"thrust {_number(steady['thrust_N'])} N, "
+        f"rudder {_number(math.degrees(steady['rudder_rad']))} deg"
+    )
+    failed = _failed_conditions(report)
+    if failed:
+        print(f"{len(failed)} of {len(rows) - 1} conditions do not hold")
+        return EXIT_FAILED
+    print(f"all {len(rows) - 1} conditions hold")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="handpos",
+        description="Hand-position trajectory tracking of under-actuated marine vehicles "
+        "(Paliotta, Lefeber, Pettersen, CDC 2016).",
+        epilog="Exit codes: 0 ok, 1 a condition fails or output cannot be written, "
+        "2 bad scenario, 3 diverged, 130 interrupted.",
+    )
+    parser.add_argument("--version", action="version", version=f"handpos {handpos.__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="simulate a scenario and write results and figures")
+    run.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                     help="scenario file (default: the paper's case study)")
+    run.add_argument("--out", metavar="DIR",
+                     help="output folder (default: ./handpos-out/<name>)")
+    run.add_argument("--strict", action="store_true",
+                     help="refuse to run when a condition of Theorem 1 fails")
+    run.add_argument("--quiet", action="store_true",
+                     help="print only warnings and errors")
+    run.set_defaults(handler=_cmd_run)
+
+    check = commands.add_parser("check", help="print the conditions of Theorem 1")
+    check.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
+                       help="scenario file (default: the paper's case study)")
+    check.set_defaults(handler=_cmd_check)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        code: int = args.handler(args)
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return EXIT_INTERRUPTED
+    except ScenarioError as err:
+        _error(str(err))
+        return EXIT_BAD_SCENARIO
+    except handpos.HandposError as err:
+        _error(str(err))
+        return EXIT_FAILED
+    return code

@@ -1,0 +1,254 @@
+"""Figures of a run, drawn with matplotlib's Agg canvas (no display, no pyplot state).
+
+* ``path.png``   - paths of the hand position h and of the pivot point, the reference line and
+  the hull outline at intervals, equal aspect; NED with east (y) horizontal and north (x) up;
+* ``states.png`` - heading with the predicted crab angle, yaw rate, surge and sway velocities
+  relative to the water (the paper's Fig. 3);
+* ``errors.png`` - along/cross-track errors and the current estimate against the true current
+  (Fig. 4);
+* ``inputs.png`` - model inputs tau_u, tau_r of eq. (3d, 3f) and the physical inputs thrust and
+  rudder (Fig. 5).
+
+Each ``*_figure`` function takes a :class:`~handpos.result.Result` and returns a Figure;
+:func:`write_figures` saves all four atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from handpos._atomic import atomic_write_bytes
+from handpos.result import Result
+
+__all__ = [
+    "FIGURES",
+    "errors_figure",
+    "figure_png",
+    "hull_outline",
+    "inputs_figure",
+    "path_figure",
+    "states_figure",
+    "write_figures",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+DPI = 150
+OUTLINES = 12  # hull outlines drawn along the path
+HULL_FRACTION = 0.04  # hull length drawn, as a fraction of the larger side of the plot
+TRANSIENT_S = 10.0  # inputs.png shows at most this much of the start separately
+
+# Torpedo-like hull in body axes (x forward, y starboard), length 1, centred on the origin.
+_HULL_X = np.array([0.50, 0.44, 0.30, -0.38, -0.50, -0.50, -0.38, 0.30, 0.44])
+_HULL_Y = np.array([0.00, 0.06, 0.09, 0.09, 0.05, -0.05, -0.09, -0.09, -0.06])
+
+
+def _new_figure(width_in: float, height_in: float) -> Figure:
+    figure = Figure(figsize=(width_in, height_in), layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+def _finish(ax: Axes, xlabel: str | None, ylabel: str, legend: bool = True) -> None:
+    if xlabel is not None:
+        ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.4)
+    if legend:
+        ax.legend(loc="upper right", fontsize="small")
+
+
+def _float_or_nan(value: object) -> float:
+    return float(value) if isinstance(value, (int, float)) else math.nan
+
+
+def hull_outline(
+    north_m: float, east_m: float, heading_rad: float, length_m: float
+) -> tuple[FloatArray, FloatArray]:
+    """Closed hull polygon ``(east, north)`` for a vessel at a NED position and heading.
+
+    Body to NED is the rotation R(psi) of eq. (1a): north = x cos(psi) - y sin(psi),
+    east = x sin(psi) + y cos(psi)."""
+    bx = np.append(_HULL_X, _HULL_X[0]) * length_m
+    by = np.append(_HULL_Y, _HULL_Y[0]) * length_m
+    cos_psi, sin_psi = math.cos(heading_rad), math.sin(heading_rad)
+    north = north_m + bx * cos_psi - by * sin_psi
+    east = east_m + bx * sin_psi + by * cos_psi
+    return east, north
+
+
+def _draw_path(ax: Axes, result: Result, stop: int, title: str) -> None:
+    """Paths up to sample ``stop`` (exclusive) on east/north axes with hull outlines."""
+    x, y, psi = result["x"][:stop], result["y"][:stop], result["psi"][:stop]
+    hx, hy = result["hx"][:stop], result["hy"][:stop]
+    ax.plot(result["ref_y"][:stop], result["ref_x"][:stop], color="0.45", linestyle="--",
+            linewidth=1.2, label="reference line")
+    ax.plot(y, x, color="tab:orange", linewidth=1.0, label="pivot point $(x, y)$")
+    ax.plot(hy, hx, color="tab:blue", linewidth=1.6, label="hand position $\\mathbf{h}$")
+    if stop > 0:
+        ax.plot(hy[:1], hx[:1], "o", color="tab:blue", label="start of $\\mathbf{h}$")
+        finite = np.isfinite(x) & np.isfinite(y)
+        extent = 1.0
+        if finite.any():
+            extent = max(float(np.ptp(x[finite])), float(np.ptp(y[finite])), 1.0)
+        length_m = HULL_FRACTION * extent
+        indices = np.unique(np.linspace(0, stop - 1, OUTLINES).round().astype(int))
+        labelled = False
+        for i in indices:
+            if not (math.isfinite(x[i]) and math.isfinite(y[i]) and math.isfinite(psi[i])):
+                continue
+            east, north = hull_outline(float(x[i]), float(y[i]), float(psi[i]), length_m)
+            ax.fill(east, north, facecolor="tab:gray", edgecolor="black", linewidth=0.6,
+                    alpha=0.6, label=None if labelled else "vessel outline (enlarged)")
+            labelled = True
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title)
+    _finish(ax, "east y [m]", "north x [m]")
+
+
+def path_figure(result: Result) -> Figure:
+    """Paths in the horizontal plane, NED drawn with east (y) to the right and north (x) up,
+    equal aspect: the whole run, and its first quarter (the approach) enlarged."""
+    n = len(result)
+    t = result["t"]
+    approach = max(n // 4, min(n, 2))
+    figure = _new_figure(12.0, 6.5)
+    full_ax, approach_ax = figure.subplots(1, 2)
+    _draw_path(full_ax, result, n, "whole run")
+    end_s = f"{float(t[approach - 1]):.4g} s" if n else "start"
+    _draw_path(approach_ax, result, approach, f"approach: t = 0 to {end_s}")
+    figure.suptitle(f"{result.summary.get('name', '')}: path in the horizontal plane "
+                    "(NED: north up, east right)")
+    return figure
+
+
+def states_figure(result: Result) -> Figure:
+    """Heading, yaw rate and relative velocities versus time (the paper's Fig. 3)."""
+    t = result["t"]
+    summary = result.summary
+    crab_deg = _float_or_nan(summary.get("crab_angle_deg"))
+    steady = summary.get("steady_state") or {}
+    u_ss = _float_or_nan(steady.get("relative_speed_m_s"))
+    figure = _new_figure(8.0, 9.0)
+    axes = figure.subplots(4, 1, sharex=True)
+    axes[0].plot(t, np.degrees(result["psi"]), label="heading $\\psi$")
+    axes[0].axhline(crab_deg, color="black", linestyle="--", linewidth=1.0,
+                    label=f"predicted crab angle {crab_deg:.3f} deg")
+    _finish(axes[0], None, "$\\psi$ [deg]")
+    axes[1].plot(t, np.degrees(result["r"]), label="yaw rate $r$")
+    axes[1].axhline(0.0, color="black", linestyle="--", linewidth=1.0, label="steady state 0")
+    _finish(axes[1], None, "$r$ [deg/s]")
+    axes[2].plot(t, result["u_r"], label="relative surge $u_r$")
+    axes[2].axhline(u_ss, color="black", linestyle="--", linewidth=1.0,
+                    label=f"predicted $U_d$ = {u_ss:.4f} m/s")
+    _finish(axes[2], None, "$u_r$ [m/s]")
+    axes[3].plot(t, result["v_r"], label="relative sway $v_r$")
+    axes[3].axhline(0.0, color="black", linestyle="--", linewidth=1.0, label="steady state 0")
+    _finish(axes[3], "time t [s]", "$v_r$ [m/s]")
+    figure.suptitle(f"{summary.get('name', '')}: heading and velocities relative to the water")
+    return figure
+
+
+def errors_figure(result: Result) -> Figure:
+    """Tracking errors of h in the line frame and the current estimate (the paper's Fig. 4)."""
+    t = result["t"]
+    summary = result.summary
+    true_current = summary.get("true_current") or [None, None]
+    figure = _new_figure(8.0, 6.5)
+    axes = figure.subplots(2, 1, sharex=True)
+    axes[0].plot(t, result["along_track_error"], label="along-track error")
+    axes[0].plot(t, result["cross_track_error"], label="cross-track error")
+    axes[0].axhline(0.0, color="black", linewidth=0.8)
+    _finish(axes[0], None, "error of $\\mathbf{h}$ [m]")
+    axes[0].set_title("hand position minus reference, line frame")
+    for column, value, color, axis in (
+        ("current_x_est", true_current[0], "tab:blue", "x"),
+        ("current_y_est", true_current[1], "tab:orange", "y"),
+    ):
+        axes[1].plot(t, result[column], color=color, label=f"estimate $\\hat V_{axis}$")
+        axes[1].axhline(_float_or_nan(value), color=color, linestyle="--", linewidth=1.0,
+                        label=f"true $V_{axis}$")
+    _finish(axes[1], "time t [s]", "current (NED) [m/s]")
+    axes[1].set_title("current estimate $k_I \\int e\\,dt / k_v$ versus the true current")
+    figure.suptitle(f"{summary.get('name', '')}: tracking errors and current estimate")
+    return figure
+
+
+def _transient_end(t: FloatArray) -> int:
+    """Index splitting the run into the first min(10 s, 5 % of the run) and the rest."""
+    if len(t) < 4 or not math.isfinite(float(t[-1] - t[0])):
+        return len(t)
+    window_s = min(TRANSIENT_S, 0.05 * float(t[-1] - t[0]))
+    return max(2, min(int(np.searchsorted(t, t[0] + window_s, side="right")), len(t) - 1))
+
+
+def inputs_figure(result: Result) -> Figure:
+    """Model inputs tau (eq. 3d, 3f) and physical inputs f = [thrust, rudder] (Fig. 5).
+
+    Left column: the initial transient (its peaks dwarf the rest); right column: the rest of
+    the run with the predicted steady state."""
+    t = result["t"]
+    summary = result.summary
+    steady = summary.get("steady_state") or {}
+    split = _transient_end(t)
+    figure = _new_figure(11.0, 10.0)
+    axes = figure.subplots(4, 2, sharex="col")
+    panels = (
+        ("tau_u", steady.get("tau_u"), 1.0, "$\\tau_u$", "$\\tau_u$ [m/s$^2$]"),
+        ("tau_r", steady.get("tau_r"), 1.0, "$\\tau_r$", "$\\tau_r$ [rad/s$^2$]"),
+        ("thrust", steady.get("thrust_N"), 1.0, "thrust $T_u$", "$T_u$ [N]"),
+        ("rudder", steady.get("rudder_rad"), math.degrees(1.0), "rudder $T_r$", "$T_r$ [deg]"),
+    )
+    for row, (column, predicted, scale, label, ylabel) in enumerate(panels):
+        values = result[column] * scale
+        level = _float_or_nan(predicted) * scale
+        for col, part in enumerate((slice(0, split), slice(max(split - 1, 0), len(t)))):
+            ax = axes[row, col]
+            ax.plot(t[part], values[part], label=label)
+            ax.axhline(level, color="black", linestyle="--", linewidth=1.0,
+                       label="predicted steady state")
+            _finish(ax, "time t [s]" if row == len(panels) - 1 else None, ylabel)
+    if len(t):
+        axes[0, 0].set_title(f"initial transient, t = 0 to {float(t[split - 1]):.3g} s")
+        axes[0, 1].set_title(f"rest of the run, from t = {float(t[max(split - 1, 0)]):.3g} s")
+    figure.suptitle(f"{summary.get('name', '')}: control inputs $\\tau = [\\tau_u, \\tau_r]$ "
+                    "(eq. 3) and $\\mathbf{f} = [T_u, T_r]$")
+    return figure
+
+
+FIGURES: dict[str, Callable[[Result], Figure]] = {
+    "path.png": path_figure,
+    "states.png": states_figure,
+    "errors.png": errors_figure,
+    "inputs.png": inputs_figure,
+}
+
+
+def figure_png(figure: Figure, dpi: int = DPI) -> bytes:
+    """Render a figure to PNG bytes."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()
+
+
+def write_figures(
+    result: Result, out_dir: str | os.PathLike[str], dpi: int = DPI
+) -> list[Path]:
+    """Draw every figure of :data:`FIGURES` and write it atomically into ``out_dir``."""
+    folder = Path(out_dir)
+    written = []
+    for filename, draw in FIGURES.items():
+        target = folder / filename
+        atomic_write_bytes(target, figure_png(draw(result), dpi=dpi))
+        written.append(target)
+    return written

@@ -1,0 +1,272 @@
+"""The outcome of a simulated scenario: recorded time series plus a summary.
+
+``Result`` is pure Python (no native calls), so it can be built from synthetic data in tests.
+Files written by :meth:`Result.write`:
+
+* ``trajectory.csv`` - one row per recorded sample, the columns of :data:`CSV_COLUMNS`, every
+  float in full precision (``repr``, which round-trips exactly);
+* ``summary.json`` - :attr:`Result.summary`, with ``null`` wherever a value is not finite;
+* ``path.png``, ``states.png``, ``errors.png``, ``inputs.png`` - see :mod:`handpos.plots`.
+
+Every file is written atomically (temporary file in the same folder, then ``os.replace``).
+"""
+
+from __future__ import annotations
+
+from copy import deepcopy
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from handpos._atomic import atomic_open, atomic_write_text
+
+__all__ = ["CSV_COLUMNS", "Result", "to_json_safe"]
+
+FloatArray = npt.NDArray[np.float64]
+
+CSV_COLUMNS: tuple[str, ...] = (
+    "t",
+    "x",
+    "y",
+    "psi",
+    "u_r",
+    "v_r",
+    "r",
+    "hx",
+    "hy",
+    "ref_x",
+    "ref_y",
+    "tau_u",
+    "tau_r",
+    "thrust",
+    "rudder",
+    "current_x_est",
+    "current_y_est",
+    "cross_track_error",
+    "along_track_error",
+)
+"""Columns of ``trajectory.csv``: the first 19 of the native ``RUN_KEYS``, in that order.
+Units: t [s]; x, y, hx, hy, ref_x, ref_y [m, NED]; psi [rad]; u_r, v_r [m/s]; r [rad/s];
+tau_u [m/s^2]; tau_r [rad/s^2] (the inputs of eq. 3d/3f); thrust [N]; rudder [rad];
+current_*_est [m/s, NED]; cross/along_track_error [m, line frame]."""
+
+
+def to_json_safe(value: Any) -> Any:
+    """Recursively convert ``value`` to plain JSON types; non-finite floats become ``None``."""
+    if isinstance(value, Mapping):
+        return {str(k): to_json_safe(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return to_json_safe(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [to_json_safe(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        number = float(value)
+        return number if math.isfinite(number) else None
+    if value is None or isinstance(value, str):
+        return value
+    raise TypeError(f"cannot put {type(value).__name__} into summary.json")
+
+
+def _finite_or_none(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _wrap_deg(angle_rad: float) -> float:
+    """Angle in degrees wrapped to [-180, 180]."""
+    return math.degrees(math.remainder(angle_rad, math.tau))
+
+
+class Result:
+    """Recorded run of a scenario.
+
+    ``result["psi"]`` is a read-only float64 array for any recorded key (at least the
+    :data:`CSV_COLUMNS`; a native run also records the rest of ``RUN_KEYS``).
+    ``summary`` is the content of ``summary.json``.
+    """
+
+    def __init__(
+        self, data: Mapping[str, npt.ArrayLike], summary: Mapping[str, Any], *, copy: bool = True
+    ) -> None:
+        """``copy=False`` takes float64 arrays over as they are (and makes them read-only):
+        for data nobody else holds, such as a freshly concatenated run."""
+        arrays: dict[str, FloatArray] = {}
+        length: int | None = None
+        for key, values in data.items():
+            if copy:
+                array = np.array(values, dtype=np.float64)
+            else:
+                array = np.asarray(values, dtype=np.float64)
+            if array.ndim != 1:
+                raise ValueError(f"column {key!r}: expected a 1-D array, got shape {array.shape}")
+            if length is None:
+                length = array.shape[0]
+            elif array.shape[0] != length:
+                raise ValueError(
+                    f"column {key!r}: expected {length} samples like the others, "
+                    f"got {array.shape[0]}"
+                )
+            array.setflags(write=False)
+            arrays[key] = array
+        missing = [c for c in CSV_COLUMNS if c not in arrays]
+        if missing:
+            raise ValueError(f"missing columns: {', '.join(missing)}")
+        self._data = arrays
+        self._summary: dict[str, Any] = to_json_safe(summary)
+
+    @classmethod
+    def from_run(
+        cls,
+        data: Mapping[str, npt.ArrayLike],
+        *,
+        name: str,
+        report: Mapping[str, Any],
+        true_current_m_s: Sequence[float],
+        pivot_offset_m: float,
+        mode: str,
+        dt_s: float,
+        duration_s: float,
+        sampling: str,
+        error: str | None = None,
+        diverged: bool = False,
+        interrupted: bool = False,
+        divergence_step: int | None = None,
+        divergence_t_s: float | None = None,
+        copy: bool = True,
+    ) -> Result:
+        """Build a Result and its summary from recorded data and the condition report.
+
+        ``report`` is the native ``ConditionReport`` (``ok``, ``conditions``, ``steady_state``).
+        The predicted crab angle is the NED heading of the steady state of Theorem 1
+        (``phi = atan2(-V_y, u_d - V_x)`` in the line frame, plus the line's course).
+        """
+        result = cls(data, {}, copy=copy)
+        steady_state = dict(report["steady_state"])
+        summary: dict[str, Any] = {
+            "name": name,
+            "mode": mode,
+            "diverged": diverged,
+            "interrupted": interrupted,
+            "error": error,
+            "crab_angle_deg": math.degrees(float(steady_state["heading_rad"])),
+            "final_heading_deg": None,
+            "current_estimate": [None, None],
+            "true_current": [float(v) for v in true_current_m_s],
+            "final_cross_track_error_m": None,
+            "final_along_track_error_m": None,
+            "final_time_s": None,
+            "pivot_offset_m": float(pivot_offset_m),
+            # `ok`, then each condition by name: {"eq13_speed": {"value": ..., "holds": ...}}.
+            "conditions": {
+                "ok": bool(report["ok"]),
+                **{c["name"]: {k: v for k, v in c.items() if k != "name"} for c in report["conditions"]},
+            },
+            "steady_state": steady_state,
+            "steps": max(len(result) - 1, 0),
+            "dt": float(dt_s),
+            "duration": float(duration_s),
+            "sampling": sampling,
+        }
+        if divergence_step is not None:
+            summary["divergence"] = {"step": divergence_step, "t": divergence_t_s}
+        if len(result) > 0:
+            last = {key: float(result[key][-1]) for key in CSV_COLUMNS}
+            summary["final_heading_deg"] = _finite_or_none(_wrap_deg(last["psi"]))
+            summary["current_estimate"] = [
+                _finite_or_none(last["current_x_est"]),
+                _finite_or_none(last["current_y_est"]),
+            ]
+            summary["final_cross_track_error_m"] = _finite_or_none(last["cross_track_error"])
+            summary["final_along_track_error_m"] = _finite_or_none(last["along_track_error"])
+            summary["final_time_s"] = _finite_or_none(last["t"])
+        result._summary = to_json_safe(summary)
+        return result
+
+    # ----------------------------------------------------------------------------- access
+    def __getitem__(self, key: str) -> FloatArray:
+        try:
+            return self._data[key]
+        except KeyError:
+            raise KeyError(f"{key!r} is not recorded; columns: {', '.join(self._data)}") from None
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._data
+
+    def __len__(self) -> int:
+        """Number of recorded samples."""
+        return len(self._data["t"])
+
+    def __repr__(self) -> str:
+        name = self._summary.get("name", "?")
+        return f"Result(name={name!r}, samples={len(self)}, error={self.error!r})"
+
+    def keys(self) -> Iterable[str]:
+        """Every recorded key (the CSV columns first for a native run)."""
+        return self._data.keys()
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """The columns of ``trajectory.csv``."""
+        return CSV_COLUMNS
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """A copy of the content of ``summary.json`` (JSON types only; ``None`` for non-finite)."""
+        return deepcopy(self._summary)
+
+    @property
+    def error(self) -> str | None:
+        """Why the run stopped early (divergence or Ctrl-C), else ``None``."""
+        error = self._summary.get("error")
+        return error if isinstance(error, str) else None
+
+    @property
+    def diverged(self) -> bool:
+        return bool(self._summary.get("diverged", False))
+
+    @property
+    def interrupted(self) -> bool:
+        return bool(self._summary.get("interrupted", False))
+
+    # ----------------------------------------------------------------------------- output
+    def write_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``trajectory.csv`` (header = :data:`CSV_COLUMNS`, floats via ``repr``)."""
+        target = Path(path)
+        table = np.column_stack([self._data[c] for c in CSV_COLUMNS]) if len(self) else None
+        with atomic_open(target) as handle:
+            handle.write(",".join(CSV_COLUMNS) + "\n")
+            if table is not None:
+                for row in table.tolist():
+                    handle.write(",".join(map(repr, row)) + "\n")
+        return target
+
+    def write_summary(self, path: str | os.PathLike[str]) -> Path:
+        """Write ``summary.json``; refuses NaN/inf (they were turned into null already)."""
+        target = Path(path)
+        text = json.dumps(self._summary, indent=2, allow_nan=False) + "\n"
+        atomic_write_text(target, text)
+        return target
+
+    def write(self, out_dir: str | os.PathLike[str], *, figures: bool = True) -> list[Path]:
+        """Write ``trajectory.csv``, ``summary.json`` and (unless ``figures=False``) the
+        figures into ``out_dir`` (created if needed). Returns the paths written."""
+        folder = Path(out_dir)
+        folder.mkdir(parents=True, exist_ok=True)
+        written = [
+            self.write_csv(folder / "trajectory.csv"),
+            self.write_summary(folder / "summary.json"),
+        ]
+        if figures:
+            from handpos import plots  # matplotlib is only imported when figures are wanted
+
+            written.extend(plots.write_figures(self, folder))
+        return written

@@ -1,0 +1,428 @@
+"""The native API seen from Python: exports, vessel model, step() versus run(), errors,
+divergence, the paper's case study against an independent reference run.
+
+Needs handpos._handpos (skipped by conftest.py until it is built).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import handpos
+from handpos import Result, Scenario, ScenarioError
+from handpos.result import CSV_COLUMNS
+
+LAUV_CENTRE = {
+    "mass": [[19.0, 0.0, 0.0], [0.0, 34.0, 0.0], [0.0, 0.0, 2.1]],
+    "damping": [[2.4, 0.0, 0.0], [0.0, 23.0, -11.5], [0.0, 3.1, 9.7]],
+    "actuation": [[1.0, 0.0], [0.0, 19.2], [0.0, -7.68]],
+}
+
+# Samples of an independent reference run of the paper's case study: the continuous-time closed
+# loop (controller inside the ODE) integrated with scipy DOP853 at rtol = atol = 1e-12.
+# x, y: pivot point; eI: integral of the line-frame error of h; SI units, radians.
+REFERENCE_COLUMNS = ("t", "x", "y", "psi", "u_r", "v_r", "r", "hx", "hy", "eI_x", "eI_y",
+                     "tau_u", "tau_r")
+REFERENCE_ROWS = [
+    (0, -10.7071067812, 49.2928932188, 0.785398163397, 0, 0, 0, -10, 50, 0, 0,
+     -7.07106781187, -28.2842712475),
+    (10, 3.11675545819, 31.2065254697, -0.924370679973, 2.26690976301, -0.00392979951289,
+     0.0120464919349, 3.7190925194, 30.4082836112, -81.0055703358, 397.321858961,
+     0.2306973317, -0.0464407947007),
+    (50, 49.2683154813, -1.80452313257, -0.385795246285, 1.19329116117, -0.00360849768328,
+     0.0113485656378, 50.194814959, -2.1808191835, -168.470991633, 784.761002673,
+     0.142181848034, -0.00144020499638),
+    (100, 99.9328026098, -5.10889320573, -0.109807939514, 1.04919938226, -0.000428069559955,
+     0.00132570252495, 100.926779773, -5.21848060485, -127.553738191, 535.534425988,
+     0.132085424552, 0.000352455381602),
+    (300, 299.022587628, 0.0894066309242, -0.14949456668, 1.06148916723, 1.51178310054e-05,
+     -4.78526119563e-05, 300.011434111, -0.0595317246345, -71.7394810031, 230.158012185,
+     0.134100256357, -1.59708830656e-05),
+    (600, 599.011404286, 0.150682663093, -0.15121862759, 1.06212086273, -6.73280182739e-09,
+     2.13683894452e-08, 599.99999252, 3.9698163299e-05, -71.4283087673, 228.570048807,
+     0.134162627526, 7.36812908256e-09),
+]
+CRAB_DEG = math.degrees(math.atan2(-0.16, 1.05))  # -8.664 deg
+
+
+def with_changes(s: Scenario, **tables: dict[str, Any]) -> Scenario:
+    """The scenario with some fields of some tables replaced (dataclasses.replace per table)."""
+    changes = {name: dataclasses.replace(getattr(s, name), **fields)
+               for name, fields in tables.items()}
+    return dataclasses.replace(s, **changes)
+
+
+def short_paper(duration_s: float = 5.0, **simulation: Any) -> Scenario:
+    return with_changes(Scenario.paper(), simulation={"duration_s": duration_s, **simulation})
+
+
+def divergent_scenario() -> Scenario:
+    """kv * dt = 5: the sampled velocity loop multiplies its error by 1 - kv dt = -4 a step."""
+    s = with_changes(Scenario.paper(), controller={"kv": (100.0, 100.0)},
+                     simulation={"dt_s": 0.05, "duration_s": 100.0})
+    return Scenario.from_dict(s.to_dict(), source="divergent.toml")
+
+
+@pytest.fixture(scope="module")
+def paper_runs() -> dict[str, Result]:
+    """The paper's case study, run once per session for each sampling."""
+    base = Scenario.paper()
+    return {
+        sampling: with_changes(base, simulation={"sampling": sampling}).run()
+        for sampling in ("hold", "continuous")
+    }
+
+
+# ------------------------------------------------------------------------------ package
+def test_exports_and_exception_hierarchy() -> None:
+    for name in handpos.__all__:
+        assert hasattr(handpos, name), name
+    assert isinstance(handpos.__version__, str) and handpos.__version__
+    assert issubclass(ScenarioError, handpos.ConfigError)
+    for error in (handpos.ModelError, handpos.ConfigError, handpos.DivergenceError):
+        assert issubclass(error, handpos.HandposError)
+    assert issubclass(handpos.HandposError, ValueError)
+
+
+def test_run_keys_start_with_the_csv_columns() -> None:
+    assert tuple(handpos.RUN_KEYS[:19]) == CSV_COLUMNS
+    assert len(set(handpos.RUN_KEYS)) == len(handpos.RUN_KEYS)
+
+
+# ------------------------------------------------------------------------------ vessel
+def test_lauv_preset_at_its_pivot_point() -> None:
+    """vessels/lauv.toml [reference_values], derived at the pivot point."""
+    vessel = handpos.Vessel.lauv()
+    c = vessel.coefficients
+    assert vessel.pivot_offset_m == pytest.approx(0.1544, abs=1e-4)
+    assert c["m23"] == pytest.approx(-5.250, abs=1e-3)
+    assert (c["X1"], c["X2"], c["Y1"], c["Y2"]) == pytest.approx(
+        (0.3885, -0.2353, 1.1029, 0.9044), abs=1e-4)
+    assert c["det"] == pytest.approx(c["m22"] * c["m33"] - c["m23"] ** 2, rel=1e-12)
+
+
+def test_centre_matrices_reproduce_the_preset() -> None:
+    preset = handpos.Vessel.lauv()
+    centre = handpos.Vessel(LAUV_CENTRE["mass"], LAUV_CENTRE["damping"], LAUV_CENTRE["actuation"])
+    pivot = handpos.Vessel(preset.mass, preset.damping, preset.actuation, frame="pivot")
+    assert centre.pivot_offset_m == pytest.approx(preset.pivot_offset_m, abs=1e-12)
+    assert pivot.pivot_offset_m == pytest.approx(0.0, abs=1e-12)
+    for vessel in (centre, pivot):
+        coefficients: dict[str, Any] = {**vessel.coefficients}
+        for key, value in preset.coefficients.items():
+            assert coefficients[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+    # Assumption 5: M^-1 B f has no sway component at the pivot point
+    g = np.linalg.solve(preset.mass, preset.actuation)
+    assert np.abs(g[1]).max() < 1e-12
+
+
+def test_tau_and_f_are_inverse() -> None:
+    vessel = handpos.Vessel.lauv()
+    f = np.array([3.0, -0.2])
+    tau = vessel.tau_from_f(f)
+    np.testing.assert_allclose(vessel.f_from_tau(tau), f, rtol=1e-12)
+    c = vessel.coefficients
+    np.testing.assert_allclose(tau, [c["tau_u_per_thrust"] * 3.0, c["tau_r_per_rudder"] * -0.2],
+                               rtol=1e-12)
+
+
+# ------------------------------------------------------------------------------ paper case
+def test_initial_sample_is_the_paper_initial_condition(paper_runs: dict[str, Result]) -> None:
+    result = paper_runs["hold"]
+    assert result["t"][0] == 0.0
+    assert (result["hx"][0], result["hy"][0]) == pytest.approx((-10.0, 50.0), abs=1e-12)
+    assert result["psi"][0] == pytest.approx(math.pi / 4, abs=1e-15)
+    assert (result["ref_x"][0], result["ref_y"][0]) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("sampling", "tol_m", "tol_rad", "tol_other"),
+    [("continuous", 1e-5, 1e-6, 1e-6), ("hold", 0.05, 1e-3, 1e-3)],
+)
+def test_paper_case_against_the_reference_run(
+    paper_runs: dict[str, Result], sampling: str, tol_m: float, tol_rad: float, tol_other: float
+) -> None:
+    """Continuous sampling is the closed loop of Theorem 1 and must match tightly; the
+    zero-order hold at 100 Hz drifts from it by about a centimetre."""
+    result = paper_runs[sampling]
+    reference = {c: np.array([row[i] for row in REFERENCE_ROWS], dtype=float)
+                 for i, c in enumerate(REFERENCE_COLUMNS)}
+    index = np.round(reference["t"] / 0.01).astype(int)
+    np.testing.assert_allclose(result["t"][index], reference["t"], atol=1e-9)
+    for column, tol in (("x", tol_m), ("y", tol_m), ("hx", tol_m), ("hy", tol_m),
+                        ("psi", tol_rad), ("r", tol_rad), ("u_r", tol_other),
+                        ("v_r", tol_other), ("tau_u", tol_other), ("tau_r", tol_other)):
+        np.testing.assert_allclose(result[column][index], reference[column], rtol=0, atol=tol,
+                                   err_msg=column)
+    # current estimate V = kI * int(e) / kv (errata item 5), line along north
+    np.testing.assert_allclose(result["current_x_est"][index], 0.007 * reference["eI_x"] / 10,
+                               atol=tol_other)
+    np.testing.assert_allclose(result["current_y_est"][index], 0.007 * reference["eI_y"] / 10,
+                               atol=tol_other)
+
+
+def test_paper_case_summary(paper_runs: dict[str, Result]) -> None:
+    result = paper_runs["hold"]
+    s = result.summary
+    assert len(result) == 60_001 and s["steps"] == 60_000
+    np.testing.assert_allclose(np.diff(result["t"]), 0.01, rtol=1e-9)
+    assert s["crab_angle_deg"] == pytest.approx(-8.664, abs=0.01)
+    assert s["crab_angle_deg"] == pytest.approx(CRAB_DEG, abs=1e-9)
+    assert s["final_heading_deg"] == pytest.approx(s["crab_angle_deg"], abs=0.01)
+    assert s["current_estimate"] == pytest.approx([-0.05, 0.16], abs=1e-3)
+    assert abs(s["final_cross_track_error_m"]) < 1e-3
+    assert abs(s["final_along_track_error_m"]) < 1e-3
+    assert s["pivot_offset_m"] == pytest.approx(0.1544, abs=1e-4)
+    assert not s["diverged"] and s["error"] is None
+    # Theorem 1's steady state (errata): v_r -> 0, r -> 0, u_r -> U_d, tau_r -> 0
+    assert abs(result["v_r"][-1]) < 1e-6 and abs(result["r"][-1]) < 1e-6
+    assert result["u_r"][-1] == pytest.approx(math.hypot(1.05, 0.16), abs=1e-4)
+
+
+def test_columns_are_consistent(paper_runs: dict[str, Result]) -> None:
+    """h = p + l (cos psi, sin psi); the reference moves along x at 1 m/s; errors are h - ref."""
+    r = paper_runs["hold"]
+    np.testing.assert_allclose(r["hx"], r["x"] + np.cos(r["psi"]), atol=1e-9)
+    np.testing.assert_allclose(r["hy"], r["y"] + np.sin(r["psi"]), atol=1e-9)
+    np.testing.assert_allclose(r["ref_x"], r["t"], atol=1e-9)
+    np.testing.assert_allclose(r["along_track_error"], r["hx"] - r["ref_x"], atol=1e-9)
+    np.testing.assert_allclose(r["cross_track_error"], r["hy"] - r["ref_y"], atol=1e-9)
+
+
+# ------------------------------------------------------------------------------ conditions
+def test_check_conditions_of_the_paper_case() -> None:
+    """ERRATA: the paper's own case violates (13), U_d = 1.062 > Y2/Y1 = 0.82."""
+    s = Scenario.paper()
+    _, controller, _ = s.build()
+    report = handpos.check_conditions(controller, s.current.velocity_m_s)
+    assert report == controller.check(s.current.velocity_m_s)
+    assert report["ok"] is False
+    failed = [c for c in report["conditions"] if not c["holds"]]
+    eq13 = [c for c in failed if "13" in c["name"] + c["equation"]]
+    assert len(eq13) == 1
+    assert eq13[0]["value"] == pytest.approx(math.hypot(1.05, 0.16), abs=1e-9)
+    assert eq13[0]["bound"] == pytest.approx(0.9044 / 1.1029, abs=1e-3)
+    # Anything else that fails is (13) in another form (the proof's d > c is Y2 > Y1 U_d):
+    # at half speed every condition holds (test_conditions_hold_at_half_speed).
+    steady = report["steady_state"]
+    coefficients = handpos.Vessel.lauv().coefficients
+    u_d = math.hypot(1.05, 0.16)
+    assert steady["heading_rad"] == pytest.approx(math.atan2(-0.16, 1.05), abs=1e-12)
+    assert steady["crab_angle_rad"] == pytest.approx(math.atan2(-0.16, 1.05), abs=1e-12)
+    assert steady["relative_speed_m_s"] == pytest.approx(u_d, rel=1e-12)
+    assert steady["tau_u"] == pytest.approx(coefficients["d11"] * u_d / coefficients["m11"],
+                                            rel=1e-12)
+    assert steady["tau_r"] == pytest.approx(0.0, abs=1e-12)
+    assert steady["rudder_rad"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_conditions_hold_at_half_speed() -> None:
+    s = with_changes(Scenario.paper(), trajectory={"speed_m_s": 0.5})
+    report = s.check()
+    assert report["ok"] is True, report["conditions"]
+    assert all(c["holds"] for c in report["conditions"])
+
+
+def test_course_rotates_the_steady_state_heading() -> None:
+    # line along east; NED current (-0.16, -0.05) is (-0.05, 0.16) in the line frame
+    s = with_changes(Scenario.paper(), trajectory={"course_deg": 90.0},
+                     current={"velocity_m_s": (-0.16, -0.05)})
+    steady = s.check()["steady_state"]
+    assert steady["crab_angle_rad"] == pytest.approx(math.atan2(-0.16, 1.05), abs=1e-12)
+    assert steady["heading_rad"] == pytest.approx(math.pi / 2 + math.atan2(-0.16, 1.05),
+                                                  abs=1e-12)
+
+
+# ------------------------------------------------------------------------------ step / run
+@pytest.mark.parametrize("sampling", ["hold", "continuous"])
+def test_step_loop_agrees_with_run(sampling: str) -> None:
+    s = short_paper(3.0, sampling=sampling)
+    recorded = s.build()[2].run(3.0)
+    _, _, sim = s.build()
+    rows: dict[str, list[float]] = {c: [] for c in CSV_COLUMNS}
+
+    def record() -> None:
+        out = sim.output
+        values = [sim.t, *sim.state, *out["hand_position"], *out["reference"], *out["tau"],
+                  *out["f"], *out["current_estimate"], out["error"][1], out["error"][0]]
+        for column, value in zip(CSV_COLUMNS, values):
+            rows[column].append(float(value))
+
+    record()
+    for _ in range(300):
+        sim.step()
+        record()
+    assert sim.steps == 300
+    assert sim.t == pytest.approx(3.0, abs=1e-12)
+    for column in CSV_COLUMNS:
+        np.testing.assert_allclose(rows[column], recorded[column], rtol=0, atol=1e-12,
+                                   err_msg=column)
+
+
+def test_chunked_run_equals_one_run() -> None:
+    s = short_paper(7.77)
+    whole = s.build()[2].run(7.77)
+    chunked = s.run(chunks=7)
+    assert len(chunked) == len(whole["t"]) == 778
+    for key in handpos.RUN_KEYS:
+        np.testing.assert_allclose(chunked[key], whole[key], rtol=0, atol=1e-12, err_msg=key)
+
+
+def test_record_every() -> None:
+    _, _, sim = short_paper().build()
+    data = sim.run(1.0, record_every=10)
+    np.testing.assert_allclose(data["t"], np.arange(11) * 0.1, atol=1e-12)
+
+
+@settings(max_examples=20, deadline=None)
+@given(heading_deg=st.floats(-180, 180), east_m=st.floats(-100, 100),
+       l_m=st.floats(0.3, 5.0), course_deg=st.floats(-180, 180))
+def test_generated_initial_conditions_run(heading_deg: float, east_m: float, l_m: float,
+                                          course_deg: float) -> None:
+    s = with_changes(short_paper(2.0), initial={"heading_deg": heading_deg,
+                                                "hand_position_m": (0.0, east_m)},
+                     controller={"hand_distance_m": l_m}, trajectory={"course_deg": course_deg})
+    r = s.run()
+    assert (r["hx"][0], r["hy"][0]) == pytest.approx((0.0, east_m), abs=1e-9)
+    np.testing.assert_allclose(r["hx"], r["x"] + l_m * np.cos(r["psi"]), atol=1e-9)
+    assert all(np.isfinite(r[c]).all() for c in CSV_COLUMNS)
+
+
+def test_path_following_has_no_along_track_current_estimate() -> None:
+    s = with_changes(short_paper(20.0), controller={"mode": "path_following"})
+    result = s.run()
+    assert np.isnan(result["current_x_est"]).all()
+    assert result.summary["current_estimate"][0] is None
+    assert result.summary["mode"] == "path_following"
+
+
+# ------------------------------------------------------------------------------ errors
+def bad_line() -> None:
+    handpos.Line((0.0, 0.0), 0.0, -1.5)
+
+
+def paper_objects() -> tuple[Any, Any]:
+    vessel = handpos.Vessel.lauv()
+    return vessel, handpos.Line((0.0, 0.0), 0.0, 1.0)
+
+
+def make_controller(**overrides: Any) -> Any:
+    vessel, line = paper_objects()
+    options: dict[str, Any] = {"hand_distance_m": 1.0, "kp": (0.5, 0.5), "kv": (10.0, 10.0),
+                               "ki": (0.007, 0.007), "mode": "tracking"}
+    options.update(overrides)
+    return handpos.Controller(vessel, line, **options)
+
+
+def make_simulator(**overrides: Any) -> Any:
+    vessel, _ = paper_objects()
+    options: dict[str, Any] = {"current_m_s": (-0.05, 0.16),
+                               "initial_state": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "dt_s": 0.01,
+                               "sampling": "hold"}
+    options.update(overrides)
+    return handpos.Simulator(vessel, make_controller(), **options)
+
+
+ERROR_CASES: list[tuple[str, Callable[[], Any], type[Exception], str]] = [
+    ("negative speed", bad_line, handpos.ConfigError, "-1.5"),
+    ("nan speed", lambda: handpos.Line((0.0, 0.0), 0.0, math.nan), handpos.ConfigError, "nan"),
+    ("negative l", lambda: make_controller(hand_distance_m=-2.5), handpos.ConfigError, "-2.5"),
+    ("negative kp", lambda: make_controller(kp=(0.5, -0.25)), handpos.ConfigError, "-0.25"),
+    ("bad mode", lambda: make_controller(mode="bogus"), handpos.ConfigError, "bogus"),
+    ("negative dt", lambda: make_simulator(dt_s=-0.01), handpos.ConfigError, "-0.01"),
+    ("bad sampling", lambda: make_simulator(sampling="bogus"), handpos.ConfigError, "bogus"),
+    ("nan state", lambda: make_simulator(initial_state=(0, 0, math.nan, 0, 0, 0)),
+     handpos.ConfigError, "nan"),
+    ("asymmetric mass", lambda: handpos.Vessel([[19, 0, 0], [0, 34, 3.25], [0, 0, 2.1]],
+                                               LAUV_CENTRE["damping"], LAUV_CENTRE["actuation"]),
+     handpos.ModelError, "symmetric"),
+    ("indefinite mass", lambda: handpos.Vessel([[19, 0, 0], [0, -34, 0], [0, 0, 2.1]],
+                                               LAUV_CENTRE["damping"], LAUV_CENTRE["actuation"]),
+     handpos.ModelError, "positive"),
+    ("wrong shape", lambda: handpos.Vessel([[19, 0], [0, 34]], LAUV_CENTRE["damping"],
+                                           LAUV_CENTRE["actuation"]), handpos.HandposError, "3"),
+]
+
+
+@pytest.mark.parametrize(("make", "error", "needle"), [c[1:] for c in ERROR_CASES],
+                         ids=[c[0] for c in ERROR_CASES])
+def test_errors_are_handpos_errors_naming_the_value(
+    make: Callable[[], Any], error: type[Exception], needle: str
+) -> None:
+    with pytest.raises(error) as info:
+        make()
+    assert isinstance(info.value, handpos.HandposError)
+    assert needle in str(info.value).lower()
+
+
+def test_native_errors_become_scenario_errors_naming_the_table() -> None:
+    data = Scenario.paper().to_dict()
+    data["vessel"] = {**LAUV_CENTRE, "mass": [[19, 0, 0], [0, 34, 3.25], [0, 0, 2.1]]}
+    s = Scenario.from_dict(data, source="asym.toml")  # the loader does not judge the physics
+    with pytest.raises(ScenarioError, match=r"^asym\.toml: \[vessel\]: ") as info:
+        s.build()
+    assert isinstance(info.value.__cause__, handpos.ModelError)
+
+
+# ------------------------------------------------------------------------------ divergence
+def test_divergence_error_carries_partial_data() -> None:
+    _, _, sim = divergent_scenario().build()
+    with pytest.raises(handpos.DivergenceError) as info:
+        sim.run(100.0)
+    err = info.value
+    assert set(err.partial) == set(handpos.RUN_KEYS)
+    lengths = {len(v) for v in err.partial.values()}
+    assert len(lengths) == 1 and lengths.pop() >= 1
+    assert all(np.isfinite(err.partial[c]).all() for c in ("t", "x", "y", "psi"))
+    assert err.step > 0
+    assert err.t == pytest.approx(err.step * 0.05, abs=1e-9)
+    assert err.partial["t"][-1] <= err.t
+    assert str(err)
+
+
+def test_scenario_run_keeps_the_partial_data() -> None:
+    result = divergent_scenario().run()
+    assert result.diverged and result.error
+    s = result.summary
+    assert s["diverged"] is True and s["error"] == result.error
+    assert s["divergence"]["step"] > 0
+    assert 1 <= len(result) <= s["divergence"]["step"] + 1
+    assert result["t"][-1] <= s["divergence"]["t"]
+    assert np.all(np.diff(result["t"]) > 0)
+
+
+# ------------------------------------------------------------------------------ Ctrl-C
+class InterruptingSimulator:
+    """Wraps a native Simulator; Ctrl-C arrives during the n-th call of run()."""
+
+    def __init__(self, simulator: Any, interrupt_on_call: int) -> None:
+        self.simulator, self.calls, self.interrupt_on_call = simulator, 0, interrupt_on_call
+
+    def run(self, duration_s: float, record_every: int = 1) -> dict[str, np.ndarray]:
+        self.calls += 1
+        if self.calls == self.interrupt_on_call:
+            raise KeyboardInterrupt
+        data: dict[str, np.ndarray] = self.simulator.run(duration_s, record_every)
+        return data
+
+
+def test_ctrl_c_between_chunks_keeps_what_was_recorded(monkeypatch: pytest.MonkeyPatch) -> None:
+    original = Scenario.build
+
+    def build(self: Scenario) -> Any:
+        vessel, controller, simulator = original(self)
+        return vessel, controller, InterruptingSimulator(simulator, 3)
+
+    monkeypatch.setattr(Scenario, "build", build)
+    result = short_paper(10.0).run(chunks=10)
+    assert result.interrupted and not result.diverged
+    assert len(result) == 201  # two chunks of 100 steps, boundary sample once
+    assert result.error == "interrupted by the user at t = 2 s"

@@ -1,0 +1,295 @@
+"""The ``handpos`` command end to end (needs handpos._handpos; see conftest.py)."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import handpos
+from handpos import Scenario, cli
+from handpos.result import CSV_COLUMNS
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+FIGURES = ("path.png", "states.png", "errors.png", "inputs.png")
+
+
+@dataclasses.dataclass
+class Completed:
+    code: int
+    out: str
+    err: str
+
+
+def run_cli(args: Sequence[str]) -> Completed:
+    """``main(args)`` in this process, capturing stdout and stderr."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = cli.main(list(args))
+        except SystemExit as exit_:  # argparse: --version, usage errors
+            code = exit_.code if isinstance(exit_.code, int) else 1
+    return Completed(code, out.getvalue(), err.getvalue())
+
+
+def write_scenario(path: Path, name: str = "test", **tables: dict[str, Any]) -> Path:
+    """The paper's scenario with some keys of some tables changed, as a TOML file."""
+    data = Scenario.paper().to_dict()
+    data["name"] = name
+    for table, values in tables.items():
+        data[table].update(values)
+    path.write_text(Scenario.from_dict(data).to_toml_str(), encoding="utf-8")
+    return path
+
+
+def assert_no_traceback(completed: Completed) -> None:
+    assert "Traceback" not in completed.err + completed.out
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Completed, Path]:
+    """``handpos run --out DIR``: the full 600 s paper case, once per session."""
+    out = tmp_path_factory.mktemp("cli") / "paper"
+    return run_cli(["run", "--out", str(out)]), out
+
+
+# ------------------------------------------------------------------------------ run, paper
+def test_paper_run_succeeds_with_a_warning(paper_run: tuple[Completed, Path]) -> None:
+    completed, out = paper_run
+    assert completed.code == 0, completed.err
+    assert_no_traceback(completed)
+    warnings = [line for line in completed.err.splitlines()
+                if line.startswith("handpos: warning:")]
+    # ERRATA: the paper case violates (13) (and the proof's d > c, the same condition)
+    assert warnings and any("13" in line for line in warnings)
+    assert all("value" in line and "bound" in line for line in warnings)
+    assert "predicted" in completed.out and "reached" in completed.out
+    assert "-8.66" in completed.out
+    assert str(out) in completed.out
+
+
+def test_paper_run_files(paper_run: tuple[Completed, Path]) -> None:
+    _, out = paper_run
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["trajectory.csv", "summary.json", *FIGURES])
+    with (out / "trajectory.csv").open(encoding="utf-8") as handle:
+        assert handle.readline().rstrip("\n") == ",".join(CSV_COLUMNS)
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert table.shape == (60_001, 19)
+    assert np.isfinite(table).all()
+    np.testing.assert_allclose(table[:, 0], np.arange(60_001) * 0.01, atol=1e-9)
+    for name in FIGURES:
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG_SIGNATURE) and len(data) > 20_000, name
+
+
+def test_paper_run_summary(paper_run: tuple[Completed, Path]) -> None:
+    _, out = paper_run
+
+    def refuse(token: str) -> None:
+        raise AssertionError(f"summary.json contains {token}")
+
+    s = json.loads((out / "summary.json").read_text(encoding="utf-8"), parse_constant=refuse)
+    assert s["name"] == "paper-case-study"
+    assert s["crab_angle_deg"] == pytest.approx(-8.664, abs=0.01)
+    assert s["final_heading_deg"] == pytest.approx(s["crab_angle_deg"], abs=0.01)
+    assert s["current_estimate"] == pytest.approx([-0.05, 0.16], abs=1e-3)
+    assert s["true_current"] == [-0.05, 0.16]
+    assert abs(s["final_cross_track_error_m"]) < 1e-3
+    assert abs(s["final_along_track_error_m"]) < 1e-3
+    assert s["conditions"]["ok"] is False
+    conditions = {k: v for k, v in s["conditions"].items() if k != "ok"}
+    assert all({"equation", "value", "bound", "holds"} <= set(c) for c in conditions.values())
+    assert [name for name, c in conditions.items() if not c["holds"]] == ["eq13_speed"]
+    assert conditions["eq13_speed"]["value"] == pytest.approx(1.062, abs=1e-3)
+    assert conditions["eq13_speed"]["bound"] == pytest.approx(0.82, abs=1e-3)
+    assert (s["steps"], s["dt"], s["duration"], s["sampling"]) == (60_000, 0.01, 600.0, "hold")
+    assert s["diverged"] is False and s["error"] is None
+    assert s["steady_state"]["heading_rad"] == pytest.approx(math.radians(s["crab_angle_deg"]))
+
+
+def test_strict_refuses_the_paper_case(tmp_path: Path) -> None:
+    completed = run_cli(["run", "--strict", "--out", str(tmp_path / "out")])
+    assert completed.code == 1
+    assert "handpos: error:" in completed.err and "--strict" in completed.err
+    assert not (tmp_path / "out").exists()
+    assert_no_traceback(completed)
+
+
+# ------------------------------------------------------------------------------ check
+def test_check_paper_case_fails_condition_13() -> None:
+    completed = run_cli(["check"])
+    assert completed.code == 1
+    lines = completed.out.splitlines()
+    header = next(line for line in lines if "value" in line and "bound" in line)
+    assert "holds" in header
+    failing = [line for line in lines if " NO " in f"{line} "]
+    assert failing and any("13" in line for line in failing)
+
+
+def test_check_half_speed_holds(tmp_path: Path) -> None:
+    path = write_scenario(tmp_path / "slow.toml", trajectory={"speed": 0.5})
+    completed = run_cli(["check", str(path)])
+    assert completed.code == 0, completed.out
+    assert " NO " not in completed.out
+
+
+def test_check_table_is_aligned() -> None:
+    lines = [line for line in run_cli(["check"]).out.splitlines() if line.startswith("  ")]
+    header = lines[0]
+    for column in ("value", "bound"):  # right-aligned numbers end under their header
+        end = header.index(column) + len(column)
+        for line in lines[1:]:
+            assert line[end - 1] != " " and (len(line) == end or line[end] == " "), line
+
+
+# ------------------------------------------------------------------------------ bad input
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_bad_scenario_exits_2(tmp_path: Path, command: str) -> None:
+    path = tmp_path / "bad.toml"
+    text = Scenario.paper().to_toml_str().replace("kp = [0.5, 0.5]", "kp = [0.5, 0.5, 0.5]")
+    path.write_text(text, encoding="utf-8")
+    completed = run_cli([command, str(path), *(["--out", str(tmp_path)] if command == "run"
+                                               else [])])
+    assert completed.code == 2
+    assert completed.err == f"handpos: error: {path}: [controller] kp: expected 2 numbers, got 3\n"
+    assert completed.out == ""
+
+
+def test_invalid_toml_and_missing_file_exit_2(tmp_path: Path) -> None:
+    broken = tmp_path / "broken.toml"
+    broken.write_text("name = \n", encoding="utf-8")
+    for path in (broken, tmp_path / "missing.toml"):
+        completed = run_cli(["run", str(path), "--out", str(tmp_path / "o")])
+        assert completed.code == 2
+        assert completed.err.startswith(f"handpos: error: {path}: ")
+        assert_no_traceback(completed)
+
+
+def test_bad_physics_exit_2(tmp_path: Path) -> None:
+    data = Scenario.paper().to_dict()
+    data["vessel"] = {"mass": [[19, 0, 0], [0, 34, 3.25], [0, 0, 2.1]],
+                      "damping": [[2.4, 0, 0], [0, 23, -11.5], [0, 3.1, 9.7]],
+                      "actuation": [[1, 0], [0, 19.2], [0, -7.68]]}
+    path = tmp_path / "asym.toml"
+    path.write_text(Scenario.from_dict(data).to_toml_str(), encoding="utf-8")
+    completed = run_cli(["check", str(path)])
+    assert completed.code == 2
+    assert completed.err.startswith(f"handpos: error: {path}: [vessel]: ")
+    assert_no_traceback(completed)
+
+
+def test_usage_error_exits_2() -> None:
+    assert run_cli(["run", "--no-such-option"]).code == 2
+    assert run_cli([]).code == 2
+
+
+# ------------------------------------------------------------------------------ divergence
+def test_divergence_exits_3_and_writes_partial_data(tmp_path: Path) -> None:
+    path = write_scenario(tmp_path / "divergent.toml", "divergent",
+                          controller={"kv": [100.0, 100.0]},
+                          simulation={"dt": 0.05, "duration": 100.0})
+    out = tmp_path / "out"
+    completed = run_cli(["run", str(path), "--out", str(out), "--quiet"])
+    assert completed.code == 3
+    assert_no_traceback(completed)
+    error = [line for line in completed.err.splitlines() if line.startswith("handpos: error:")]
+    assert len(error) == 1 and "diverged at step" in error[0] and "t = " in error[0]
+    assert str(out) in error[0]
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["diverged"] is True and summary["error"]
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert 1 <= table.shape[0] <= summary["divergence"]["step"] + 1
+    for name in FIGURES:
+        assert (out / name).read_bytes().startswith(PNG_SIGNATURE)
+
+
+# ------------------------------------------------------------------------------ options
+def test_default_output_folder_and_quiet(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = write_scenario(tmp_path / "short.toml", "short run/1",
+                          simulation={"duration": 2.0}, trajectory={"speed": 0.5})
+    monkeypatch.chdir(tmp_path)
+    completed = run_cli(["run", str(path), "--quiet"])
+    assert completed.code == 0, completed.err
+    assert completed.out == "" and completed.err == ""  # conditions hold at 0.5 m/s
+    assert (tmp_path / "handpos-out" / "short-run-1" / "trajectory.csv").is_file()
+
+
+def test_ctrl_c_exits_130(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    def interrupted(self: Scenario, *args: Any, **kwargs: Any) -> Any:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Scenario, "run", interrupted)
+    completed = run_cli(["run", "--out", str(tmp_path / "o")])
+    assert completed.code == 130
+    assert completed.err.splitlines()[-1] == "handpos: error: interrupted"
+
+
+def test_ctrl_c_between_chunks_writes_what_was_recorded(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    original = Scenario.build
+
+    class Interrupting:
+        def __init__(self, simulator: Any) -> None:
+            self.simulator, self.calls = simulator, 0
+
+        def run(self, duration_s: float, record_every: int = 1) -> Any:
+            self.calls += 1
+            if self.calls == 3:
+                raise KeyboardInterrupt
+            return self.simulator.run(duration_s, record_every)
+
+    def build(self: Scenario) -> Any:
+        vessel, controller, simulator = original(self)
+        return vessel, controller, Interrupting(simulator)
+
+    monkeypatch.setattr(Scenario, "build", build)
+    out = tmp_path / "out"
+    completed = run_cli(["run", "--out", str(out), "--quiet"])
+    assert completed.code == 130
+    assert "interrupted by the user" in completed.err and str(out) in completed.err
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["interrupted"] is True
+    table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert table.shape == (6_001, 19)  # 2 of 20 chunks of 3000 steps
+
+
+def test_safe_dir_name() -> None:
+    assert cli._safe_dir_name("paper-case-study") == "paper-case-study"
+    assert cli._safe_dir_name("../../etc") == "etc"
+    assert cli._safe_dir_name("a b/c") == "a-b-c"
+    assert cli._safe_dir_name("///") == "scenario"
+
+
+# ------------------------------------------------------------------------------ python -m
+def module_env() -> dict[str, str]:
+    package_root = str(Path(handpos.__file__).resolve().parents[1])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [package_root, env.get("PYTHONPATH")]))
+    return env
+
+
+def test_python_m_handpos_version() -> None:
+    completed = subprocess.run([sys.executable, "-m", "handpos", "--version"],
+                               capture_output=True, text=True, env=module_env(), check=False)
+    assert completed.returncode == 0, completed.stderr
+    assert completed.stdout.strip() == f"handpos {handpos.__version__}"
+
+
+def test_python_m_handpos_check() -> None:
+    completed = subprocess.run([sys.executable, "-m", "handpos", "check"],
+                               capture_output=True, text=True, env=module_env(), check=False)
+    assert completed.returncode == 1, completed.stderr
+    assert "13" in completed.stdout

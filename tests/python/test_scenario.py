@@ -1,0 +1,531 @@
+"""Scenario files: loading, defaults, every class of bad input, round trips, chunked runs.
+
+Pure Python: nothing here needs the native module.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from handpos import scenario as scenario_module
+from handpos.scenario import (
+    MAX_STEPS,
+    ControllerConfig,
+    CurrentConfig,
+    InitialConfig,
+    Scenario,
+    ScenarioError,
+    SimulationConfig,
+    TrajectoryConfig,
+    VesselConfig,
+    run_in_chunks,
+)
+
+PAPER_FILE = Path(scenario_module.__file__).parent / "scenarios" / "paper.toml"
+DELETE = object()
+
+LAUV_CENTRE: dict[str, Any] = {
+    "mass": [[19.0, 0.0, 0.0], [0.0, 34.0, 0.0], [0.0, 0.0, 2.1]],
+    "damping": [[2.4, 0.0, 0.0], [0.0, 23.0, -11.5], [0.0, 3.1, 9.7]],
+    "actuation": [[1.0, 0.0], [0.0, 19.2], [0.0, -7.68]],
+}
+
+
+def paper_dict() -> dict[str, Any]:
+    return tomllib.loads(PAPER_FILE.read_text(encoding="utf-8"))
+
+
+def changed(path: tuple[str, ...], value: object, base: dict[str, Any] | None = None) -> Any:
+    """Copy of ``base`` (default: the paper dict) with ``path`` set to ``value`` or deleted."""
+    data = copy.deepcopy(paper_dict() if base is None else base)
+    target = data
+    for key in path[:-1]:
+        target = target.setdefault(key, {})
+    if value is DELETE:
+        del target[path[-1]]
+    else:
+        target[path[-1]] = value
+    return data
+
+
+def matrix_dict() -> dict[str, Any]:
+    data = paper_dict()
+    data["vessel"] = copy.deepcopy(LAUV_CENTRE)
+    return data
+
+
+# ------------------------------------------------------------------------------ good files
+def test_paper_scenario_matches_section_vii() -> None:
+    s = Scenario.paper()
+    assert s.name == "paper-case-study"
+    assert s.source == "paper.toml"
+    assert s.vessel == VesselConfig(preset="lauv")
+    assert s.controller == ControllerConfig(
+        mode="tracking", hand_distance_m=1.0, kp=(0.5, 0.5), kv=(10.0, 10.0), ki=(0.007, 0.007)
+    )
+    assert s.trajectory == TrajectoryConfig(
+        kind="line", start_m=(0.0, 0.0), course_deg=0.0, speed_m_s=1.0
+    )
+    assert s.current == CurrentConfig(velocity_m_s=(-0.05, 0.16))
+    assert s.initial == InitialConfig(
+        hand_position_m=(-10.0, 50.0), heading_deg=45.0, velocity=(0.0, 0.0, 0.0)
+    )
+    assert s.simulation == SimulationConfig(dt_s=0.01, duration_s=600.0, sampling="hold")
+    assert s.simulation.steps == 60_000
+
+
+def test_packaged_file_and_paper_agree() -> None:
+    assert Scenario.from_toml(PAPER_FILE) == Scenario.paper()
+    assert Scenario.from_toml(str(PAPER_FILE)).source == str(PAPER_FILE)
+
+
+def test_initial_pivot_point_from_hand_position() -> None:
+    """p = h - l (cos psi, sin psi), Sec. III."""
+    s = Scenario.paper()
+    x, y, psi, u, v, r = s.initial.state(s.controller.hand_distance_m)
+    assert psi == pytest.approx(math.pi / 4, abs=1e-15)
+    assert (x, y) == pytest.approx((-10.0 - math.sqrt(0.5), 50.0 - math.sqrt(0.5)), abs=1e-12)
+    assert (x + math.cos(psi), y + math.sin(psi)) == pytest.approx((-10.0, 50.0), abs=1e-12)
+    assert (u, v, r) == (0.0, 0.0, 0.0)
+
+
+def test_initial_pivot_position_is_used_as_given() -> None:
+    data = changed(("initial", "hand_position"), DELETE)
+    data["initial"]["position"] = [3, -4]
+    s = Scenario.from_dict(data)
+    assert s.initial.position_m == (3.0, -4.0)
+    assert s.initial.state(2.0)[:2] == (3.0, -4.0)
+
+
+def test_defaults_where_the_schema_marks_one() -> None:
+    minimal = {
+        "name": "minimal",
+        "vessel": copy.deepcopy(LAUV_CENTRE),
+        "controller": {"mode": "path_following", "hand_distance": 2, "kp": [1, 1],
+                       "kv": [2, 2], "ki": [0.1, 0.1]},
+        "trajectory": {"kind": "line", "speed": 0.5},
+        "initial": {"hand_position": [0, 0], "heading_deg": 10},
+        "simulation": {"dt": 0.1, "duration": 10},
+    }
+    s = Scenario.from_dict(minimal)
+    assert s.vessel.frame == "centre"
+    assert s.trajectory.start_m == (0.0, 0.0)
+    assert s.trajectory.course_deg == 0.0
+    assert s.current.velocity_m_s == (0.0, 0.0)
+    assert s.initial.velocity == (0.0, 0.0, 0.0)
+    assert s.simulation.sampling == "hold"
+    # integers become floats
+    assert isinstance(s.controller.hand_distance_m, float)
+    assert all(isinstance(v, float) for v in s.controller.kp)
+
+
+def test_matrices_and_frame() -> None:
+    data = matrix_dict()
+    data["vessel"]["frame"] = "pivot"
+    s = Scenario.from_dict(data)
+    assert s.vessel.preset is None
+    assert s.vessel.frame == "pivot"
+    assert s.vessel.mass == ((19.0, 0.0, 0.0), (0.0, 34.0, 0.0), (0.0, 0.0, 2.1))
+    assert s.vessel.actuation == ((1.0, 0.0), (0.0, 19.2), (0.0, -7.68))
+
+
+# ------------------------------------------------------------------------------ bad files
+BAD_CASES: list[tuple[str, Callable[[], Any], str]] = [
+    # unknown keys, with a suggestion
+    ("unknown key", lambda: changed(("controller", "kpp"), [1, 1]),
+     "paper.toml: [controller] kpp: unknown key (did you mean 'kp'?)"),
+    ("unknown table", lambda: changed(("controler",), {}),
+     "paper.toml: controler: unknown top-level key (did you mean 'controller'?)"),
+    ("unknown key, no close match", lambda: changed(("simulation", "zzz"), 1),
+     "paper.toml: [simulation] zzz: unknown key (known: dt, duration, sampling)"),
+    # missing keys and tables
+    ("missing key", lambda: changed(("controller", "kp"), DELETE),
+     "paper.toml: [controller] kp: missing required key"),
+    ("missing speed", lambda: changed(("trajectory", "speed"), DELETE),
+     "paper.toml: [trajectory] speed: missing required key"),
+    ("missing kind", lambda: changed(("trajectory", "kind"), DELETE),
+     "paper.toml: [trajectory] kind: missing required key"),
+    ("missing heading", lambda: changed(("initial", "heading_deg"), DELETE),
+     "paper.toml: [initial] heading_deg: missing required key"),
+    ("missing dt", lambda: changed(("simulation", "dt"), DELETE),
+     "paper.toml: [simulation] dt: missing required key"),
+    ("missing table", lambda: changed(("initial",), DELETE),
+     "paper.toml: [initial]: missing required table"),
+    ("missing name", lambda: changed(("name",), DELETE), "paper.toml: name: missing required key"),
+    ("missing vessel", lambda: changed(("vessel", "preset"), DELETE),
+     "paper.toml: [vessel]: give either preset or mass, damping and actuation"),
+    ("missing matrix", lambda: changed(("vessel", "damping"), DELETE, matrix_dict()),
+     "paper.toml: [vessel] damping: missing required key"),
+    ("no initial position", lambda: changed(("initial", "hand_position"), DELETE),
+     "paper.toml: [initial] hand_position: missing required key"),
+    # wrong types (bool is not a number)
+    ("bool number", lambda: changed(("controller", "hand_distance"), True),
+     "paper.toml: [controller] hand_distance: expected a number, got boolean true"),
+    ("string number", lambda: changed(("simulation", "dt"), "0.01"),
+     "paper.toml: [simulation] dt: expected a number, got string '0.01'"),
+    ("bool element", lambda: changed(("controller", "kp"), [0.5, False]),
+     "paper.toml: [controller] kp[1]: expected a number, got boolean false"),
+    ("scalar for vector", lambda: changed(("current", "velocity"), 0.1),
+     "paper.toml: [current] velocity: expected an array of 2 numbers, got number 0.1"),
+    ("table for vector", lambda: changed(("initial", "velocity"), {"u": 1}),
+     "paper.toml: [initial] velocity: expected an array of 3 numbers, got table"),
+    ("number for string", lambda: changed(("controller", "mode"), 1),
+     "paper.toml: [controller] mode: expected one of 'tracking', 'path_following', got number 1"),
+    ("number for name", lambda: changed(("name",), 3), "paper.toml: name: expected a string"),
+    ("empty name", lambda: changed(("name",), "  "), "paper.toml: name: must not be empty"),
+    ("not a table", lambda: changed(("vessel",), 3),
+     "paper.toml: [vessel]: expected a table, got number 3"),
+    # wrong shapes
+    ("vector too long", lambda: changed(("controller", "kp"), [0.5, 0.5, 0.5]),
+     "paper.toml: [controller] kp: expected 2 numbers, got 3"),
+    ("vector too short", lambda: changed(("initial", "velocity"), [0, 0]),
+     "paper.toml: [initial] velocity: expected 3 numbers, got 2"),
+    ("matrix rows", lambda: changed(("vessel", "mass"), [[1, 0, 0], [0, 1, 0]], matrix_dict()),
+     "paper.toml: [vessel] mass: expected a 3x3 matrix (3 arrays of 3 numbers), got 2 rows"),
+    ("matrix row length", lambda: changed(("vessel", "actuation"), [[1, 0], [0, 1, 2], [0, 1]],
+                                          matrix_dict()),
+     "paper.toml: [vessel] actuation[1]: expected 2 numbers, got 3"),
+    ("matrix element", lambda: changed(("vessel", "mass"), [[1, 0, 0], [0, 1, "x"], [0, 0, 1]],
+                                       matrix_dict()),
+     "paper.toml: [vessel] mass[1][2]: expected a number, got string 'x'"),
+    ("matrix not array", lambda: changed(("vessel", "damping"), 2.0, matrix_dict()),
+     "paper.toml: [vessel] damping: expected a 3x3 matrix"),
+    # non-finite numbers
+    ("nan", lambda: changed(("controller", "hand_distance"), math.nan),
+     "paper.toml: [controller] hand_distance: must be finite, got nan"),
+    ("inf element", lambda: changed(("current", "velocity"), [0.0, -math.inf]),
+     "paper.toml: [current] velocity[1]: must be finite, got -inf"),
+    ("huge int", lambda: changed(("initial", "heading_deg"), 10**400),
+     "paper.toml: [initial] heading_deg: must be finite"),
+    # exclusive alternatives
+    ("preset and matrices", lambda: changed(("vessel", "mass"), LAUV_CENTRE["mass"]),
+     "paper.toml: [vessel] preset: cannot be combined with mass"),
+    ("frame with preset", lambda: changed(("vessel", "frame"), "pivot"),
+     "paper.toml: [vessel] frame: applies to explicit matrices only"),
+    ("hand_position and position", lambda: changed(("initial", "position"), [0, 0]),
+     "paper.toml: [initial] position: cannot be combined with hand_position"),
+    # domains
+    ("zero dt", lambda: changed(("simulation", "dt"), 0),
+     "paper.toml: [simulation] dt: must be > 0"),
+    ("negative duration", lambda: changed(("simulation", "duration"), -1.0),
+     "paper.toml: [simulation] duration: must be > 0, got -1.0"),
+    ("zero hand distance", lambda: changed(("controller", "hand_distance"), 0.0),
+     "paper.toml: [controller] hand_distance: must be > 0, got 0.0"),
+    ("negative speed", lambda: changed(("trajectory", "speed"), -1),
+     "paper.toml: [trajectory] speed: must be > 0, got -1.0"),
+    ("zero gain", lambda: changed(("controller", "ki"), [0.007, 0.0]),
+     "paper.toml: [controller] ki[1]: must be > 0, got 0.0"),
+    ("negative gain", lambda: changed(("controller", "kv"), [-10, 10]),
+     "paper.toml: [controller] kv[0]: must be > 0, got -10.0"),
+    ("dt above duration", lambda: changed(("simulation", "dt"), 700.0),
+     "paper.toml: [simulation] dt: must not exceed duration (700.0 > 600.0)"),
+    ("too many steps", lambda: changed(("simulation", "dt"), 600.0 / (MAX_STEPS + 10)),
+     "paper.toml: [simulation] duration: duration / dt ="),
+    # enumerations
+    ("bad mode", lambda: changed(("controller", "mode"), "trackin"),
+     "paper.toml: [controller] mode: expected one of 'tracking', 'path_following', got 'trackin' "
+     "(did you mean 'tracking'?)"),
+    ("bad sampling", lambda: changed(("simulation", "sampling"), "zoh"),
+     "paper.toml: [simulation] sampling: expected one of 'hold', 'continuous', got 'zoh'"),
+    ("bad preset", lambda: changed(("vessel", "preset"), "lauv2"),
+     "paper.toml: [vessel] preset: expected one of 'lauv', got 'lauv2' (did you mean 'lauv'?)"),
+    ("bad frame", lambda: changed(("vessel", "frame"), "center", matrix_dict()),
+     "paper.toml: [vessel] frame: expected one of 'centre', 'pivot', got 'center' "
+     "(did you mean 'centre'?)"),
+    ("bad kind", lambda: changed(("trajectory", "kind"), "circle"),
+     "paper.toml: [trajectory] kind: expected one of 'line', got 'circle'"),
+    # not a dict at all, odd keys
+    ("top level list", lambda: [1, 2], "paper.toml: expected a table at the top level"),
+    ("non-string key", lambda: changed(("controller", 3), 1),  # type: ignore[arg-type]
+     "paper.toml: [controller]: key 3: expected a string key"),
+]
+
+
+@pytest.mark.parametrize(("data", "expected"), [(c[1], c[2]) for c in BAD_CASES],
+                         ids=[c[0] for c in BAD_CASES])
+def test_bad_scenarios_raise_scenario_error(data: Callable[[], Any], expected: str) -> None:
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_dict(data(), source="paper.toml")
+    assert str(info.value).startswith(expected)
+    assert "ConfigError" in [cls.__name__ for cls in type(info.value).__mro__]
+    assert isinstance(info.value, ValueError)
+    assert info.value.source == "paper.toml"
+
+
+def test_error_attributes_name_table_and_key() -> None:
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_dict(changed(("controller", "kp"), [1, 2, 3]), source="s.toml")
+    assert (info.value.source, info.value.table, info.value.key) == ("s.toml", "controller", "kp")
+
+
+def test_invalid_toml_syntax_names_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "broken.toml"
+    path.write_text('name = "x"\n[controller\nkp = [1, 2]\n', encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r"broken\.toml: invalid TOML: .*line 2"):
+        Scenario.from_toml(path)
+
+
+def test_toml_errors_come_from_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "bad.toml"
+    text = PAPER_FILE.read_text(encoding="utf-8").replace("kp = [0.5, 0.5]", "kp = [0.5, 0.5, 1]")
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_toml(path)
+    assert str(info.value) == f"{path}: [controller] kp: expected 2 numbers, got 3"
+
+
+def test_toml_nan_literal_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "nan.toml"
+    path.write_text(PAPER_FILE.read_text(encoding="utf-8").replace("dt = 0.01", "dt = nan"),
+                    encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r"nan\.toml: \[simulation\] dt: must be finite"):
+        Scenario.from_toml(path)
+
+
+def test_unreadable_files(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match=r"missing\.toml: cannot read"):
+        Scenario.from_toml(tmp_path / "missing.toml")
+    with pytest.raises(ScenarioError, match=r": cannot read"):
+        Scenario.from_toml(tmp_path)  # a folder
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"name = \"\xff\xfe\"\n")
+    with pytest.raises(ScenarioError, match=r"binary\.toml: not UTF-8 text"):
+        Scenario.from_toml(binary)
+
+
+# ------------------------------------------------------------------------------ round trips
+def test_paper_round_trip() -> None:
+    s = Scenario.paper()
+    assert Scenario.from_dict(s.to_dict()) == s
+    assert Scenario.from_toml_str(s.to_toml_str()) == s
+    assert Scenario.from_dict(tomllib.loads(s.to_toml_str())) == s
+
+
+def test_matrix_round_trip_through_a_file(tmp_path: Path) -> None:
+    data = matrix_dict()
+    data["initial"] = {"position": [1.5, -2.25], "heading_deg": -170.0, "velocity": [1, 0, 0.1]}
+    data["name"] = 'quote " backslash \\ tab \t newline \n del \x7f é'
+    s = Scenario.from_dict(data)
+    path = tmp_path / "m.toml"
+    path.write_text(s.to_toml_str(), encoding="utf-8")
+    assert Scenario.from_toml(path) == s
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+positive = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False)
+vec2 = st.tuples(finite, finite)
+pos2 = st.tuples(positive, positive)
+vec3 = st.tuples(finite, finite, finite)
+
+scenarios = st.builds(
+    Scenario,
+    name=st.text(min_size=1).filter(lambda s: bool(s.strip())),
+    vessel=st.one_of(
+        st.just(VesselConfig(preset="lauv")),
+        st.builds(VesselConfig, mass=st.tuples(vec3, vec3, vec3),
+                  damping=st.tuples(vec3, vec3, vec3), actuation=st.tuples(vec2, vec2, vec2),
+                  frame=st.sampled_from(["centre", "pivot"])),
+    ),
+    controller=st.builds(ControllerConfig, mode=st.sampled_from(["tracking", "path_following"]),
+                         hand_distance_m=positive, kp=pos2, kv=pos2, ki=pos2),
+    trajectory=st.builds(TrajectoryConfig, kind=st.just("line"), start_m=vec2, course_deg=finite,
+                         speed_m_s=positive),
+    current=st.builds(CurrentConfig, velocity_m_s=vec2),
+    initial=st.one_of(
+        st.builds(InitialConfig, hand_position_m=vec2, heading_deg=finite, velocity=vec3),
+        st.builds(InitialConfig, position_m=vec2, heading_deg=finite, velocity=vec3),
+    ),
+    simulation=st.builds(
+        SimulationConfig,
+        dt_s=st.floats(min_value=1e-3, max_value=1.0),  # at most 1e6 steps (< MAX_STEPS)
+        duration_s=st.floats(min_value=1.0, max_value=1000.0),
+        sampling=st.sampled_from(["hold", "continuous"]),
+    ),
+)
+
+
+@settings(max_examples=100, deadline=None)
+@given(scenarios)
+def test_generated_scenarios_round_trip(s: Scenario) -> None:
+    assert Scenario.from_dict(s.to_dict()) == s
+    assert Scenario.from_toml_str(s.to_toml_str()) == s
+
+
+# ------------------------------------------------------------------------------ hostile input
+hostile_leaf = st.one_of(
+    st.none(), st.booleans(), st.integers(), st.integers(min_value=10**300),
+    st.floats(), st.text(max_size=8), st.binary(max_size=4),
+    st.sampled_from(["lauv", "tracking", "path_following", "line", "hold", "continuous",
+                     "centre", "pivot"]),
+)
+hostile_value = st.recursive(
+    hostile_leaf,
+    lambda children: st.one_of(
+        st.lists(children, max_size=4),
+        st.tuples(children, children),
+        st.dictionaries(st.one_of(st.text(max_size=12), st.integers(), st.sampled_from(
+            ["name", "vessel", "preset", "mass", "kp", "dt", "velocity", "position"])),
+            children, max_size=4),
+    ),
+    max_leaves=12,
+)
+PATHS = [
+    (table, key) for table, keys in scenario_module._TABLE_KEYS.items() for key in keys
+] + [(table,) for table in scenario_module._TOP_LEVEL]
+
+
+@st.composite
+def mutated_paper(draw: st.DrawFn) -> Any:
+    data = paper_dict()
+    if draw(st.booleans()):
+        data["vessel"] = copy.deepcopy(LAUV_CENTRE)
+    for _ in range(draw(st.integers(min_value=1, max_value=4))):
+        path = draw(st.sampled_from(PATHS))
+        value = DELETE if draw(st.integers(0, 5)) == 0 else draw(hostile_value)
+        try:
+            data = changed(path, value, data)
+        except (KeyError, TypeError, AttributeError):
+            pass  # the parent is no longer a table; keep what we have
+    return data
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.one_of(mutated_paper(), hostile_value))
+def test_hostile_dicts_give_a_scenario_or_a_scenario_error(data: Any) -> None:
+    try:
+        s = Scenario.from_dict(data, source="hostile")
+    except ScenarioError as err:
+        assert str(err).startswith("hostile: ")
+        return
+    assert isinstance(s, Scenario)
+    assert Scenario.from_toml_str(s.to_toml_str()) == s
+
+
+# ------------------------------------------------------------------------------ chunked runs
+KEYS = ("t", "x")
+
+
+class FakeDivergence(Exception):
+    def __init__(self, message: str, partial: dict[str, np.ndarray], step: int, t: float):
+        super().__init__(message)
+        self.partial, self.step, self.t = partial, step, t
+
+
+class CountingSimulator:
+    """Stand-in with the ``run`` contract: returns the current sample first, then each step."""
+
+    def __init__(self, dt_s: float, diverge_at: int | None = None,
+                 interrupt_on_call: int | None = None) -> None:
+        self.dt_s, self.n, self.calls = dt_s, 0, 0
+        self.diverge_at, self.interrupt_on_call = diverge_at, interrupt_on_call
+
+    def _sample(self, steps: range) -> dict[str, np.ndarray]:
+        t = np.array([k * self.dt_s for k in steps])
+        return {"t": t, "x": np.sin(t)}
+
+    def run(self, duration_s: float, record_every: int = 1) -> dict[str, np.ndarray]:
+        self.calls += 1
+        if self.calls == self.interrupt_on_call:
+            self.n += round(duration_s / self.dt_s)  # the work happened, the data is lost
+            raise KeyboardInterrupt
+        start, n = self.n, round(duration_s / self.dt_s)
+        if self.diverge_at is not None and start + n >= self.diverge_at:
+            self.n = self.diverge_at
+            raise FakeDivergence("diverged", self._sample(range(start, self.diverge_at)),
+                                 self.diverge_at, self.diverge_at * self.dt_s)
+        self.n += n
+        return self._sample(range(start, start + n + 1))
+
+
+def test_chunks_do_not_duplicate_boundary_samples() -> None:
+    fractions: list[float] = []
+    outcome = run_in_chunks(CountingSimulator(0.01), 1003, 0.01, chunks=20,
+                            progress=fractions.append)
+    assert not outcome.interrupted and not outcome.diverged and outcome.error is None
+    assert len(outcome.data["t"]) == 1004
+    np.testing.assert_array_equal(outcome.data["t"], np.arange(1004) * 0.01)
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(fractions) == 20
+
+
+def test_fewer_steps_than_chunks() -> None:
+    outcome = run_in_chunks(CountingSimulator(0.5), 3, 0.5, chunks=20)
+    np.testing.assert_array_equal(outcome.data["t"], [0.0, 0.5, 1.0, 1.5])
+
+
+def test_ctrl_c_in_progress_keeps_what_was_recorded() -> None:
+    calls = []
+
+    def progress(fraction: float) -> None:
+        calls.append(fraction)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    outcome = run_in_chunks(CountingSimulator(1.0), 100, 1.0, chunks=10, progress=progress)
+    assert outcome.interrupted and not outcome.diverged
+    np.testing.assert_array_equal(outcome.data["t"], np.arange(31.0))
+    assert outcome.error == "interrupted by the user at t = 30 s"
+
+
+def test_ctrl_c_inside_a_chunk_keeps_the_whole_chunks() -> None:
+    outcome = run_in_chunks(CountingSimulator(1.0, interrupt_on_call=4), 100, 1.0, chunks=10)
+    assert outcome.interrupted
+    np.testing.assert_array_equal(outcome.data["t"], np.arange(31.0))
+
+
+def test_ctrl_c_before_anything_was_recorded() -> None:
+    outcome = run_in_chunks(CountingSimulator(1.0, interrupt_on_call=1), 10, 1.0, chunks=2)
+    assert outcome.interrupted and outcome.data == {}
+    assert outcome.error == "interrupted by the user at start"
+
+
+def test_divergence_keeps_partial_data() -> None:
+    sim = CountingSimulator(1.0, diverge_at=57)
+    outcome = run_in_chunks(sim, 100, 1.0, chunks=10, divergence_error=FakeDivergence)
+    assert outcome.diverged and not outcome.interrupted
+    assert outcome.error == "diverged"
+    assert (outcome.divergence_step, outcome.divergence_t_s) == (57, 57.0)
+    np.testing.assert_array_equal(outcome.data["t"], np.arange(57.0))  # up to the last good one
+
+
+def test_divergence_in_the_first_chunk() -> None:
+    outcome = run_in_chunks(CountingSimulator(1.0, diverge_at=3), 100, 1.0, chunks=10,
+                            divergence_error=FakeDivergence)
+    np.testing.assert_array_equal(outcome.data["t"], [0.0, 1.0, 2.0])
+
+
+def test_other_errors_propagate() -> None:
+    with pytest.raises(FakeDivergence):
+        run_in_chunks(CountingSimulator(1.0, diverge_at=3), 100, 1.0, chunks=10)
+
+
+def test_dataclasses_are_frozen() -> None:
+    s = Scenario.paper()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.name = "other"  # type: ignore[misc]
+
+
+def test_ctrl_c_while_joining_chunks_keeps_the_data(monkeypatch: pytest.MonkeyPatch) -> None:
+    original = scenario_module._concatenate
+    calls = []
+
+    def interrupted_once(parts: Any) -> Any:
+        calls.append(1)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        return original(parts)
+
+    monkeypatch.setattr(scenario_module, "_concatenate", interrupted_once)
+    outcome = run_in_chunks(CountingSimulator(1.0), 10, 1.0, chunks=5)
+    assert outcome.interrupted
+    np.testing.assert_array_equal(outcome.data["t"], np.arange(11.0))
