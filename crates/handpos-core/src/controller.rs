@@ -91,6 +91,20 @@ pub struct Controller<T: Real> {
     integral_m_s: Vector2<T>,
     /// Time and integral rate of the previous update.
     last: Option<(T, Vector2<T>)>,
+    /// Reciprocals taken once here, so that the law multiplies instead of dividing.
+    inv: Reciprocals<T>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Reciprocals<T: Real> {
+    /// `1 / l` (1/m).
+    hand_distance: T,
+    /// `thrust / tau_u`.
+    thrust_per_tau_u: T,
+    /// `rudder / tau_r`.
+    rudder_per_tau_r: T,
+    /// `[k_Ix / k_vx, k_Iy / k_vy]` (eq. 23 corrected).
+    current_per_integral: Vector2<T>,
 }
 
 impl<T: Real> Controller<T> {
@@ -105,8 +119,20 @@ impl<T: Real> Controller<T> {
     ) -> Result<Self, Error> {
         positive("hand distance l (m)", hand_distance_m)?;
         gains.validate()?;
+        let k = *vessel.coefficients();
+        let inv = Reciprocals {
+            hand_distance: T::one() / hand_distance_m,
+            thrust_per_tau_u: T::one() / k.tau_u_per_thrust,
+            rudder_per_tau_r: T::one() / k.tau_r_per_rudder,
+            current_per_integral: gains.ki.component_div(&gains.kv),
+        };
+        // Positive finite inputs can still have infinite reciprocals (subnormal l or k_v).
+        finite("1 / hand distance l (1/m)", inv.hand_distance)?;
+        finite("ki x / kv x", inv.current_per_integral.x)?;
+        finite("ki y / kv y", inv.current_per_integral.y)?;
         Ok(Self {
-            k: *vessel.coefficients(),
+            inv,
+            k,
             line,
             hand_distance_m,
             gains,
@@ -187,6 +213,9 @@ impl<T: Real> Controller<T> {
         let out = self.law(&coords, state, &integral);
         finite("controller output tau_u", out.tau.x)?;
         finite("controller output tau_r", out.tau.y)?;
+        // f = tau / (tau per unit input) can overflow where tau does not (a tiny b11 / m11).
+        finite("controller output thrust", out.f.x)?;
+        finite("controller output rudder", out.f.y)?;
         self.integral_m_s = integral;
         self.last = Some((t_s, rate_now));
         Ok(out)
@@ -283,11 +312,11 @@ impl<T: Real> Controller<T> {
         let a2 = u * r + k.x_of(u) * r + k.y_of(u) * v + l * k.f_r(u, v, r);
         // eq. (9): [tau_u, l tau_r] = R(psi)^T mu - [a1, a2].
         let tau_u = q.cos * mu.x + q.sin * mu.y - a1;
-        let tau_r = (-q.sin * mu.x + q.cos * mu.y - a2) / l;
+        let tau_r = (-q.sin * mu.x + q.cos * mu.y - a2) * self.inv.hand_distance;
 
         ControlOutput {
             tau: Vector2::new(tau_u, tau_r),
-            f: Vector2::new(tau_u / k.tau_u_per_thrust, tau_r / k.tau_r_per_rudder),
+            f: Vector2::new(tau_u * self.inv.thrust_per_tau_u, tau_r * self.inv.rudder_per_tau_r),
             mu,
             hand_position_m: state.position_m + self.line.vector_to_ned(&q.hand_offset),
             reference_m: self.line.point(q.t_s),
@@ -304,12 +333,7 @@ impl<T: Real> Controller<T> {
     fn current_from_integral(&self, integral_m_s: &Vector2<T>) -> Option<Vector2<T>> {
         match self.mode {
             Mode::Tracking => {
-                let g = &self.gains;
-                let v_line = Vector2::new(
-                    g.ki.x * integral_m_s.x / g.kv.x,
-                    g.ki.y * integral_m_s.y / g.kv.y,
-                );
-                Some(self.line.vector_to_ned(&v_line))
+                Some(self.line.vector_to_ned(&integral_m_s.component_mul(&self.inv.current_per_integral)))
             }
             Mode::PathFollowing => None,
         }

@@ -73,6 +73,15 @@ pub enum Error {
         /// `(M^-1 B)[yaw][rudder]`.
         yaw_per_rudder: f64,
     },
+    /// The pivot point lies so far from the vessel (beyond [`crate::vessel::MAX_PIVOT_RADII`]
+    /// yaw radii of gyration) that the rudder makes almost no yaw moment for its sway force,
+    /// and the model moved there would be numerically meaningless.
+    PivotTooFar {
+        /// Where the pivot point is, ahead of the given origin (m).
+        pivot_offset_m: f64,
+        /// The largest offset accepted (m).
+        limit_m: f64,
+    },
     /// A vessel said to be given at its pivot point is not: the rudder still makes sway there.
     NotAtPivot {
         /// Where the pivot point is, ahead of the given origin (m).
@@ -98,49 +107,57 @@ pub enum Error {
     },
 }
 
+/// Numbers are written with `{:?}`: the shortest form that reads back to the same f64, with an
+/// exponent for very large or small values (`1e300`, not the 301 digits `{}` writes).
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Error::NonFinite { what, value } => write!(f, "{what} must be finite, got {value}"),
+            Error::NonFinite { what, value } => write!(f, "{what} must be finite, got {value:?}"),
             Error::NonFiniteEntry { matrix, row, col, value } => {
-                write!(f, "{matrix} matrix entry [{row}][{col}] must be finite, got {value}")
+                write!(f, "{matrix} matrix entry [{row}][{col}] must be finite, got {value:?}")
             }
             Error::InvalidParameter { name, value, expected } => {
-                write!(f, "{name} must be {expected}, got {value}")
+                write!(f, "{name} must be {expected}, got {value:?}")
             }
             Error::MassNotSymmetric { row, col, value, transposed } => write!(
                 f,
-                "mass matrix must be symmetric: M[{row}][{col}] = {value} but M[{col}][{row}] = {transposed}"
+                "mass matrix must be symmetric: M[{row}][{col}] = {value:?} but M[{col}][{row}] = {transposed:?}"
             ),
             Error::MassNotPositiveDefinite { minor, value } => write!(
                 f,
-                "mass matrix must be positive definite: {minor} = {value} is not positive"
+                "mass matrix must be positive definite: {minor} = {value:?} is not positive"
             ),
             Error::NotPortStarboardSymmetric { matrix, row, col, value } => write!(
                 f,
                 "{matrix} matrix must have the port-starboard symmetric structure of eq. (2): \
-                 entry [{row}][{col}] = {value} must be 0"
+                 entry [{row}][{col}] = {value:?} must be 0"
             ),
             Error::NoThrust { b11 } => {
-                write!(f, "actuation[0][0] (surge force per unit thrust) must be non-zero, got {b11}")
+                write!(f, "actuation[0][0] (surge force per unit thrust) must be non-zero, got {b11:?}")
             }
             Error::NoPivotPoint { yaw_per_rudder } => write!(
                 f,
-                "the rudder makes no yaw acceleration ((M^-1 B)[2][1] = {yaw_per_rudder}): \
+                "the rudder makes no yaw acceleration ((M^-1 B)[2][1] = {yaw_per_rudder:?}): \
                  no pivot point exists (Assumption 5)"
+            ),
+            Error::PivotTooFar { pivot_offset_m, limit_m } => write!(
+                f,
+                "the pivot point lies {pivot_offset_m:?} m ahead of the origin, beyond {limit_m:?} m \
+                 (100 yaw radii of gyration sqrt(m33/m22)): the rudder makes almost no yaw moment \
+                 for its sway force (Assumption 5)"
             ),
             Error::NotAtPivot { pivot_offset_m } => write!(
                 f,
                 "vessel given with frame = pivot, but the rudder still makes sway there: the pivot \
-                 point is {pivot_offset_m} m ahead of the given origin (use frame = centre)"
+                 point is {pivot_offset_m:?} m ahead of the given origin (use frame = centre)"
             ),
             Error::TimeWentBackwards { t_s, last_t_s } => write!(
                 f,
-                "controller updated at t = {t_s} s, earlier than the previous update at {last_t_s} s"
+                "controller updated at t = {t_s:?} s, earlier than the previous update at {last_t_s:?} s"
             ),
             Error::Diverged { step, t_s, what, value } => write!(
                 f,
-                "run diverged at step {step} (t = {t_s} s): {what} = {value} left the envelope"
+                "run diverged at step {step} (t = {t_s:?} s): {what} = {value:?} left the envelope"
             ),
         }
     }

@@ -24,6 +24,12 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
+// No panic reachable from the public API: errors are values (`Error`), checked by clippy here.
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+// (Indexing is into fixed-size nalgebra matrices with constant indices, in bounds by type.)
+// `!(x > 0)` is deliberate where it appears: unlike `x <= 0` it is also true for NaN, which
+// must be refused too.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 #[cfg(not(any(feature = "std", feature = "libm")))]
 compile_error!("handpos-core needs a source of sin/cos: enable the `std` (default) or the `libm` feature");

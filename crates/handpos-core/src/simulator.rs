@@ -109,13 +109,20 @@ impl<T: Real> Simulator<T> {
         finite("current y (m/s)", current_m_s.y)?;
         positive("dt (s)", dt_s)?;
         finite("t0 (s)", t0_s)?;
+        if !(t0_s + dt_s > t0_s) {
+            return Err(Error::InvalidParameter {
+                name: "t0 (s)",
+                value: to_f64(t0_s),
+                expected: "small enough that t0 + dt > t0 (else time cannot advance)",
+            });
+        }
         initial.check_finite("initial state")?;
         let envelope = Envelope::default();
         if let Some((what, value)) = envelope.violation(&initial) {
             return Err(Error::InvalidParameter {
                 name: what,
                 value: to_f64(value),
-                expected: "inside the envelope (|position| <= 1e7 m, |speed| <= 1e3 m/s, |r| <= 1e3 rad/s, |psi| <= 1e6 rad)",
+                expected: "inside the envelope in the initial state (|position| <= 1e7 m, |speed| <= 1e3 m/s, |r| <= 1e3 rad/s, |psi| <= 1e6 rad)",
             });
         }
         controller.reset();

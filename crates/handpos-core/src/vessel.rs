@@ -5,6 +5,12 @@ use nalgebra::{Matrix3, Matrix3x2, Vector2, Vector3, Vector6};
 use crate::error::{finite, Error};
 use crate::{c, to_f64, Real};
 
+/// How far the pivot point may lie from the given origin, in yaw radii of gyration
+/// `rho = sqrt(m33 / m22)` (added mass included): 100 rho is some 25 hull lengths. Moving the
+/// model there makes the terms of `m22 m33 - m23^2` at most `1 + 2 100^2 + 4 100` (about 2e4)
+/// times larger, so their cancellation costs at most some four of f64's sixteen digits.
+pub const MAX_PIVOT_RADII: f64 = 100.0;
+
 /// Where the origin of the given matrices lies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Frame {
@@ -188,6 +194,14 @@ impl<T: Real> Vessel<T> {
             return Err(Error::NoPivotPoint { yaw_per_rudder: to_f64(yaw) });
         }
         let x_p = -sway / yaw;
+        // Moving the model to x_p mixes m22 x_p^2 into m33 (T' M T), so the sway-yaw determinant
+        // at the pivot is a difference of terms (x_p / rho)^2 times larger than itself: far away,
+        // it cancels to nothing and the model there is noise. Such a pivot point also means the
+        // rudder makes almost no yaw moment for its sway force; refuse it.
+        let limit = c::<T>(MAX_PIVOT_RADII) * (mass[(2, 2)] / mass[(1, 1)]).sqrt();
+        if !(x_p.abs() <= limit) {
+            return Err(Error::PivotTooFar { pivot_offset_m: to_f64(x_p), limit_m: to_f64(limit) });
+        }
         let pivot_offset_m = match frame {
             Frame::Centre => x_p,
             // A hand-rounded pivot-frame model leaves a tiny residual; a micrometre is far below

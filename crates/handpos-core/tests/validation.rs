@@ -162,3 +162,31 @@ proptest! {
         }
     }
 }
+
+/// Found by the Python property tests (tests/python/test_hostile.py).
+#[test]
+fn hostile_cases_found_by_the_property_tests() {
+    let (m, d, mut b) = lauv_matrices();
+    // A rudder with little yaw moment for its sway force: the pivot point 118 m ahead of a
+    // 1 m vehicle, where the moved model loses its sway-yaw determinant to cancellation.
+    b[(1, 1)] = 14717.0;
+    match Vessel::from_matrices(m, d, b, Frame::Centre) {
+        Err(Error::PivotTooFar { pivot_offset_m, limit_m }) => {
+            assert!((pivot_offset_m - 118.35).abs() < 0.01, "{pivot_offset_m}");
+            assert!((limit_m - 100.0 * (2.1f64 / 34.0).sqrt()).abs() < 1e-12, "{limit_m}");
+        }
+        other => panic!("expected PivotTooFar, got {other:?}"),
+    }
+    // l = f64::MAX: tau is finite, the thrust that makes it is not.
+    let vessel = Vessel::<f64>::lauv().unwrap();
+    let line = Line::along_x(1.0).unwrap();
+    let gains = Gains::uniform(0.5, 10.0, 0.007);
+    let mut ctrl = Controller::new(&vessel, line, f64::MAX, gains, Mode::Tracking).unwrap();
+    let err = ctrl.update(0.0, &common::paper_initial()).unwrap_err();
+    assert!(matches!(err, Error::NonFinite { what: "controller output thrust", .. }), "{err}");
+    // t0 so large that t0 + dt == t0: time would stand still.
+    let ctrl = Controller::new(&vessel, line, 1.0, gains, Mode::Tracking).unwrap();
+    let err = Simulator::new(vessel, ctrl, Vector2::zeros(), common::paper_initial(), 0.01, Sampling::Hold, 1e300)
+        .unwrap_err();
+    assert!(err.to_string().starts_with("t0 (s) must be small enough that t0 + dt > t0"), "{err}");
+}
