@@ -30,10 +30,14 @@ FloatArray = npt.NDArray[np.float64]
 ArrayLike2 = Sequence[float] | FloatArray
 
 class HandposError(ValueError):
-    """Root of every error the package raises on bad input or a failed run."""
+    """Root of every error the package raises on bad input or a failed run. No other exception
+    comes out of bad arguments: a wrong type (a string, None, a bool or a complex where a number
+    goes), a wrong shape or an integer too large for a float is a ConfigError naming the
+    argument, not a TypeError or OverflowError."""
 
 class ModelError(HandposError):
-    """The vessel matrices are unusable (not symmetric, not positive definite, no pivot point...)."""
+    """The vessel matrices are unusable (not symmetric, not positive definite, no pivot point, a
+    pivot point beyond 100 yaw radii of gyration sqrt(m33/m22) from the origin...)."""
 
 class ConfigError(HandposError):
     """A controller, line, simulation or scenario parameter is out of its domain."""
@@ -42,7 +46,8 @@ class DivergenceError(HandposError):
     """A run left the sane envelope or became non-finite.
 
     ``partial`` holds the recorded trajectory up to the last good sample (same keys as
-    ``Simulator.run``); ``step`` and ``t`` say where it happened."""
+    ``Simulator.run``; from ``Simulator.step``, that one sample); ``step`` and ``t`` say where
+    it happened: the step that failed and the time it would have reached."""
 
     partial: dict[str, FloatArray]
     step: int

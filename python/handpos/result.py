@@ -8,7 +8,9 @@ Files written by :meth:`Result.write`:
 * ``summary.json`` - :attr:`Result.summary`, with ``null`` wherever a value is not finite;
 * ``path.png``, ``states.png``, ``errors.png``, ``inputs.png`` - see :mod:`handpos.plots`.
 
-Every file is written atomically (temporary file in the same folder, then ``os.replace``).
+Every file is written atomically (temporary file in the same folder, then ``os.replace``), in
+this order: ``trajectory.csv``, ``summary.json``, the figures. A run killed while writing leaves
+each file as it was or complete, and a new summary always describes the CSV next to it.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from handpos._atomic import atomic_open, atomic_write_text
+from handpos._atomic import atomic_open, atomic_write_text, remove_stale_temps
 
 __all__ = ["CSV_COLUMNS", "Result", "to_json_safe"]
 
@@ -258,15 +260,22 @@ class Result:
 
     def write(self, out_dir: str | os.PathLike[str], *, figures: bool = True) -> list[Path]:
         """Write ``trajectory.csv``, ``summary.json`` and (unless ``figures=False``) the
-        figures into ``out_dir`` (created if needed). Returns the paths written."""
+        figures into ``out_dir`` (created if needed). Returns the paths written.
+
+        Temporary files that an earlier, killed write of these files left in ``out_dir`` are
+        removed first (see :func:`handpos._atomic.remove_stale_temps`)."""
         folder = Path(out_dir)
         folder.mkdir(parents=True, exist_ok=True)
+        names = ["trajectory.csv", "summary.json"]
+        if figures:
+            from handpos import plots  # matplotlib is only imported when figures are wanted
+
+            names.extend(plots.FIGURES)
+        remove_stale_temps(folder, names)
         written = [
             self.write_csv(folder / "trajectory.csv"),
             self.write_summary(folder / "summary.json"),
         ]
         if figures:
-            from handpos import plots  # matplotlib is only imported when figures are wanted
-
             written.extend(plots.write_figures(self, folder))
         return written

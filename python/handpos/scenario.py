@@ -181,8 +181,11 @@ class SimulationConfig:
 
     @property
     def steps(self) -> int:
-        """Whole steps in the run (the native ``run`` rounds the same way)."""
-        return round(self.duration_s / self.dt_s)
+        """Whole steps in the run: ``duration / dt`` rounded half away from zero, as the native
+        ``run`` (Rust's ``f64::round``) does; Python's ``round`` would take 2.5 to 2."""
+        ratio = self.duration_s / self.dt_s
+        whole = math.floor(ratio)
+        return whole + (1 if ratio - whole >= 0.5 else 0)  # ratio - floor(ratio) is exact
 
 
 # ------------------------------------------------------------------------------ validation

@@ -426,3 +426,11 @@ def test_ctrl_c_between_chunks_keeps_what_was_recorded(monkeypatch: pytest.Monke
     assert result.interrupted and not result.diverged
     assert len(result) == 201  # two chunks of 100 steps, boundary sample once
     assert result.error == "interrupted by the user at t = 2 s"
+
+
+def test_a_run_too_long_to_record_is_refused_before_it_starts() -> None:
+    # 1e9 s at dt = 0.01 s is 1e11 samples (17 TiB of arrays): refused up front, with the way out.
+    sim = short_paper().build()[2]
+    with pytest.raises(handpos.ConfigError, match="would record .* samples .*raise record_every"):
+        sim.run(1e9)
+    assert sim.steps == 0

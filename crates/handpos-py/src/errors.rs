@@ -22,6 +22,7 @@ pub fn to_pyerr(e: Error) -> PyErr {
         | Error::NotPortStarboardSymmetric { .. }
         | Error::NoThrust { .. }
         | Error::NoPivotPoint { .. }
+        | Error::PivotTooFar { .. }
         | Error::NotAtPivot { .. } => ModelError::new_err(msg),
         Error::Diverged { .. } => DivergenceError::new_err(msg),
         _ => ConfigError::new_err(msg),

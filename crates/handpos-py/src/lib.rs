@@ -4,6 +4,9 @@
 //! Inputs are checked here for shape and type, and by the core for their domain; every
 //! failure is an exception of the `HandposError` hierarchy (see `errors.rs`), never a panic.
 
+// A panic would surface in Python as PanicException; errors go through `to_pyerr` instead.
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod convert;
 mod errors;
 mod record;
@@ -16,7 +19,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use convert::{array2, floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, state, vector2};
+use convert::{array2, describe, floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, state, vector2};
 use errors::{config_error, to_pyerr, ConfigError, DivergenceError, HandposError, ModelError};
 use record::{Recorder, RUN_KEYS};
 
@@ -33,7 +36,7 @@ impl PyVessel {
         mass: &Bound<'_, PyAny>,
         damping: &Bound<'_, PyAny>,
         actuation: &Bound<'_, PyAny>,
-        frame: &str,
+        #[pyo3(from_py_with = convert::frame)] frame: &str,
     ) -> PyResult<Self> {
         let frame = match frame {
             "centre" | "center" => Frame::Centre,
@@ -145,7 +148,11 @@ struct PyLine(Line<f64>);
 impl PyLine {
     #[new]
     #[pyo3(signature = (start_m = None, course_rad = 0.0, speed_m_s = 1.0))]
-    fn new(start_m: Option<&Bound<'_, PyAny>>, course_rad: f64, speed_m_s: f64) -> PyResult<Self> {
+    fn new(
+        start_m: Option<&Bound<'_, PyAny>>,
+        #[pyo3(from_py_with = convert::course_rad)] course_rad: f64,
+        #[pyo3(from_py_with = convert::speed_m_s)] speed_m_s: f64,
+    ) -> PyResult<Self> {
         let start = match start_m {
             Some(s) => vector2(s, "start_m")?,
             None => Vector2::zeros(),
@@ -168,7 +175,7 @@ impl PyLine {
         self.0.speed_m_s()
     }
 
-    fn point<'py>(&self, py: Python<'py>, t_s: f64) -> Bound<'py, PyArray1<f64>> {
+    fn point<'py>(&self, py: Python<'py>, #[pyo3(from_py_with = convert::t_s)] t_s: f64) -> Bound<'py, PyArray1<f64>> {
         array2(py, &self.0.point(t_s))
     }
 
@@ -195,13 +202,13 @@ impl PyController {
     #[new]
     #[pyo3(signature = (vessel, line, hand_distance_m, kp, kv, ki, mode = "tracking"))]
     fn new(
-        vessel: &PyVessel,
-        line: &PyLine,
-        hand_distance_m: f64,
+        #[pyo3(from_py_with = vessel_arg)] vessel: Vessel<f64>,
+        #[pyo3(from_py_with = line_arg)] line: Line<f64>,
+        #[pyo3(from_py_with = convert::hand_distance_m)] hand_distance_m: f64,
         kp: &Bound<'_, PyAny>,
         kv: &Bound<'_, PyAny>,
         ki: &Bound<'_, PyAny>,
-        mode: &str,
+        #[pyo3(from_py_with = convert::mode)] mode: &str,
     ) -> PyResult<Self> {
         let mode = match mode {
             "tracking" => Mode::Tracking,
@@ -211,13 +218,24 @@ impl PyController {
             }
         };
         let gains = Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? };
-        Controller::new(&vessel.0, line.0, hand_distance_m, gains, mode).map(Self).map_err(to_pyerr)
+        Controller::new(&vessel, line, hand_distance_m, gains, mode).map(Self).map_err(to_pyerr)
     }
 
     /// One sample: integrates the error since the last call (trapezoid) and returns inputs.
-    fn update<'py>(&mut self, py: Python<'py>, t_s: f64, state: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn update<'py>(
+        &mut self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = convert::t_s)] t_s: f64,
+        state: &Bound<'_, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let s = convert::state(state, "state")?;
-        let out = self.0.update(t_s, &s).map_err(to_pyerr)?;
+        let out = self.0.update(t_s, &s).map_err(|e| match e {
+            // Finite inputs whose output overflows: name the inputs, not only the output.
+            handpos_core::Error::NonFinite { what, .. } if what.starts_with("controller output") => {
+                config_error(format!("{e} for t_s = {t_s:?} and state = {:?}", s.to_vector().as_slice()))
+            }
+            other => to_pyerr(other),
+        })?;
         output_dict(py, &out)
     }
 
@@ -246,7 +264,11 @@ impl PyController {
     }
 
     fn check<'py>(&self, py: Python<'py>, current_m_s: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        report_dict(py, &check_conditions(&self.0, vector2(current_m_s, "current_m_s")?))
+        let current = vector2(current_m_s, "current_m_s")?;
+        if !(current.x.is_finite() && current.y.is_finite()) {
+            return Err(config_error(format!("current_m_s must be finite, got [{}, {}]", current.x, current.y)));
+        }
+        report_dict(py, &check_conditions(&self.0, current))
     }
 }
 
@@ -283,10 +305,10 @@ fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound
 #[pyfunction(name = "check_conditions")]
 fn check_conditions_py<'py>(
     py: Python<'py>,
-    controller: &PyController,
+    #[pyo3(from_py_with = controller_arg)] controller: Controller<f64>,
     current_m_s: &Bound<'_, PyAny>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    controller.check(py, current_m_s)
+    PyController(controller).check(py, current_m_s)
 }
 
 /// Fixed-step RK4 plant plus controller.
@@ -298,13 +320,13 @@ impl PySimulator {
     #[new]
     #[pyo3(signature = (vessel, controller, current_m_s, initial_state, dt_s, sampling = "hold", t0_s = 0.0))]
     fn new(
-        vessel: &PyVessel,
-        controller: &PyController,
+        #[pyo3(from_py_with = vessel_arg)] vessel: Vessel<f64>,
+        #[pyo3(from_py_with = controller_arg)] controller: Controller<f64>,
         current_m_s: &Bound<'_, PyAny>,
         initial_state: &Bound<'_, PyAny>,
-        dt_s: f64,
-        sampling: &str,
-        t0_s: f64,
+        #[pyo3(from_py_with = convert::dt_s)] dt_s: f64,
+        #[pyo3(from_py_with = convert::sampling)] sampling: &str,
+        #[pyo3(from_py_with = convert::t0_s)] t0_s: f64,
     ) -> PyResult<Self> {
         let sampling = match sampling {
             "hold" => Sampling::Hold,
@@ -313,14 +335,27 @@ impl PySimulator {
         };
         let current = vector2(current_m_s, "current_m_s")?;
         let initial = state(initial_state, "initial_state")?;
-        Simulator::new(vessel.0.clone(), controller.0.clone(), current, initial, dt_s, sampling, t0_s)
-            .map(Self)
-            .map_err(to_pyerr)
+        Simulator::new(vessel, controller, current, initial, dt_s, sampling, t0_s).map(Self).map_err(|e| match e {
+            // The first controller output overflowed: name the inputs it came from.
+            handpos_core::Error::NonFinite { what, .. } if what.starts_with("controller output") => config_error(format!(
+                "{e} for t0_s = {t0_s:?} and initial_state = {:?}",
+                initial.to_vector().as_slice()
+            )),
+            other => to_pyerr(other),
+        })
     }
 
     /// Advances one step (the GIL is kept: one step is far cheaper than releasing it).
-    fn step(&mut self) -> PyResult<()> {
-        self.0.step().map(|_| ()).map_err(to_pyerr)
+    fn step(&mut self, py: Python<'_>) -> PyResult<()> {
+        match self.0.step() {
+            Ok(_) => Ok(()),
+            Err(e) => {
+                // As from run(): `partial` is what this call recorded, the last good sample.
+                let mut rec = Recorder::with_capacity(1);
+                rec.push(self.0.sample());
+                Err(divergence_or(py, e, rec)?)
+            }
+        }
     }
 
     #[getter]
@@ -352,14 +387,25 @@ impl PySimulator {
     /// and every `record_every`-th one after it (and always the last), keyed by RUN_KEYS. On
     /// divergence raises DivergenceError carrying the data recorded up to the last good step.
     #[pyo3(signature = (duration_s, record_every = 1))]
-    fn run<'py>(&mut self, py: Python<'py>, duration_s: f64, record_every: u64) -> PyResult<Bound<'py, PyDict>> {
-        if record_every == 0 {
-            return Err(config_error("record_every must be >= 1, got 0".into()));
-        }
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = convert::duration_s)] duration_s: f64,
+        #[pyo3(from_py_with = convert::record_every)] record_every: u64,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let steps = self.0.steps_for(duration_s).map_err(to_pyerr)?;
+        let rows = steps / record_every + 2;
+        if rows > record::MAX_ROWS {
+            return Err(config_error(format!(
+                "run({duration_s:?} s) would record {rows} samples ({:.1} GiB), more than {}: \
+                 raise record_every or run in shorter pieces",
+                (rows as f64) * record::BYTES_PER_ROW / (1u64 << 30) as f64,
+                record::MAX_ROWS
+            )));
+        }
         let sim = &mut self.0;
         let (recorder, result) = py.detach(|| {
-            let mut rec = Recorder::with_capacity(steps / record_every + 2);
+            let mut rec = Recorder::with_capacity(rows);
             rec.push(sim.sample());
             let result = sim.run(steps, |s| {
                 if s.step % record_every == 0 {
@@ -372,19 +418,46 @@ impl PySimulator {
             }
             (rec, result)
         });
-        let data = recorder.into_dict(py)?;
         match result {
-            Ok(()) => Ok(data),
-            Err(e @ handpos_core::Error::Diverged { step, t_s, .. }) => {
-                let err = to_pyerr(e);
-                let value = err.value(py);
-                value.setattr("partial", data)?;
-                value.setattr("step", step)?;
-                value.setattr("t", t_s)?;
-                Err(err)
-            }
-            Err(e) => Err(to_pyerr(e)),
+            Ok(()) => recorder.into_dict(py),
+            Err(e) => Err(divergence_or(py, e, recorder)?),
         }
+    }
+}
+
+/// The Python exception for an error of a run: a DivergenceError carries `partial` (the
+/// recorded data), `step` and `t`; any other error is converted as usual.
+fn divergence_or(py: Python<'_>, e: handpos_core::Error, recorder: Recorder) -> PyResult<PyErr> {
+    let handpos_core::Error::Diverged { step, t_s, .. } = e else {
+        return Ok(to_pyerr(e));
+    };
+    let err = to_pyerr(e);
+    let value = err.value(py);
+    value.setattr("partial", recorder.into_dict(py)?)?;
+    value.setattr("step", step)?;
+    value.setattr("t", t_s)?;
+    Ok(err)
+}
+
+/// A `Vessel` argument; anything else is a ConfigError naming the argument.
+fn vessel_arg(obj: &Bound<'_, PyAny>) -> PyResult<Vessel<f64>> {
+    match obj.cast::<PyVessel>() {
+        Ok(v) => Ok(v.get().0.clone()),
+        Err(_) => Err(config_error(format!("vessel must be a handpos.Vessel, got {}", describe(obj)))),
+    }
+}
+
+fn line_arg(obj: &Bound<'_, PyAny>) -> PyResult<Line<f64>> {
+    match obj.cast::<PyLine>() {
+        Ok(l) => Ok(l.get().0),
+        Err(_) => Err(config_error(format!("line must be a handpos.Line, got {}", describe(obj)))),
+    }
+}
+
+fn controller_arg(obj: &Bound<'_, PyAny>) -> PyResult<Controller<f64>> {
+    match obj.cast::<PyController>() {
+        Ok(c) => Ok(c.try_borrow()?.0.clone()),
+        Err(_) => Err(config_error(format!("controller must be a handpos.Controller, got {}", describe(obj)))),
     }
 }
 

@@ -32,6 +32,12 @@ pub const RUN_KEYS: [&str; 23] = [
     "mu_cross",
 ];
 
+/// Bytes one recorded sample takes (one f64 per column).
+pub const BYTES_PER_ROW: f64 = (RUN_KEYS.len() * 8) as f64;
+
+/// The most samples one `run` records: 4 GiB of arrays, a sixth of this kind of machine's memory.
+pub const MAX_ROWS: u64 = (4u64 << 30) / (RUN_KEYS.len() as u64 * 8);
+
 pub struct Recorder {
     columns: [Vec<f64>; RUN_KEYS.len()],
     last_step: Option<u64>,
