@@ -14,7 +14,7 @@ import re
 import secrets
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 __all__ = [
     "atomic_open",
@@ -69,12 +69,16 @@ def _create_temp(target: Path) -> tuple[int, Path]:
 
 
 @contextlib.contextmanager
-def atomic_open(path: str | os.PathLike[str]) -> Iterator[IO[str]]:
-    """Open ``path`` for writing UTF-8 text atomically; it appears only if the block succeeds."""
+def _atomic_file(path: str | os.PathLike[str], text: bool) -> Iterator[IO[Any]]:
+    """A temporary file next to ``path`` that replaces it only if the block succeeds (flushed
+    and fsynced first, so that a crash after the rename cannot leave a short file)."""
     target = Path(path)
     fd, temp = _create_temp(target)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as handle:
+        handle: IO[Any] = (
+            os.fdopen(fd, "w", encoding="utf-8", newline="\n") if text else os.fdopen(fd, "wb")
+        )
+        with handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())
@@ -85,20 +89,15 @@ def atomic_open(path: str | os.PathLike[str]) -> Iterator[IO[str]]:
         raise
 
 
+def atomic_open(path: str | os.PathLike[str]) -> contextlib.AbstractContextManager[IO[str]]:
+    """Open ``path`` for writing UTF-8 text atomically; it appears only if the block succeeds."""
+    return _atomic_file(path, text=True)
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
-    target = Path(path)
-    fd, temp = _create_temp(target)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temp)
-        raise
+    with _atomic_file(path, text=False) as handle:
+        handle.write(data)
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:

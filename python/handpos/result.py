@@ -27,32 +27,13 @@ import numpy as np
 import numpy.typing as npt
 
 from handpos._atomic import atomic_open, atomic_write_text, remove_stale_temps
+from handpos._handpos import RUN_KEYS
 
 __all__ = ["CSV_COLUMNS", "Result", "to_json_safe"]
 
 FloatArray = npt.NDArray[np.float64]
 
-CSV_COLUMNS: tuple[str, ...] = (
-    "t",
-    "x",
-    "y",
-    "psi",
-    "u_r",
-    "v_r",
-    "r",
-    "hx",
-    "hy",
-    "ref_x",
-    "ref_y",
-    "tau_u",
-    "tau_r",
-    "thrust",
-    "rudder",
-    "current_x_est",
-    "current_y_est",
-    "cross_track_error",
-    "along_track_error",
-)
+CSV_COLUMNS: tuple[str, ...] = tuple(RUN_KEYS[:19])
 """Columns of ``trajectory.csv``: the first 19 of the native ``RUN_KEYS``, in that order.
 Units: t [s]; x, y, hx, hy, ref_x, ref_y [m, NED]; psi [rad]; u_r, v_r [m/s]; r [rad/s];
 tau_u [m/s^2]; tau_r [rad/s^2] (the inputs of eq. 3d/3f); thrust [N]; rudder [rad];

@@ -19,7 +19,6 @@ import pytest
 
 import handpos
 from handpos import Scenario, cli
-from handpos.result import CSV_COLUMNS
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("path.png", "states.png", "errors.png", "inputs.png")
@@ -84,7 +83,10 @@ def test_paper_run_files(paper_run: tuple[Completed, Path]) -> None:
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["trajectory.csv", "summary.json", *FIGURES])
     with (out / "trajectory.csv").open(encoding="utf-8") as handle:
-        assert handle.readline().rstrip("\n") == ",".join(CSV_COLUMNS)
+        # The header issue 3 specifies, written out here rather than taken from the package.
+        assert handle.readline().rstrip("\n") == (
+            "t,x,y,psi,u_r,v_r,r,hx,hy,ref_x,ref_y,tau_u,tau_r,thrust,rudder,"
+            "current_x_est,current_y_est,cross_track_error,along_track_error")
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     assert table.shape == (60_001, 19)
     assert np.isfinite(table).all()
