@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,36 +22,19 @@ import handpos
 from handpos import Result, Scenario, ScenarioError
 from handpos.result import CSV_COLUMNS
 
-LAUV_CENTRE = {
-    "mass": [[19.0, 0.0, 0.0], [0.0, 34.0, 0.0], [0.0, 0.0, 2.1]],
-    "damping": [[2.4, 0.0, 0.0], [0.0, 23.0, -11.5], [0.0, 3.1, 9.7]],
-    "actuation": [[1.0, 0.0], [0.0, 19.2], [0.0, -7.68]],
-}
+DATA = Path(__file__).resolve().parents[2] / "data"
+# The LAUV as published (data/vessels/lauv.toml, about its centre), independent of the preset.
+_LAUV_FILE = tomllib.loads((DATA / "vessels" / "lauv.toml").read_text(encoding="utf-8"))
+LAUV_CENTRE = {key: _LAUV_FILE[key] for key in ("mass", "damping", "actuation")}
 
-# Samples of an independent reference run of the paper's case study: the continuous-time closed
-# loop (controller inside the ODE) integrated with scipy DOP853 at rtol = atol = 1e-12.
-# x, y: pivot point; eI: integral of the line-frame error of h; SI units, radians.
-REFERENCE_COLUMNS = ("t", "x", "y", "psi", "u_r", "v_r", "r", "hx", "hy", "eI_x", "eI_y",
-                     "tau_u", "tau_r")
-REFERENCE_ROWS = [
-    (0, -10.7071067812, 49.2928932188, 0.785398163397, 0, 0, 0, -10, 50, 0, 0,
-     -7.07106781187, -28.2842712475),
-    (10, 3.11675545819, 31.2065254697, -0.924370679973, 2.26690976301, -0.00392979951289,
-     0.0120464919349, 3.7190925194, 30.4082836112, -81.0055703358, 397.321858961,
-     0.2306973317, -0.0464407947007),
-    (50, 49.2683154813, -1.80452313257, -0.385795246285, 1.19329116117, -0.00360849768328,
-     0.0113485656378, 50.194814959, -2.1808191835, -168.470991633, 784.761002673,
-     0.142181848034, -0.00144020499638),
-    (100, 99.9328026098, -5.10889320573, -0.109807939514, 1.04919938226, -0.000428069559955,
-     0.00132570252495, 100.926779773, -5.21848060485, -127.553738191, 535.534425988,
-     0.132085424552, 0.000352455381602),
-    (300, 299.022587628, 0.0894066309242, -0.14949456668, 1.06148916723, 1.51178310054e-05,
-     -4.78526119563e-05, 300.011434111, -0.0595317246345, -71.7394810031, 230.158012185,
-     0.134100256357, -1.59708830656e-05),
-    (600, 599.011404286, 0.150682663093, -0.15121862759, 1.06212086273, -6.73280182739e-09,
-     2.13683894452e-08, 599.99999252, 3.9698163299e-05, -71.4283087673, 228.570048807,
-     0.134162627526, 7.36812908256e-09),
-]
+# An independent reference run of the paper's case study, every 10 s: the continuous-time
+# closed loop integrated with scipy DOP853 at rtol = atol = 1e-12
+# (data/reference/case-study-reference.csv; x, y: pivot point; eI: line-frame integral of the
+# error of h; SI units, radians).
+_REFERENCE_LINES = [line for line in (DATA / "reference" / "case-study-reference.csv")
+                    .read_text(encoding="utf-8").splitlines() if not line.startswith("#")]
+REFERENCE_COLUMNS = tuple(_REFERENCE_LINES[0].split(","))
+REFERENCE_ROWS = [tuple(float(x) for x in line.split(",")) for line in _REFERENCE_LINES[1:]]
 CRAB_DEG = math.degrees(math.atan2(-0.16, 1.05))  # -8.664 deg
 
 
