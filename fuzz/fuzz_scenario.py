@@ -60,7 +60,7 @@ def check_one(data: bytes) -> bool:
         if err.table not in NATIVE_TABLES or not str(err).startswith(f"{SOURCE}: [{err.table}]: "):
             raise AssertionError(f"native error not named by its table: {err!r}") from err
         return True
-    if len(report["conditions"]) != 13:
+    if len(report["conditions"]) != len(scenario_type.paper().check()["conditions"]):
         raise AssertionError(f"condition report of {len(report['conditions'])} conditions")
     return True
 

@@ -121,11 +121,13 @@ def _print_run_table(scenario: Scenario, result: Result) -> None:
     )
     rows = [
         ["", "predicted", "reached"],
-        ["heading = crab angle [deg]", _number(summary["crab_angle_deg"]),
-         _number(summary["final_heading_deg"])],
+        [f"heading (course + crab angle {_number(summary['crab_angle_deg'])}) [deg]",
+         _number(summary["predicted_heading_deg"]), _number(summary["final_heading_deg"])],
         ["current V_x [m/s]", _number(true_current[0]), _number(estimate[0])],
         ["current V_y [m/s]", _number(true_current[1]), _number(estimate[1])],
-        ["along-track error [m]", "0", _number(summary["final_along_track_error_m"])],
+        # Path following (eq. 34) leaves the along-track position free.
+        ["along-track error [m]", "0" if scenario.controller.mode == "tracking" else "free",
+         _number(summary["final_along_track_error_m"])],
         ["cross-track error [m]", "0", _number(summary["final_cross_track_error_m"])],
     ]
     for line in _table(rows, [False, True, True]):

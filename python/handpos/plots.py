@@ -136,14 +136,18 @@ def states_figure(result: Result) -> Figure:
     """Heading, yaw rate and relative velocities versus time (the paper's Fig. 3)."""
     t = result["t"]
     summary = result.summary
+    # The predicted heading on the branch of the (unwrapped) recorded psi.
+    predicted_rad = math.radians(_float_or_nan(summary.get("predicted_heading_deg")))
+    psi_end = float(result["psi"][-1]) if len(result) else 0.0
+    heading_deg = math.degrees(psi_end + math.remainder(predicted_rad - psi_end, math.tau))
     crab_deg = _float_or_nan(summary.get("crab_angle_deg"))
     steady = summary.get("steady_state") or {}
     u_ss = _float_or_nan(steady.get("relative_speed_m_s"))
     figure = _new_figure(8.0, 9.0)
     axes = figure.subplots(4, 1, sharex=True)
     axes[0].plot(t, np.degrees(result["psi"]), label="heading $\\psi$")
-    axes[0].axhline(crab_deg, color="black", linestyle="--", linewidth=1.0,
-                    label=f"predicted crab angle {crab_deg:.3f} deg")
+    axes[0].axhline(heading_deg, color="black", linestyle="--", linewidth=1.0,
+                    label=f"predicted: course + crab angle {crab_deg:.3f} deg")
     _finish(axes[0], None, "$\\psi$ [deg]")
     axes[1].plot(t, np.degrees(result["r"]), label="yaw rate $r$")
     axes[1].axhline(0.0, color="black", linestyle="--", linewidth=1.0, label="steady state 0")

@@ -140,7 +140,10 @@ class Result:
             "diverged": diverged,
             "interrupted": interrupted,
             "error": error,
-            "crab_angle_deg": math.degrees(float(steady_state["heading_rad"])),
+            # The crab angle is relative to the line (the paper's phi); the heading it gives is
+            # the line's course plus phi, wrapped like final_heading_deg.
+            "crab_angle_deg": math.degrees(float(steady_state["crab_angle_rad"])),
+            "predicted_heading_deg": _wrap_deg(float(steady_state["heading_rad"])),
             "final_heading_deg": None,
             "current_estimate": [None, None],
             "true_current": [float(v) for v in true_current_m_s],

@@ -419,3 +419,38 @@ def test_a_run_too_long_to_record_is_refused_before_it_starts() -> None:
     with pytest.raises(handpos.ConfigError, match="would record .* samples .*raise record_every"):
         sim.run(1e9)
     assert sim.steps == 0
+
+
+def test_ctrl_c_stops_a_direct_run_and_keeps_what_was_recorded() -> None:
+    # Simulator.run releases the GIL; it looks for pending signals every 100,000 steps.
+    import os
+    import signal
+    import threading
+
+    sim = short_paper().build()[2]
+    total_steps = 10_000_000  # 1e5 s at dt = 0.01 s: some 1.5 s uninterrupted
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as caught:
+            sim.run(total_steps * 0.01, record_every=100)
+    finally:
+        timer.cancel()
+    partial = caught.value.partial  # type: ignore[attr-defined]
+    assert 0 < sim.steps < total_steps
+    assert partial["t"][-1] == pytest.approx(sim.t)  # it ends on the last good sample
+    assert np.isfinite(partial["x"]).all()
+
+
+def test_crab_angle_is_relative_to_the_line_and_the_heading_is_wrapped() -> None:
+    # A line heading south (course 180 deg): in its frame the current (0.05, 0.16) is
+    # (-0.05, -0.16), so phi = atan2(0.16, 1.05) = +8.664 deg and the steady heading is
+    # 180 + 8.664 deg, i.e. -171.336 deg wrapped, where the run must end.
+    s = with_changes(Scenario.paper(), trajectory={"course_deg": 180.0},
+                     current={"velocity_m_s": (0.05, 0.16)})
+    summary = s.run().summary
+    crab_deg = math.degrees(math.atan2(0.16, 1.05))
+    assert summary["crab_angle_deg"] == pytest.approx(crab_deg, abs=1e-9)
+    assert summary["predicted_heading_deg"] == pytest.approx(crab_deg - 180.0, abs=1e-9)
+    assert summary["final_heading_deg"] == pytest.approx(summary["predicted_heading_deg"], abs=0.01)
+    assert summary["current_estimate"] == pytest.approx([0.05, 0.16], abs=1e-3)

@@ -105,7 +105,8 @@ def test_paper_run_summary(paper_run: tuple[Completed, Path]) -> None:
     s = json.loads((out / "summary.json").read_text(encoding="utf-8"), parse_constant=refuse)
     assert s["name"] == "paper-case-study"
     assert s["crab_angle_deg"] == pytest.approx(-8.664, abs=0.01)
-    assert s["final_heading_deg"] == pytest.approx(s["crab_angle_deg"], abs=0.01)
+    assert s["predicted_heading_deg"] == pytest.approx(s["crab_angle_deg"], abs=1e-12)  # course 0
+    assert s["final_heading_deg"] == pytest.approx(s["predicted_heading_deg"], abs=0.01)
     assert s["current_estimate"] == pytest.approx([-0.05, 0.16], abs=1e-3)
     assert s["true_current"] == [-0.05, 0.16]
     assert abs(s["final_cross_track_error_m"]) < 1e-3
@@ -118,7 +119,7 @@ def test_paper_run_summary(paper_run: tuple[Completed, Path]) -> None:
     assert conditions["eq13_speed"]["bound"] == pytest.approx(0.82, abs=1e-3)
     assert (s["steps"], s["dt"], s["duration"], s["sampling"]) == (60_000, 0.01, 600.0, "hold")
     assert s["diverged"] is False and s["error"] is None
-    assert s["steady_state"]["heading_rad"] == pytest.approx(math.radians(s["crab_angle_deg"]))
+    assert s["steady_state"]["crab_angle_rad"] == pytest.approx(math.radians(s["crab_angle_deg"]))
 
 
 def test_strict_refuses_the_paper_case(tmp_path: Path) -> None:

@@ -453,7 +453,8 @@ def test_check_conditions_with_hostile_current(current: Any, mode: str) -> None:
     if isinstance(result, handpos.HandposError):
         assert_names(result, ["current_m_s"])
         return
-    assert len(result["conditions"]) == 13
+    paper = handpos.Controller(**controller_args()).check([0.0, 0.0])
+    assert len(result["conditions"]) == len(paper["conditions"])
     assert result["ok"] == all(c["holds"] for c in result["conditions"])
     if all_moderate(current):
         assert all(math.isfinite(c["value"]) for c in result["conditions"])
@@ -489,7 +490,7 @@ MINIMAL_CASES: list[tuple[str, Callable[[], Any], str]] = [
     ("str time", lambda: _controller().update("0", PAPER_STATE), "t_s must be a number, got str '0'"),
     ("negative record_every", lambda: _simulator().run(1.0, -1), "record_every must be a whole number >= 1, got int -1"),
     ("float record_every", lambda: _simulator().run(1.0, 1.5), "record_every must be a whole number >= 1, got float 1.5"),
-    ("NaN current in check", lambda: _controller().check((math.nan, 0.0)), "current_m_s must be finite"),
+    ("NaN current in check", lambda: _controller().check((math.nan, 0.0)), "current_m_s[0] must be finite"),
     ("initial state outside the envelope", lambda: _simulator(initial_state=[1e300, 0, 0, 0, 0, 0]),
      "x (m) must be inside the envelope in the initial state"),
     ("huge duration", lambda: _simulator().run(1e300), "duration (s) must be fewer than 9e15 steps, got 1e300"),
@@ -523,7 +524,7 @@ def test_minimal_bad_arguments_raise_config_error(make: Callable[[], Any], expec
     assert expected in str(info.value)
 
 
-@pytest.mark.parametrize("ratio", [0.5, 2.5, 3.5, 2.4999999999999996])
+@pytest.mark.parametrize("ratio", [1.5, 2.5, 3.5, 2.4999999999999996])
 def test_scenario_steps_round_like_the_native_run(ratio: float) -> None:
     """Python's round() takes 2.5 to 2, the native run (Rust f64::round) to 3; the scenario's
     step count, which sizes its chunks and its summary, must be the native one."""
@@ -602,3 +603,22 @@ def test_random_scenarios_finish_or_diverge_with_finite_partial_data(s: Scenario
         event("finished")
         assert not isinstance(result, handpos.HandposError), result
         check_run(result, s.simulation.dt_s, 0.0, steps)
+
+
+def test_less_than_one_step_is_refused() -> None:
+    """A duration of half a step used to run one whole step; it is now refused, as dt >
+    duration is in scenario files."""
+    sim = _simulator(dt_s=0.5)
+    with pytest.raises(handpos.ConfigError, match="at least one step dt long"):
+        sim.run(0.25)
+    assert sim.steps == 0
+
+
+def test_pure_functions_refuse_non_finite_input_instead_of_returning_nan() -> None:
+    vessel = handpos.Vessel.lauv()
+    with pytest.raises(handpos.ConfigError, match=r"state\[2\] must be finite"):
+        vessel.derivative([0, 0, math.nan, 0, 0, 0], [0, 0], [0, 0])
+    with pytest.raises(handpos.ConfigError, match=r"f\[1\] must be finite"):
+        vessel.tau_from_f([1.0, math.inf])
+    with pytest.raises(handpos.ConfigError, match="t_s must be finite"):
+        handpos.Line().point(math.nan)

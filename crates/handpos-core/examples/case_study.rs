@@ -10,7 +10,7 @@ fn main() -> Result<(), Error> {
     let line = Line::along_x(1.0)?;
     let controller = Controller::new(&vessel, line, 1.0, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking)?;
     let current = Vector2::new(-0.05, 0.16);
-    let report = check_conditions(&controller, current);
+    let report = check_conditions(&controller, current)?;
     for c in report.failures() {
         println!("condition {} {} fails: {} {} {} does not hold", c.name, c.equation, c.value, c.relation.symbol(), c.bound);
     }

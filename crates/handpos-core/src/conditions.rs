@@ -8,6 +8,7 @@
 use nalgebra::Vector2;
 
 use crate::controller::{Controller, Mode};
+use crate::error::{finite, Error};
 use crate::Real;
 
 /// How `value` must compare with `bound` for a condition to hold.
@@ -88,7 +89,7 @@ pub struct SteadyState<T: Real> {
 }
 
 /// Number of conditions in a report.
-pub const CONDITION_COUNT: usize = 13;
+pub const CONDITION_COUNT: usize = 12;
 
 /// All conditions, in a fixed order, and the predicted steady state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,7 +115,15 @@ impl<T: Real> ConditionReport<T> {
 /// Checks Theorem 1 (tracking) or Corollary 1 (path following) for `controller` in the
 /// constant current `current_m_s` (NED), from the definitions of `a, b, c, d` in the proof
 /// (the printed (16) is wrong; ERRATA item 4).
-pub fn check_conditions<T: Real>(controller: &Controller<T>, current_m_s: Vector2<T>) -> ConditionReport<T> {
+///
+/// Fails only for a non-finite current; `l > 0` and positive gains hold by construction of the
+/// controller (they are still reported, as (14) asks).
+pub fn check_conditions<T: Real>(
+    controller: &Controller<T>,
+    current_m_s: Vector2<T>,
+) -> Result<ConditionReport<T>, Error> {
+    finite("current x (m/s)", current_m_s.x)?;
+    finite("current y (m/s)", current_m_s.y)?;
     use Relation::{Greater, PositiveAndLess};
     let k = controller.coefficients();
     let g = controller.gains();
@@ -153,7 +162,6 @@ pub fn check_conditions<T: Real>(controller: &Controller<T>, current_m_s: Vector
         Condition::new("gains_positive_y", "(14)", "min(k_vy, k_py, k_Iy) > 0", g.kv.y.min(g.kp.y).min(g.ki.y), Greater, zero),
         Condition::new("hurwitz_x", "(15)", "k_vx k_px > k_Ix (s^3 + k_v s^2 + k_p s + k_I Hurwitz)", g.kv.x * g.kp.x, Greater, g.ki.x),
         Condition::new("hurwitz_y", "(15)", "k_vy k_py > k_Iy (s^3 + k_v s^2 + k_p s + k_I Hurwitz)", g.kv.y * g.kp.y, Greater, g.ki.y),
-        Condition::new("hand_distance", "Theorem 1", "l > 0", l, Greater, zero),
     ];
 
     let tau_u = k.d11 * u_rel / k.m11;
@@ -166,5 +174,5 @@ pub fn check_conditions<T: Real>(controller: &Controller<T>, current_m_s: Vector
         thrust_n: tau_u / k.tau_u_per_thrust,
         rudder_rad: zero,
     };
-    ConditionReport { conditions, steady_state }
+    Ok(ConditionReport { conditions, steady_state })
 }

@@ -128,6 +128,8 @@ impl<T: Real> Controller<T> {
         };
         // Positive finite inputs can still have infinite reciprocals (subnormal l or k_v).
         finite("1 / hand distance l (1/m)", inv.hand_distance)?;
+        finite("thrust per unit tau_u (1 / actuation effect)", inv.thrust_per_tau_u)?;
+        finite("rudder per unit tau_r (1 / actuation effect)", inv.rudder_per_tau_r)?;
         finite("ki x / kv x", inv.current_per_integral.x)?;
         finite("ki y / kv y", inv.current_per_integral.y)?;
         Ok(Self {
@@ -221,13 +223,12 @@ impl<T: Real> Controller<T> {
         Ok(out)
     }
 
-    /// Sets the integral states as of time `t_s` (for a caller that integrates them itself,
-    /// as the continuous-sampling simulator does); the next [`Controller::update`] integrates
-    /// from there.
-    pub fn set_integral(&mut self, t_s: T, state: &VesselState<T>, integral_m_s: Vector2<T>) {
-        let rate = self.integral_rate(&self.coordinates(t_s, state, state.heading_rad.sin_cos()).error);
-        self.integral_m_s = integral_m_s;
-        self.last = Some((t_s, rate));
+    /// Adopts the integral states of `output`, an [`Controller::evaluate`] at time `t_s`, for
+    /// a caller that integrates them itself (as the continuous-sampling simulator does); the
+    /// next [`Controller::update`] integrates from there.
+    pub fn set_integral(&mut self, t_s: T, output: &ControlOutput<T>) {
+        self.integral_m_s = output.integral_m_s;
+        self.last = Some((t_s, output.integral_rate_m));
     }
 
     /// The control law at time `t_s` for `state` and integral states `integral_m_s` (line

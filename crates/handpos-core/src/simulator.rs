@@ -172,7 +172,8 @@ impl<T: Real> Simulator<T> {
     pub fn steps_for(&self, duration_s: T) -> Result<u64, Error> {
         positive("duration (s)", duration_s)?;
         let steps = to_f64((duration_s / self.dt_s).round());
-        if steps < 1.0 {
+        // "At least one step": a duration a rounding error short of dt still counts as one.
+        if steps < 1.0 || duration_s < self.dt_s * c(1.0 - 1e-9) {
             return Err(Error::InvalidParameter {
                 name: "duration (s)",
                 value: to_f64(duration_s),
@@ -202,7 +203,7 @@ impl<T: Real> Simulator<T> {
             what,
             value: to_f64(value),
         };
-        let (state, output) = match self.sampling {
+        let (state, output, trig) = match self.sampling {
             Sampling::Hold => {
                 let f = now.output.f;
                 let (plant, current) = (&self.plant, &self.current_m_s);
@@ -213,14 +214,14 @@ impl<T: Real> Simulator<T> {
                 if let Some((what, value)) = self.envelope.violation(&state) {
                     return Err(diverged(what, value));
                 }
-                self.trig = state.heading_rad.sin_cos();
+                let trig = state.heading_rad.sin_cos();
                 // The state is finite and time moves forward, so only a non-finite output
                 // can fail here; report it as the divergence it is.
-                let output = self.controller.update_trig(t_next, &state, self.trig).map_err(|e| match e {
+                let output = self.controller.update_trig(t_next, &state, trig).map_err(|e| match e {
                     Error::NonFinite { what, value } => Error::Diverged { step, t_s: to_f64(t_next), what, value },
                     other => other,
                 })?;
-                (state, output)
+                (state, output, trig)
             }
             Sampling::Continuous => {
                 let mut y8 = SVector::<T, 8>::zeros();
@@ -254,15 +255,24 @@ impl<T: Real> Simulator<T> {
                         return Err(diverged(what, x));
                     }
                 }
-                let output = self.controller.evaluate(t_next, &state, &integral);
-                if !(output.tau.x.is_finite() && output.tau.y.is_finite()) {
-                    return Err(diverged("controller output tau", output.tau.x + output.tau.y));
+                let trig = state.heading_rad.sin_cos();
+                let output = self.controller.evaluate_trig(t_next, &state, &integral, trig);
+                for (what, x) in [
+                    ("controller output tau_u", output.tau.x),
+                    ("controller output tau_r", output.tau.y),
+                    ("controller output thrust", output.f.x),
+                    ("controller output rudder", output.f.y),
+                ] {
+                    if !x.is_finite() {
+                        return Err(diverged(what, x));
+                    }
                 }
-                self.controller.set_integral(t_next, &state, integral);
-                self.trig = state.heading_rad.sin_cos();
-                (state, output)
+                self.controller.set_integral(t_next, &output);
+                (state, output, trig)
             }
         };
+        // Only now, with the step accepted: a failed step leaves sample and trig as they were.
+        self.trig = trig;
         self.sample = Sample { step, t_s: t_next, state, output };
         Ok(&self.sample)
     }

@@ -204,9 +204,10 @@ impl<T: Real> Vessel<T> {
         }
         let pivot_offset_m = match frame {
             Frame::Centre => x_p,
-            // A hand-rounded pivot-frame model leaves a tiny residual; a micrometre is far below
-            // anything that matters for the model, a millimetre would not be.
-            Frame::Pivot if x_p.abs() <= c(1e-6) => T::zero(),
+            // A pivot-frame model rounded by hand leaves a small residual offset: accept it up
+            // to 1e-4 yaw radii of gyration (25 um for the LAUV) and move by it all the same,
+            // so that the stored model has exactly no sway from the rudder.
+            Frame::Pivot if x_p.abs() <= c::<T>(1e-4) * (mass[(2, 2)] / mass[(1, 1)]).sqrt() => x_p,
             Frame::Pivot => return Err(Error::NotAtPivot { pivot_offset_m: to_f64(x_p) }),
         };
         let mut t = Matrix3::identity();

@@ -126,7 +126,7 @@ fn rk4_step_is_fourth_order_on_a_known_solution() {
 #[test]
 fn conditions_report_13_violated_for_the_case_study_and_met_at_half_speed() {
     let current = Vector2::new(CURRENT[0], CURRENT[1]);
-    let report = check_conditions(&common::paper_controller::<f64>(1.0, Mode::Tracking), current);
+    let report = check_conditions(&common::paper_controller::<f64>(1.0, Mode::Tracking), current).unwrap();
     let eq13 = report.conditions.iter().find(|c| c.name == "eq13_speed").unwrap();
     assert!(!eq13.holds && (eq13.value - 1.062).abs() < 1e-3 && (eq13.bound - 0.82).abs() < 1e-3, "{eq13:?}");
     assert!(!report.ok());
@@ -136,7 +136,7 @@ fn conditions_report_13_violated_for_the_case_study_and_met_at_half_speed() {
     let (crab, _) = predicted(1.0);
     assert!((report.steady_state.crab_angle_rad - crab).abs() < 1e-12);
 
-    let slow = check_conditions(&common::paper_controller::<f64>(0.5, Mode::Tracking), current);
+    let slow = check_conditions(&common::paper_controller::<f64>(0.5, Mode::Tracking), current).unwrap();
     assert!(slow.ok(), "{:?}", slow.failures().collect::<Vec<_>>());
 }
 
@@ -148,13 +148,13 @@ fn conditions_catch_bad_gains_and_a_short_hand_distance() {
     let k = *vessel.coefficients();
     // kv kp = 0.1 < kI = 0.2: the outer loop s^3 + s^2 + 0.1 s + 0.2 is not Hurwitz.
     let c = Controller::new(&vessel, line, 1.0, Gains::uniform(0.1, 1.0, 0.2), Mode::Tracking).unwrap();
-    let r = check_conditions(&c, Vector2::zeros());
+    let r = check_conditions(&c, Vector2::zeros()).unwrap();
     let failed: Vec<_> = r.failures().map(|c| c.name).collect();
     assert_eq!(failed, ["hurwitz_x", "hurwitz_y"]);
     // l below -X2/Y2 makes b = Y2 + X2/l negative.
     let l_min = -k.x2 / k.y2;
     let c = Controller::new(&vessel, line, 0.9 * l_min, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking).unwrap();
-    let failed: Vec<_> = check_conditions(&c, Vector2::zeros()).failures().map(|c| c.name).collect();
+    let failed: Vec<_> = check_conditions(&c, Vector2::zeros()).unwrap().failures().map(|c| c.name).collect();
     assert!(failed.contains(&"b_positive"), "{failed:?}");
 }
 
@@ -177,4 +177,37 @@ fn path_following_converges_to_the_path_at_the_desired_relative_speed() {
     // The cross-path current is estimated from the one integral state.
     let g = sim.controller().gains();
     assert!((g.ki.y * s.output.integral_m_s.y / g.kv.y - vy).abs() < 1e-3);
+}
+
+#[test]
+fn condition_a_binds_at_l_equal_m33_over_m23_not_at_the_printed_m22_over_m23() {
+    // ERRATA item 4: a = (Y1 - (X1 - 1)/l) U_d = (m11 - m22)(m23 - m33/l) U_d / det, so with
+    // m11 > m22 and m23 > 0 at the pivot point, a > 0 exactly when l > m33/m23. The printed
+    // (16) asks l > m22/m23 instead. A vessel with its rudder ahead of the centre has its
+    // pivot point behind it (x_P < 0), hence m23 = -x_P m22 > 0 there.
+    use handpos_core::nalgebra::{Matrix3, Matrix3x2};
+    use handpos_core::{Controller, Frame, Gains, Line};
+    let m = Matrix3::<f64>::new(40.0, 0.0, 0.0, 0.0, 30.0, 0.0, 0.0, 0.0, 3.0);
+    let d = Matrix3::new(2.0, 0.0, 0.0, 0.0, 20.0, 0.0, 0.0, 0.0, 5.0);
+    let b = Matrix3x2::new(1.0, 0.0, 0.0, 10.0, 0.0, 5.0);
+    let vessel = Vessel::<f64>::from_matrices(m, d, b, Frame::Centre).unwrap();
+    let k = *vessel.coefficients();
+    // x_P = -(10/30)/(5/3) = -0.2 m: m23 = 6, m33 = 3 + 0.04 * 30 = 4.2 at the pivot point.
+    assert!((vessel.pivot_offset_m() + 0.2).abs() < 1e-12 && (k.m23 - 6.0).abs() < 1e-12);
+    let (binding, printed) = (k.m33 / k.m23, k.m22 / k.m23); // 0.7 m and 5 m
+    let a_holds = |l: f64| {
+        let c = Controller::new(&vessel, Line::along_x(0.5).unwrap(), l, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking)
+            .unwrap();
+        let r = check_conditions(&c, Vector2::zeros()).unwrap();
+        r.conditions.iter().find(|c| c.name == "a_positive").unwrap().holds
+    };
+    assert!(!a_holds(0.99 * binding) && a_holds(1.01 * binding), "a must change sign at l = m33/m23 = {binding}");
+    assert!(a_holds(0.5 * printed), "l = {} < m22/m23 = {printed} already gives a > 0", 0.5 * printed);
+}
+
+#[test]
+fn conditions_refuse_a_non_finite_current() {
+    let c = common::paper_controller::<f64>(1.0, Mode::Tracking);
+    let err = check_conditions(&c, Vector2::new(f64::NAN, 0.0)).unwrap_err();
+    assert!(err.to_string().contains("current x (m/s) must be finite"), "{err}");
 }

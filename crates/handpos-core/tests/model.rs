@@ -180,3 +180,16 @@ fn hand_position_is_l_ahead_of_the_pivot() {
     let out = ctrl.evaluate(0.0, &s, &Vector2::zeros());
     assert!((out.hand_position_m - Vector2::new(1.0 + 1f64.cos(), 2.0 + 1f64.sin())).norm() < 1e-14);
 }
+
+#[test]
+fn a_pivot_frame_model_rounded_to_four_decimals_is_accepted_and_moved_exactly() {
+    // A user copying the LAUV at its pivot point from a table (4 decimals) leaves a residual
+    // offset of a few micrometres; it is accepted and removed.
+    let v = lauv();
+    let round = |x: f64| (x * 1e4).round() / 1e4;
+    let again = Vessel::from_matrices(v.mass().map(round), v.damping().map(round), v.actuation().map(round), Frame::Pivot)
+        .unwrap();
+    assert!(again.pivot_offset_m().abs() < 1e-5, "{}", again.pivot_offset_m());
+    let g = again.mass().try_inverse().unwrap() * again.actuation();
+    assert!(g[(1, 1)].abs() < 1e-12, "sway row {}", g[(1, 1)]);
+}

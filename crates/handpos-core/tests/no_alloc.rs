@@ -38,7 +38,7 @@ fn stepping_and_updating_allocate_nothing() {
                 sum += sim.step().unwrap().output.tau.x;
                 sum += ctrl.update(i as f32 * 0.01, &state).unwrap().tau.x as f64;
             }
-            let _ = handpos_core::check_conditions(&ctrl, Vector2::new(-0.05, 0.16));
+            let _ = handpos_core::check_conditions(&ctrl, Vector2::new(-0.05, 0.16)).unwrap();
             let after = ALLOCATIONS.load(Ordering::SeqCst);
             assert!(sum.is_finite());
             assert_eq!(after - before, 0, "{sampling:?} {mode:?}: {} allocations in 1000 steps", after - before);

@@ -6,7 +6,7 @@ mod common;
 use handpos_core::{Mode, Sampling};
 
 #[test]
-fn f32_and_f64_case_study_agree_to_f32_precision() {
+fn f32_and_f64_case_study_agree_within_the_rounding_of_f32_positions() {
     for sampling in [Sampling::Hold, Sampling::Continuous] {
         let mut a = common::paper_simulator::<f64>(0.01, sampling, Mode::Tracking);
         let mut b = common::paper_simulator::<f32>(0.01, sampling, Mode::Tracking);

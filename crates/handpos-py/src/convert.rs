@@ -97,6 +97,16 @@ pub fn floats<const N: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f
     Ok(out)
 }
 
+/// [`floats`], refusing NaN and infinities: for the pure functions (`derivative`, the tau/f
+/// maps), whose result would otherwise be a silent NaN.
+pub fn finite_floats<const N: usize>(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; N]> {
+    let values = floats::<N>(obj, name)?;
+    match values.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(config_error(format!("{name}[{i}] must be finite, got {:?}", values[i]))),
+        None => Ok(values),
+    }
+}
+
 /// A `rows x cols` matrix (row-major, as numpy and nested lists are) from nested sequences.
 pub fn matrix_rows(obj: &Bound<'_, PyAny>, name: &str, rows: usize, cols: usize) -> PyResult<Vec<f64>> {
     let Some(row_items) = items(obj)? else {
@@ -184,7 +194,7 @@ arguments! {
     t0_s: f64 = number() as "t0_s";
     duration_s: f64 = number() as "duration_s";
     record_every: u64 = count() as "record_every";
-    frame: &'static str = choice(&["centre", "center", "pivot"]) as "frame";
+    frame: &'static str = choice(&["centre", "pivot"]) as "frame";
     mode: &'static str = choice(&["tracking", "path_following"]) as "mode";
     sampling: &'static str = choice(&["hold", "continuous"]) as "sampling";
 }

@@ -19,7 +19,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use convert::{array2, describe, floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, state, vector2};
+use convert::{array2, describe, finite_floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, state, vector2};
 use errors::{config_error, to_pyerr, ConfigError, DivergenceError, HandposError, ModelError};
 use record::{Recorder, RUN_KEYS};
 
@@ -39,7 +39,7 @@ impl PyVessel {
         #[pyo3(from_py_with = convert::frame)] frame: &str,
     ) -> PyResult<Self> {
         let frame = match frame {
-            "centre" | "center" => Frame::Centre,
+            "centre" => Frame::Centre,
             "pivot" => Frame::Pivot,
             other => return Err(config_error(format!("frame must be 'centre' or 'pivot', got {other:?}"))),
         };
@@ -106,11 +106,11 @@ impl PyVessel {
     }
 
     fn tau_from_f<'py>(&self, py: Python<'py>, f: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(array2(py, &self.0.tau_from_f(&vector2(f, "f")?)))
+        Ok(array2(py, &self.0.tau_from_f(&finite_floats::<2>(f, "f")?.into())))
     }
 
     fn f_from_tau<'py>(&self, py: Python<'py>, tau: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(array2(py, &self.0.f_from_tau(&vector2(tau, "tau")?)))
+        Ok(array2(py, &self.0.f_from_tau(&finite_floats::<2>(tau, "tau")?.into())))
     }
 
     /// Right-hand side of eq. (1) for a state of length 6 and physical inputs f.
@@ -121,8 +121,10 @@ impl PyVessel {
         f: &Bound<'_, PyAny>,
         current_m_s: &Bound<'_, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let y = floats::<6>(state, "state")?;
-        let d = self.0.derivative(&y.into(), &vector2(f, "f")?, &vector2(current_m_s, "current_m_s")?);
+        let y = finite_floats::<6>(state, "state")?;
+        let f = finite_floats::<2>(f, "f")?;
+        let current = finite_floats::<2>(current_m_s, "current_m_s")?;
+        let d = self.0.derivative(&y.into(), &f.into(), &current.into());
         Ok(d.as_slice().to_vec().into_pyarray(py))
     }
 
@@ -175,8 +177,11 @@ impl PyLine {
         self.0.speed_m_s()
     }
 
-    fn point<'py>(&self, py: Python<'py>, #[pyo3(from_py_with = convert::t_s)] t_s: f64) -> Bound<'py, PyArray1<f64>> {
-        array2(py, &self.0.point(t_s))
+    fn point<'py>(&self, py: Python<'py>, #[pyo3(from_py_with = convert::t_s)] t_s: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if !t_s.is_finite() {
+            return Err(config_error(format!("t_s must be finite, got {t_s:?}")));
+        }
+        Ok(array2(py, &self.0.point(t_s)))
     }
 
     fn __repr__(&self) -> String {
@@ -264,11 +269,8 @@ impl PyController {
     }
 
     fn check<'py>(&self, py: Python<'py>, current_m_s: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        let current = vector2(current_m_s, "current_m_s")?;
-        if !(current.x.is_finite() && current.y.is_finite()) {
-            return Err(config_error(format!("current_m_s must be finite, got [{}, {}]", current.x, current.y)));
-        }
-        report_dict(py, &check_conditions(&self.0, current))
+        let current = finite_floats::<2>(current_m_s, "current_m_s")?;
+        report_dict(py, &check_conditions(&self.0, current.into()).map_err(to_pyerr)?)
     }
 }
 
@@ -404,24 +406,44 @@ impl PySimulator {
             )));
         }
         let sim = &mut self.0;
-        let (recorder, result) = py.detach(|| {
-            let mut rec = Recorder::with_capacity(rows);
-            rec.push(sim.sample());
-            let result = sim.run(steps, |s| {
-                if s.step % record_every == 0 {
-                    rec.push(s);
-                }
+        let mut rec = Recorder::with_capacity(rows);
+        rec.push(sim.sample());
+        let mut left = steps;
+        let mut result = Ok(());
+        while left > 0 && result.is_ok() {
+            // The GIL is released for a chunk of some 10-50 ms, then taken back for a moment to
+            // let Python handle a pending signal: Ctrl-C stops a long run at the next chunk.
+            let chunk = left.min(SIGNAL_CHECK_STEPS);
+            result = py.detach(|| {
+                sim.run(chunk, |s| {
+                    if s.step % record_every == 0 {
+                        rec.push(s);
+                    }
+                })
             });
-            // Always end on the last good sample, recorded or not.
-            if rec.last_step() != Some(sim.sample().step) {
-                rec.push(sim.sample());
+            left -= chunk;
+            if let (Ok(()), Err(interrupt)) = (&result, py.check_signals()) {
+                finish(&mut rec, sim);
+                // KeyboardInterrupt keeps what was recorded, as DivergenceError does.
+                interrupt.value(py).setattr("partial", rec.into_dict(py)?)?;
+                return Err(interrupt);
             }
-            (rec, result)
-        });
-        match result {
-            Ok(()) => recorder.into_dict(py),
-            Err(e) => Err(divergence_or(py, e, recorder)?),
         }
+        finish(&mut rec, sim);
+        match result {
+            Ok(()) => rec.into_dict(py),
+            Err(e) => Err(divergence_or(py, e, rec)?),
+        }
+    }
+}
+
+/// Steps between two looks at pending Python signals in `Simulator.run`.
+const SIGNAL_CHECK_STEPS: u64 = 100_000;
+
+/// Ends a recording on the last good sample, recorded or not.
+fn finish(rec: &mut Recorder, sim: &Simulator<f64>) {
+    if rec.last_step() != Some(sim.sample().step) {
+        rec.push(sim.sample());
     }
 }
 

@@ -120,8 +120,9 @@ fn exercise<T: Real>(v: &[f64; 46], flags: u8) {
         Err(e) => return drop(e.to_string()),
     };
     let current = Vector2::new(n(35), n(36));
-    let report = check_conditions(&controller, current);
-    let _ = (report.ok(), report.failures().count());
+    if let Ok(report) = check_conditions(&controller, current) {
+        let _ = (report.ok(), report.failures().count());
+    }
 
     let state = VesselState {
         position_m: Vector2::new(n(37), n(38)),
