@@ -99,7 +99,9 @@ class Vessel:
     def coefficients(self) -> Coefficients: ...
     def tau_from_f(self, f: ArrayLike2) -> FloatArray: ...
     def f_from_tau(self, tau: ArrayLike2) -> FloatArray: ...
-    def derivative(self, state: ArrayLike2, f: ArrayLike2, current_m_s: ArrayLike2) -> FloatArray:
+    def derivative(
+        self, state: Sequence[float] | FloatArray, f: ArrayLike2, current_m_s: ArrayLike2
+    ) -> FloatArray:
         """Right-hand side of eq. (1) for a state of length 6 and physical inputs f."""
 
 @final
