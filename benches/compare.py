@@ -507,6 +507,21 @@ def main(argv=None):
                   f"expected {n_total}", file=sys.stderr)
         results["run"] = (n_total, run_best, args.repeats)
 
+        # (1b) run() recording only the first and last samples: the Rust loop alone, so that
+        # the cost of recording (mostly first touch of ~11 MB of fresh arrays) shows.
+        def bare_run():
+            sim = make_sim()
+            t0 = time.perf_counter()
+            sim.run(DURATION_S, record_every=n_total)
+            return time.perf_counter() - t0
+        bare_run()                              # warm-up
+        gc.disable()
+        try:
+            bare_best = min(bare_run() for _ in range(args.repeats))
+        finally:
+            gc.enable()
+        results["run_bare"] = (n_total, bare_best, args.repeats)
+
         # (2) step() from a Python loop, the full 600 s
         def step_loop():
             sim = make_sim()
@@ -553,12 +568,14 @@ def main(argv=None):
     # --- report -------------------------------------------------------------------------------
     labels = {
         "run": "(1) handpos Simulator.run()",
+        "run_bare": "(1b) handpos Simulator.run(), no recording",
         "step": "(2) handpos Simulator.step() in a Python loop",
         "numpy": "(3) NumPy RK4 hold loop (Python for)",
         "ivp": "(4) scipy solve_ivp DOP853 (continuous)",
     }
     what = {
         "run": f"{n_total} steps = 600 s, recording every step",
+        "run_bare": f"{n_total} steps = 600 s, record_every={n_total} (first and last sample)",
         "step": f"{n_total} calls = 600 s",
         "numpy": (f"{n_np} steps = first {t_np_end:g} s" if n_np < n_total else f"{n_np} steps = all 600 s")
         + ", recording every step",
@@ -566,7 +583,7 @@ def main(argv=None):
     }
     run_ns = results["run"][1] / results["run"][0] * 1e9 if "run" in results else None
     rows = []
-    for key in ("run", "step", "numpy", "ivp"):
+    for key in ("run", "run_bare", "step", "numpy", "ivp"):
         if key not in results:
             continue
         n, best, reps = results[key]
