@@ -51,7 +51,7 @@ class DivergenceError(HandposError):
 
     partial: dict[str, FloatArray]
     step: int
-    t: float
+    t_s: float
 
 class Coefficients(TypedDict):
     X1: float
@@ -123,12 +123,12 @@ class ControlOutput(TypedDict):
     tau: FloatArray  # [tau_u, tau_r], model inputs of eq. (3)
     f: FloatArray  # [thrust_N, rudder_rad]
     mu: FloatArray  # outer-loop inputs, line frame (eq. 12 / 34)
-    hand_position: FloatArray  # NED
-    reference: FloatArray  # NED reference point
-    error: FloatArray  # hand position minus reference, line frame [along, cross]
-    velocity_error: FloatArray  # line frame
-    integral: FloatArray  # integral of `error`, line frame
-    current_estimate: FloatArray  # NED; NaN where not observable (path following)
+    hand_position_m: FloatArray  # NED
+    reference_m: FloatArray  # NED reference point
+    error_m: FloatArray  # hand position minus reference, line frame [along, cross]
+    velocity_error_m_s: FloatArray  # line frame
+    integral_m_s: FloatArray  # integral of `error_m`, line frame
+    current_estimate_m_s: FloatArray  # NED; NaN where not observable (path following)
 
 @final
 class Controller:
@@ -148,9 +148,9 @@ class Controller:
         """One sample: integrates the error since the last call (trapezoid) and returns inputs."""
     def reset(self) -> None: ...
     @property
-    def integral(self) -> FloatArray: ...
+    def integral_m_s(self) -> FloatArray: ...
     @property
-    def current_estimate(self) -> FloatArray: ...
+    def current_estimate_m_s(self) -> FloatArray: ...
     @property
     def mode(self) -> str: ...
     @property
@@ -203,7 +203,7 @@ class Simulator:
     ) -> Simulator: ...
     def step(self) -> None: ...
     @property
-    def t(self) -> float: ...
+    def t_s(self) -> float: ...
     @property
     def steps(self) -> int: ...
     @property

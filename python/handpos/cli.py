@@ -170,7 +170,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         where = summary.get("divergence") or {}
         _error(
             f"the run diverged at step {where.get('step', '?')} "
-            f"(t = {_number(where.get('t'), 'g')} s): {result.error}; "
+            f"(t = {_number(where.get('t_s'), 'g')} s): {result.error}; "
             f"partial data written to {out_dir}"
         )
         return EXIT_DIVERGED

@@ -163,7 +163,7 @@ class Result:
             "sampling": sampling,
         }
         if divergence_step is not None:
-            summary["divergence"] = {"step": divergence_step, "t": divergence_t_s}
+            summary["divergence"] = {"step": divergence_step, "t_s": divergence_t_s}
         if len(result) > 0:
             last = {key: float(result[key][-1]) for key in CSV_COLUMNS}
             summary["final_heading_deg"] = _finite_or_none(_wrap_deg(last["psi"]))

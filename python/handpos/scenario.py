@@ -503,7 +503,7 @@ def run_in_chunks(
                 outcome.diverged = True
                 outcome.error = str(err)
                 step = getattr(err, "step", None)
-                t = getattr(err, "t", None)
+                t = getattr(err, "t_s", None)
                 outcome.divergence_step = int(step) if isinstance(step, int) else None
                 outcome.divergence_t_s = float(t) if isinstance(t, (int, float)) else None
                 break

@@ -236,8 +236,8 @@ def test_step_loop_agrees_with_run(sampling: str) -> None:
 
     def record() -> None:
         out = sim.output
-        values = [sim.t, *sim.state, *out["hand_position"], *out["reference"], *out["tau"],
-                  *out["f"], *out["current_estimate"], out["error"][1], out["error"][0]]
+        values = [sim.t_s, *sim.state, *out["hand_position_m"], *out["reference_m"], *out["tau"],
+                  *out["f"], *out["current_estimate_m_s"], out["error_m"][1], out["error_m"][0]]
         for column, value in zip(CSV_COLUMNS, values):
             rows[column].append(float(value))
 
@@ -246,7 +246,7 @@ def test_step_loop_agrees_with_run(sampling: str) -> None:
         sim.step()
         record()
     assert sim.steps == 300
-    assert sim.t == pytest.approx(3.0, abs=1e-12)
+    assert sim.t_s == pytest.approx(3.0, abs=1e-12)
     for column in CSV_COLUMNS:
         np.testing.assert_allclose(rows[column], recorded[column], rtol=0, atol=1e-12,
                                    err_msg=column)
@@ -368,8 +368,8 @@ def test_divergence_error_carries_partial_data() -> None:
     assert len(lengths) == 1 and lengths.pop() >= 1
     assert all(np.isfinite(err.partial[c]).all() for c in ("t", "x", "y", "psi"))
     assert err.step > 0
-    assert err.t == pytest.approx(err.step * 0.05, abs=1e-9)
-    assert err.partial["t"][-1] <= err.t
+    assert err.t_s == pytest.approx(err.step * 0.05, abs=1e-9)
+    assert err.partial["t"][-1] <= err.t_s
     assert str(err)
 
 
@@ -380,7 +380,7 @@ def test_scenario_run_keeps_the_partial_data() -> None:
     assert s["diverged"] is True and s["error"] == result.error
     assert s["divergence"]["step"] > 0
     assert 1 <= len(result) <= s["divergence"]["step"] + 1
-    assert result["t"][-1] <= s["divergence"]["t"]
+    assert result["t"][-1] <= s["divergence"]["t_s"]
     assert np.all(np.diff(result["t"]) > 0)
 
 
@@ -438,7 +438,7 @@ def test_ctrl_c_stops_a_direct_run_and_keeps_what_was_recorded() -> None:
         timer.cancel()
     partial = caught.value.partial  # type: ignore[attr-defined]
     assert 0 < sim.steps < total_steps
-    assert partial["t"][-1] == pytest.approx(sim.t)  # it ends on the last good sample
+    assert partial["t"][-1] == pytest.approx(sim.t_s)  # it ends on the last good sample
     assert np.isfinite(partial["x"]).all()
 
 

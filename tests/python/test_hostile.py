@@ -292,7 +292,7 @@ def controller_args() -> dict[str, Any]:
 
 def check_output(out: Mapping[str, Any], mode: str) -> None:
     assert np.isfinite(out["tau"]).all() and np.isfinite(out["f"]).all()
-    skip = ["current_estimate"] if mode == "path_following" else []
+    skip = ["current_estimate_m_s"] if mode == "path_following" else []
     assert finite_arrays(out, skip), out
 
 
@@ -343,7 +343,7 @@ def test_controller_update(mode: str, updates: list[tuple[Any, Any]]) -> None:
         last_t = float(t)
         if all_moderate(t, state):
             check_output(result, mode)
-        assert np.isfinite(controller.integral).all()
+        assert np.isfinite(controller.integral_m_s).all()
 
 
 # ------------------------------------------------------------------------------ Simulator
@@ -384,7 +384,7 @@ def check_divergence(err: handpos.DivergenceError, steps_before: int) -> None:
     lengths = {len(v) for v in err.partial.values()}
     assert len(lengths) == 1 and lengths.pop() >= 1
     assert finite_arrays(err.partial, ["current_x_est", "current_y_est"])
-    assert err.partial["t"][-1] <= err.t
+    assert err.partial["t"][-1] <= err.t_s
 
 
 @HOSTILE
@@ -400,7 +400,7 @@ def test_simulator_with_one_hostile_argument(name: str, sampling: str, data: st.
         assert_names(result, SIMULATOR_NEEDLES[name])
         return
     assert list(result.state) == [float(x) for x in np.asarray(args["initial_state"], dtype=float)]
-    assert result.t == float(args["t0_s"]) and result.steps == 0
+    assert result.t_s == float(args["t0_s"]) and result.steps == 0
     dt = result.dt_s
     steps = 20
     run = attempt(lambda: result.run(steps * dt))
@@ -544,9 +544,9 @@ def test_divergence_in_step_carries_step_time_and_the_last_good_sample() -> None
             sim.step()
     err = info.value
     assert err.step == sim.steps + 1
-    assert err.t == pytest.approx(err.step * 0.05, rel=1e-12)
+    assert err.t_s == pytest.approx(err.step * 0.05, rel=1e-12)
     assert list(err.partial) == list(handpos.RUN_KEYS)
-    assert list(err.partial["t"]) == [sim.t]
+    assert list(err.partial["t"]) == [sim.t_s]
     np.testing.assert_array_equal([err.partial[k][0] for k in ("x", "y", "psi", "u_r", "v_r", "r")],
                                   sim.state)
 
@@ -594,7 +594,7 @@ def test_random_scenarios_finish_or_diverge_with_finite_partial_data(s: Scenario
         # the failed one.
         assert len(err.partial["t"]) == err.step
         assert err.step <= steps
-        assert err.t == pytest.approx(err.step * s.simulation.dt_s, rel=1e-12)
+        assert err.t_s == pytest.approx(err.step * s.simulation.dt_s, rel=1e-12)
         # The Python path keeps the same partial data and says what happened.
         r = s.run()
         assert r.diverged and r.error and r.summary["divergence"]["step"] == err.step

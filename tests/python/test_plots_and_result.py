@@ -142,7 +142,7 @@ def test_divergence_summary() -> None:
                          divergence_t_s=200.0)
     assert result.diverged and not result.interrupted
     assert result.error == "state left the envelope"
-    assert result.summary["divergence"] == {"step": 400, "t": 200.0}
+    assert result.summary["divergence"] == {"step": 400, "t_s": 200.0}
 
 
 def test_summary_is_a_copy() -> None:

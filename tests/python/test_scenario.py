@@ -419,7 +419,7 @@ KEYS = ("t", "x")
 class FakeDivergence(Exception):
     def __init__(self, message: str, partial: dict[str, np.ndarray], step: int, t: float):
         super().__init__(message)
-        self.partial, self.step, self.t = partial, step, t
+        self.partial, self.step, self.t_s = partial, step, t
 
 
 class CountingSimulator:

@@ -228,12 +228,12 @@ pub fn output_dict<'py>(py: Python<'py>, o: &ControlOutput<f64>) -> PyResult<Bou
     d.set_item("tau", array2(py, &o.tau))?;
     d.set_item("f", array2(py, &o.f))?;
     d.set_item("mu", array2(py, &o.mu))?;
-    d.set_item("hand_position", array2(py, &o.hand_position_m))?;
-    d.set_item("reference", array2(py, &o.reference_m))?;
-    d.set_item("error", array2(py, &o.error_m))?;
-    d.set_item("velocity_error", array2(py, &o.velocity_error_m_s))?;
-    d.set_item("integral", array2(py, &o.integral_m_s))?;
+    d.set_item("hand_position_m", array2(py, &o.hand_position_m))?;
+    d.set_item("reference_m", array2(py, &o.reference_m))?;
+    d.set_item("error_m", array2(py, &o.error_m))?;
+    d.set_item("velocity_error_m_s", array2(py, &o.velocity_error_m_s))?;
+    d.set_item("integral_m_s", array2(py, &o.integral_m_s))?;
     let est = o.current_estimate_m_s.unwrap_or(Vector2::new(f64::NAN, f64::NAN));
-    d.set_item("current_estimate", array2(py, &est))?;
+    d.set_item("current_estimate_m_s", array2(py, &est))?;
     Ok(d)
 }

@@ -249,12 +249,12 @@ impl PyController {
     }
 
     #[getter]
-    fn integral<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+    fn integral_m_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array2(py, &self.0.integral_m_s())
     }
 
     #[getter]
-    fn current_estimate<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+    fn current_estimate_m_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array2(py, &self.0.current_estimate_m_s().unwrap_or(Vector2::new(f64::NAN, f64::NAN)))
     }
 
@@ -361,7 +361,7 @@ impl PySimulator {
     }
 
     #[getter]
-    fn t(&self) -> f64 {
+    fn t_s(&self) -> f64 {
         self.0.sample().t_s
     }
 
@@ -457,7 +457,7 @@ fn divergence_or(py: Python<'_>, e: handpos_core::Error, recorder: Recorder) -> 
     let value = err.value(py);
     value.setattr("partial", recorder.into_dict(py)?)?;
     value.setattr("step", step)?;
-    value.setattr("t", t_s)?;
+    value.setattr("t_s", t_s)?;
     Ok(err)
 }
 
