@@ -92,7 +92,7 @@ fn tau_and_f_maps_invert_each_other_and_match_m_inverse_b() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(common::proptest_config(512))]
 
     /// eq. (3d-f) with the coefficients of eq. (39)-(43) (as corrected) equal the matrix
     /// form M^-1 (B f - C nu - D nu) of eq. (1b), for any state and input.

@@ -115,7 +115,7 @@ fn a_run_that_blows_up_stops_naming_step_and_time_and_keeps_the_last_good_sample
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(common::proptest_config(2000))]
 
     /// Any 21 numbers, hostile ones included, make a vessel or an error; never a panic. A
     /// vessel that is made has a pivot frame with no sway from the rudder.

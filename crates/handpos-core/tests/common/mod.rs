@@ -55,3 +55,17 @@ pub fn reference_rows() -> Vec<[f64; 13]> {
         })
         .collect()
 }
+
+/// The proptest configuration of this crate's property tests: `cases` cases from a fixed seed,
+/// so that a run of CI tries the same inputs as the run before it and cannot fail by luck
+/// alone; `HANDPOS_PROPTEST_SEED=<n>` or `=random` explores other inputs. Counterexamples
+/// become named tests, not `proptest-regressions` files.
+pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    use proptest::test_runner::{Config, RngSeed};
+    let seed = match std::env::var("HANDPOS_PROPTEST_SEED").as_deref() {
+        Ok("random") => RngSeed::Random,
+        Ok(n) => RngSeed::Fixed(n.parse().unwrap_or(2016)),
+        Err(_) => RngSeed::Fixed(2016),
+    };
+    Config { cases, rng_seed: seed, failure_persistence: None, ..Config::default() }
+}
