@@ -129,6 +129,7 @@ class ControlOutput(TypedDict):
     velocity_error_m_s: FloatArray  # line frame
     integral_m_s: FloatArray  # integral of `error_m`, line frame
     current_estimate_m_s: FloatArray  # NED; NaN where not observable (path following)
+    cross_current_estimate_m_s: float  # across the line, to starboard; both modes
 
 @final
 class Controller:

@@ -171,6 +171,9 @@ class Result:
                 _finite_or_none(last["current_x_est"]),
                 _finite_or_none(last["current_y_est"]),
             ]
+            if "current_cross_est" in result._data:  # a native run records it
+                summary["cross_current_estimate_m_s"] = _finite_or_none(
+                    float(result["current_cross_est"][-1]))
             summary["final_cross_track_error_m"] = _finite_or_none(last["cross_track_error"])
             summary["final_along_track_error_m"] = _finite_or_none(last["along_track_error"])
             summary["final_time_s"] = _finite_or_none(last["t"])

@@ -454,3 +454,14 @@ def test_crab_angle_is_relative_to_the_line_and_the_heading_is_wrapped() -> None
     assert summary["predicted_heading_deg"] == pytest.approx(crab_deg - 180.0, abs=1e-9)
     assert summary["final_heading_deg"] == pytest.approx(summary["predicted_heading_deg"], abs=0.01)
     assert summary["current_estimate"] == pytest.approx([0.05, 0.16], abs=1e-3)
+
+
+def test_path_following_estimates_the_current_across_the_line_only() -> None:
+    # Corollary 1: eq. (34) keeps only the cross-track integral, so only V across the line
+    # (NED y for this line along x) is estimated; the along-line part is reported as unknown.
+    s = with_changes(Scenario.paper(), controller={"mode": "path_following"},
+                     simulation={"duration_s": 800.0})
+    summary = s.run().summary
+    assert summary["cross_current_estimate_m_s"] == pytest.approx(0.16, abs=1e-3)
+    assert summary["current_estimate"] == [None, None]
+    assert abs(summary["final_cross_track_error_m"]) < 1e-3

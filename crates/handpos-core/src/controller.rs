@@ -73,6 +73,10 @@ pub struct ControlOutput<T: Real> {
     /// Current estimate from the integral states (eq. 23 corrected: `V_i = k_Ii int e_i / k_vi`),
     /// NED (m/s); `None` in path following, which has no along-track integral.
     pub current_estimate_m_s: Option<Vector2<T>>,
+    /// The current across the line (to starboard of it) from the cross-track integral state,
+    /// `k_Iy int e_y / k_vy` (m/s): observable in both modes, the only part of the current that
+    /// path following (eq. 34) estimates.
+    pub cross_current_estimate_m_s: T,
 }
 
 /// The controller of the paper for one vessel, one line and one set of gains.
@@ -326,6 +330,7 @@ impl<T: Real> Controller<T> {
             integral_m_s: *integral_m_s,
             integral_rate_m: self.integral_rate(e),
             current_estimate_m_s: self.current_from_integral(integral_m_s),
+            cross_current_estimate_m_s: integral_m_s.y * self.inv.current_per_integral.y,
         }
     }
 

@@ -174,9 +174,9 @@ fn path_following_converges_to_the_path_at_the_desired_relative_speed() {
     assert!((s.state.heading_rad - crab).abs() < 1e-4, "psi {} vs {crab}", s.state.heading_rad);
     assert!((s.state.velocity.x - (u_d * u_d + vy * vy).sqrt()).abs() < 1e-4, "u_r {}", s.state.velocity.x);
     assert!(s.output.current_estimate_m_s.is_none());
-    // The cross-path current is estimated from the one integral state.
-    let g = sim.controller().gains();
-    assert!((g.ki.y * s.output.integral_m_s.y / g.kv.y - vy).abs() < 1e-3);
+    // The cross-path current is estimated from the one integral state (the line is along x,
+    // so across it is NED y).
+    assert!((s.output.cross_current_estimate_m_s - vy).abs() < 1e-3, "{}", s.output.cross_current_estimate_m_s);
 }
 
 #[test]

@@ -235,5 +235,6 @@ pub fn output_dict<'py>(py: Python<'py>, o: &ControlOutput<f64>) -> PyResult<Bou
     d.set_item("integral_m_s", array2(py, &o.integral_m_s))?;
     let est = o.current_estimate_m_s.unwrap_or(Vector2::new(f64::NAN, f64::NAN));
     d.set_item("current_estimate_m_s", array2(py, &est))?;
+    d.set_item("cross_current_estimate_m_s", o.cross_current_estimate_m_s)?;
     Ok(d)
 }

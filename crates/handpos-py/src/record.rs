@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// The columns of `Simulator.run`; the first 19 are trajectory.csv's.
-pub const RUN_KEYS: [&str; 23] = [
+pub const RUN_KEYS: [&str; 24] = [
     "t",
     "x",
     "y",
@@ -30,6 +30,7 @@ pub const RUN_KEYS: [&str; 23] = [
     "integral_cross",
     "mu_along",
     "mu_cross",
+    "current_cross_est",
 ];
 
 /// Bytes one recorded sample takes (one f64 per column).
@@ -80,6 +81,7 @@ impl Recorder {
             o.integral_m_s.y,
             o.mu.x,
             o.mu.y,
+            o.cross_current_estimate_m_s,
         ];
         for (col, v) in self.columns.iter_mut().zip(row) {
             col.push(v);
