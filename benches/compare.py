@@ -209,16 +209,18 @@ def build_numpy_closed_loop(m_p, d_p, b_p):
 # Timing helpers
 # ------------------------------------------------------------------------------------------------
 
-def timed(fn, repeats):
+def timed(fn, repeats, setup=None):
     """Best wall time (time.perf_counter) of `repeats` calls of fn(), with the GC off as timeit
-    does. Returns (best_s, all_times_s, last_result)."""
+    does; with `setup`, each call is fn(setup()) and setup is not timed.
+    Returns (best_s, all_times_s, last_result)."""
     times, result = [], None
     gc_was_on = gc.isenabled()
     gc.disable()
     try:
         for _ in range(repeats):
+            args = () if setup is None else (setup(),)
             t0 = time.perf_counter()
-            result = fn()
+            result = fn(*args)
             times.append(time.perf_counter() - t0)
     finally:
         if gc_was_on:
@@ -479,66 +481,34 @@ def main(argv=None):
         check("handpos Controller.update(0, x0) tau vs NumPy", float(np.max(np.abs(
             np.asarray(out0["tau"]) - tau0_np))), 1e-12)
 
+        # Each timed call gets a fresh Simulator from make_sim (not timed), after one warm-up.
         # (1) run(): the full 600 s, recording every step
-        make_sim().run(DURATION_S)              # warm-up
-        sims = []
-
-        def one_run():
-            sim = make_sim()
-            sims.append(sim)
-            t0 = time.perf_counter()
-            rec = sim.run(DURATION_S)
-            return time.perf_counter() - t0, rec
-
-        run_times = []
-        gc.disable()
-        try:
-            for _ in range(args.repeats):
-                dt_run, rec = one_run()
-                run_times.append(dt_run)
-        finally:
-            gc.enable()
-        run_best = min(run_times)
-        run_end = np.asarray(sims[-1].state, dtype=float)
-        n_rec = len(next(iter(rec.values())))
-        hp_info["run_samples"] = n_rec
-        if sims[-1].steps != n_total:
-            print(f"warning: Simulator.run({DURATION_S}) took {sims[-1].steps} steps, "
+        def one_run(sim):
+            return sim, sim.run(DURATION_S)
+        one_run(make_sim())
+        run_best, _, (run_sim, rec) = timed(one_run, args.repeats, setup=make_sim)
+        run_end = np.asarray(run_sim.state, dtype=float)
+        hp_info["run_samples"] = len(next(iter(rec.values())))
+        if run_sim.steps != n_total:
+            print(f"warning: Simulator.run({DURATION_S}) took {run_sim.steps} steps, "
                   f"expected {n_total}", file=sys.stderr)
         results["run"] = (n_total, run_best, args.repeats)
 
         # (1b) run() recording only the first and last samples: the Rust loop alone, so that
         # the cost of recording (mostly first touch of ~11 MB of fresh arrays) shows.
-        def bare_run():
-            sim = make_sim()
-            t0 = time.perf_counter()
+        def bare_run(sim):
             sim.run(DURATION_S, record_every=n_total)
-            return time.perf_counter() - t0
-        bare_run()                              # warm-up
-        gc.disable()
-        try:
-            bare_best = min(bare_run() for _ in range(args.repeats))
-        finally:
-            gc.enable()
+        bare_run(make_sim())
+        bare_best, _, _ = timed(bare_run, args.repeats, setup=make_sim)
         results["run_bare"] = (n_total, bare_best, args.repeats)
 
         # (2) step() from a Python loop, the full 600 s
-        def step_loop():
-            sim = make_sim()
-            t0 = time.perf_counter()
+        def step_loop(sim):
             for _ in range(n_total):
                 sim.step()
-            return time.perf_counter() - t0, sim
-        step_loop()                             # warm-up
-        step_times = []
-        gc.disable()
-        try:
-            for _ in range(args.repeats):
-                dt_step, step_sim = step_loop()
-                step_times.append(dt_step)
-        finally:
-            gc.enable()
-        step_best = min(step_times)
+            return sim
+        step_loop(make_sim())
+        step_best, _, step_sim = timed(step_loop, args.repeats, setup=make_sim)
         step_end = np.asarray(step_sim.state, dtype=float)
         results["step"] = (n_total, step_best, args.repeats)
         # the bare Python loop, for scale
