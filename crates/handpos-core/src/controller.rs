@@ -103,6 +103,9 @@ pub struct Controller<T: Real> {
 struct Reciprocals<T: Real> {
     /// `1 / l` (1/m).
     hand_distance: T,
+    /// `1 / m11` and `1 / det` (the denominators of `F_ur` and `F_r`, eq. 39 and 43).
+    m11: T,
+    det: T,
     /// `thrust / tau_u`.
     thrust_per_tau_u: T,
     /// `rudder / tau_r`.
@@ -126,12 +129,16 @@ impl<T: Real> Controller<T> {
         let k = *vessel.coefficients();
         let inv = Reciprocals {
             hand_distance: T::one() / hand_distance_m,
+            m11: T::one() / k.m11,
+            det: T::one() / k.det,
             thrust_per_tau_u: T::one() / k.tau_u_per_thrust,
             rudder_per_tau_r: T::one() / k.tau_r_per_rudder,
             current_per_integral: gains.ki.component_div(&gains.kv),
         };
         // Positive finite inputs can still have infinite reciprocals (subnormal l or k_v).
         finite("1 / hand distance l (1/m)", inv.hand_distance)?;
+        finite("1 / m11", inv.m11)?;
+        finite("1 / det", inv.det)?;
         finite("thrust per unit tau_u (1 / actuation effect)", inv.thrust_per_tau_u)?;
         finite("rudder per unit tau_r (1 / actuation effect)", inv.rudder_per_tau_r)?;
         finite("ki x / kv x", inv.current_per_integral.x)?;
@@ -203,7 +210,7 @@ impl<T: Real> Controller<T> {
 
     /// [`Controller::update`] for a finite state whose `(sin psi, cos psi)` the caller has
     /// (the simulator shares them with the plant's first RK4 stage).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn update_trig(&mut self, t_s: T, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
         let coords = self.coordinates(t_s, state, trig);
         let rate_now = self.integral_rate(&coords.error);
@@ -243,7 +250,7 @@ impl<T: Real> Controller<T> {
     }
 
     /// [`Controller::evaluate`] with `(sin psi, cos psi)` already computed.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn evaluate_trig(
         &self,
         t_s: T,
@@ -256,7 +263,7 @@ impl<T: Real> Controller<T> {
 
     /// eq. (6) in the line frame, and the errors against the reference of eq. (12);
     /// `(sin_psi, cos_psi)` of the NED heading.
-    #[inline]
+    #[inline(always)]
     fn coordinates(&self, t_s: T, state: &VesselState<T>, (sin_psi, cos_psi): (T, T)) -> Coordinates<T> {
         let l = self.hand_distance_m;
         let u_d = self.line.speed_m_s();
@@ -287,7 +294,7 @@ impl<T: Real> Controller<T> {
 
     /// What the integral states integrate: the position error, without its along-track part
     /// in path following (eq. 34a has no integral term).
-    #[inline]
+    #[inline(always)]
     fn integral_rate(&self, error: &Vector2<T>) -> Vector2<T> {
         match self.mode {
             Mode::Tracking => *error,
@@ -295,7 +302,7 @@ impl<T: Real> Controller<T> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn law(&self, q: &Coordinates<T>, state: &VesselState<T>, integral_m_s: &Vector2<T>) -> ControlOutput<T> {
         let k = &self.k;
         let l = self.hand_distance_m;
@@ -313,8 +320,8 @@ impl<T: Real> Controller<T> {
 
         // eq. (5)/(8) in body axes (with `l r^2` in the surge row, ERRATA item 2):
         // d/dt xi_34 = R(psi) ([a1, a2] + [tau_u, l tau_r]).
-        let a1 = k.f_ur(u, v, r) - v * r - l * r * r;
-        let a2 = u * r + k.x_of(u) * r + k.y_of(u) * v + l * k.f_r(u, v, r);
+        let a1 = k.f_ur_times_m11(u, v, r) * self.inv.m11 - v * r - l * r * r;
+        let a2 = u * r + k.x_of(u) * r + k.y_of(u) * v + l * (k.f_r_times_det(u, v, r) * self.inv.det);
         // eq. (9): [tau_u, l tau_r] = R(psi)^T mu - [a1, a2].
         let tau_u = q.cos * mu.x + q.sin * mu.y - a1;
         let tau_r = (-q.sin * mu.x + q.cos * mu.y - a2) * self.inv.hand_distance;
@@ -336,6 +343,7 @@ impl<T: Real> Controller<T> {
 
     /// eq. (23), corrected (ERRATA item 5): at steady state `k_Ii int e_i = k_vi V_i` per axis
     /// of the line frame; rotated to NED.
+    #[inline(always)]
     fn current_from_integral(&self, integral_m_s: &Vector2<T>) -> Option<Vector2<T>> {
         match self.mode {
             Mode::Tracking => {

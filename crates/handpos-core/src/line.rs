@@ -46,31 +46,37 @@ impl<T: Real> Line<T> {
     }
 
     /// Speed along the line, `u_d` (m/s).
+    #[inline]
     pub fn speed_m_s(&self) -> T {
         self.speed_m_s
     }
 
     /// `R(chi)`, from the line frame to NED.
+    #[inline]
     pub fn rotation(&self) -> &Matrix2<T> {
         &self.rotation
     }
 
     /// The reference point at time `t_s` (NED, m).
+    #[inline]
     pub fn point(&self, t_s: T) -> Vector2<T> {
         self.start_m + self.rotation.column(0) * (self.speed_m_s * t_s)
     }
 
     /// A NED point in the line frame (along, across).
+    #[inline]
     pub fn to_line_frame(&self, p_ned: &Vector2<T>) -> Vector2<T> {
         self.rotation.tr_mul(&(p_ned - self.start_m))
     }
 
     /// A line-frame vector in NED.
+    #[inline]
     pub fn vector_to_ned(&self, v_line: &Vector2<T>) -> Vector2<T> {
         self.rotation * v_line
     }
 
     /// A NED vector in the line frame.
+    #[inline]
     pub fn vector_to_line(&self, v_ned: &Vector2<T>) -> Vector2<T> {
         self.rotation.tr_mul(v_ned)
     }

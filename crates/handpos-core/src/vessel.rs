@@ -36,6 +36,7 @@ pub struct VesselState<T: Real> {
 
 impl<T: Real> VesselState<T> {
     /// From `[x, y, psi, u_r, v_r, r]`.
+    #[inline]
     pub fn from_vector(y: &Vector6<T>) -> Self {
         Self {
             position_m: Vector2::new(y[0], y[1]),
@@ -45,6 +46,7 @@ impl<T: Real> VesselState<T> {
     }
 
     /// As `[x, y, psi, u_r, v_r, r]`, the layout the integrator works on.
+    #[inline]
     pub fn to_vector(&self) -> Vector6<T> {
         Vector6::new(
             self.position_m.x,
@@ -104,7 +106,13 @@ impl<T: Real> Coefficients<T> {
     /// eq. (39): `F_ur = ((m22 v_r + m23 r) r - d11 u_r) / m11`.
     #[inline]
     pub fn f_ur(&self, u_r: T, v_r: T, r: T) -> T {
-        ((self.m22 * v_r + self.m23 * r) * r - self.d11 * u_r) / self.m11
+        self.f_ur_times_m11(u_r, v_r, r) / self.m11
+    }
+
+    /// `m11 F_ur`, for a caller that multiplies by a stored `1 / m11` instead of dividing.
+    #[inline(always)]
+    pub(crate) fn f_ur_times_m11(&self, u_r: T, v_r: T, r: T) -> T {
+        (self.m22 * v_r + self.m23 * r) * r - self.d11 * u_r
     }
 
     /// eq. (42): `X(u_r) = -X1 u_r + X2`.
@@ -122,14 +130,25 @@ impl<T: Real> Coefficients<T> {
     /// eq. (43): `F_r(u_r, v_r, r)`.
     #[inline]
     pub fn f_r(&self, u_r: T, v_r: T, r: T) -> T {
+        self.f_r_times_det(u_r, v_r, r) / self.det
+    }
+
+    /// `det F_r`, for a caller that multiplies by a stored `1 / det` instead of dividing.
+    #[inline(always)]
+    pub(crate) fn f_r_times_det(&self, u_r: T, v_r: T, r: T) -> T {
         let k = self;
         let v_coef = k.m23 * k.d22 - k.m22 * (k.d32 + (k.m22 - k.m11) * u_r);
         let r_coef = k.m23 * (k.d23 + k.m11 * u_r) - k.m22 * (k.d33 + k.m23 * u_r);
-        (v_coef * v_r + r_coef * r) / k.det
+        v_coef * v_r + r_coef * r
     }
 }
 
-/// A 3-DOF vessel (eq. 1-2), stored at its pivot point (Assumption 5).
+/// The entries of `M` and `D` that port-starboard symmetry (Assumption 2) makes zero: surge
+/// decoupled from sway and yaw (eq. 2).
+const STRUCTURAL_ZEROS: [(usize, usize); 4] = [(0, 1), (0, 2), (1, 0), (2, 0)];
+
+/// A 3-DOF vessel (eq. 1-2), stored at its pivot point (Assumption 5), with the zeros of
+/// eq. (2) exact in `M`, `D`, `B` and `M^-1`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vessel<T: Real> {
     mass: Matrix3<T>,
@@ -167,7 +186,7 @@ impl<T: Real> Vessel<T> {
         check_entries("actuation", actuation.as_slice(), 3)?;
         check_mass(&mass)?;
         // Assumption 2 (port-starboard symmetry) gives the zero pattern of eq. (2).
-        for &(row, col) in &[(0, 1), (0, 2), (1, 0), (2, 0)] {
+        for &(row, col) in &STRUCTURAL_ZEROS {
             check_zero("mass", row, col, mass[(row, col)], &mass)?;
             check_zero("damping", row, col, damping[(row, col)], &damping)?;
         }
@@ -218,11 +237,25 @@ impl<T: Real> Vessel<T> {
         let m23 = (mass_p[(1, 2)] + mass_p[(2, 1)]) * c(0.5);
         mass_p[(1, 2)] = m23;
         mass_p[(2, 1)] = m23;
-        let damping_p = tt * damping * t;
-        let actuation_p = tt * actuation;
-        let mass_inv = mass_p
+        let mut damping_p = tt * damping * t;
+        let mut actuation_p = tt * actuation;
+        // The zeros of eq. (2), exact: the checks above let entries through up to 1e-12 of
+        // their neighbours (a model rounded by hand), and the plant skips these entries.
+        for &(row, col) in &STRUCTURAL_ZEROS {
+            mass_p[(row, col)] = T::zero();
+            damping_p[(row, col)] = T::zero();
+        }
+        for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
+            actuation_p[(row, col)] = T::zero();
+        }
+        let mut mass_inv = mass_p
             .try_inverse()
             .ok_or(Error::MassNotPositiveDefinite { minor: "det M", value: 0.0 })?;
+        // The inverse of a block-diagonal matrix has the same blocks (exact in exact
+        // arithmetic; the cofactors make it so in floats, and this keeps it so).
+        for &(row, col) in &STRUCTURAL_ZEROS {
+            mass_inv[(row, col)] = T::zero();
+        }
         let coefficients = coefficients_of(&mass_p, &damping_p, &actuation_p);
         // Finite inputs can still overflow or underflow on the way (entries near 1e300 or
         // 1e-300); refuse a model whose derived numbers are not finite and non-zero where
@@ -317,29 +350,49 @@ impl<T: Real> Vessel<T> {
     }
 
     /// [`Vessel::derivative`] with `(sin psi, cos psi)` already computed.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn derivative_trig(
         &self,
         y: &Vector6<T>,
-        (s, co): (T, T),
+        trig: (T, T),
         f: &Vector2<T>,
         current_m_s: &Vector2<T>,
     ) -> Vector6<T> {
+        Vector6::from(self.derivative_scalars(&(*y).into(), trig, f, current_m_s))
+    }
+
+    /// [`Vessel::derivative`] on a plain array, the form the simulator's RK4 step works in.
+    ///
+    /// Written out per component, in scalars: from nalgebra's 3-vectors and 3x3 products the
+    /// compiler staged partial results through the stack in pairs that did not line up with
+    /// the loads after them, and each such load waited for its stores (a failed store-to-load
+    /// forwarding, about a third of the step's time).
+    #[inline(always)]
+    pub(crate) fn derivative_scalars(
+        &self,
+        y: &[T; 6],
+        (s, co): (T, T),
+        f: &Vector2<T>,
+        current_m_s: &Vector2<T>,
+    ) -> [T; 6] {
         let (u, v, r) = (y[3], y[4], y[5]);
-        let m = &self.mass;
+        let (m, d, b, mi) = (&self.mass, &self.damping, &self.actuation, &self.mass_inv);
+        // C(nu) nu = [-a r, b r, a u - b v] with a = m22 v + m23 r, b = m11 u (eq. 2).
         let coriolis_a = m[(1, 1)] * v + m[(1, 2)] * r;
         let coriolis_b = m[(0, 0)] * u;
-        let c_nu = Vector3::new(-coriolis_a * r, coriolis_b * r, coriolis_a * u - coriolis_b * v);
-        let nu = Vector3::new(u, v, r);
-        let accel = self.mass_inv * (self.actuation * f - c_nu - self.damping * nu);
-        Vector6::new(
+        // g = B f - C(nu) nu - D nu, then nu' = M^-1 g, without the products by the zeros
+        // of eq. (2) (exact zeros, see `from_matrices`): surge apart from sway and yaw.
+        let g0 = b[(0, 0)] * f.x + coriolis_a * r - d[(0, 0)] * u;
+        let g1 = b[(1, 1)] * f.y - coriolis_b * r - (d[(1, 1)] * v + d[(1, 2)] * r);
+        let g2 = b[(2, 1)] * f.y - (coriolis_a * u - coriolis_b * v) - (d[(2, 1)] * v + d[(2, 2)] * r);
+        [
             u * co - v * s + current_m_s.x,
             u * s + v * co + current_m_s.y,
             r,
-            accel.x,
-            accel.y,
-            accel.z,
-        )
+            mi[(0, 0)] * g0,
+            mi[(1, 1)] * g1 + mi[(1, 2)] * g2,
+            mi[(2, 1)] * g1 + mi[(2, 2)] * g2,
+        ]
     }
 }
 
