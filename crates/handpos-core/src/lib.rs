@@ -42,6 +42,7 @@ pub mod error;
 pub mod line;
 pub mod rk4;
 pub mod simulator;
+mod trig;
 pub mod vessel;
 
 pub use conditions::{check_conditions, Condition, ConditionReport, Relation, SteadyState};

@@ -5,6 +5,7 @@ use nalgebra::{SVector, Vector2, Vector6};
 use crate::controller::{ControlOutput, Controller};
 use crate::error::{finite, positive, Error};
 use crate::rk4::{rk4_step, rk4_step_from};
+use crate::trig::sin_cos_near;
 use crate::vessel::{Vessel, VesselState};
 use crate::{c, to_f64, Real};
 
@@ -48,6 +49,7 @@ impl<T: Real> Default for Envelope<T> {
 
 impl<T: Real> Envelope<T> {
     /// The first quantity outside the envelope (NaN counts as outside), if any.
+    #[inline]
     pub fn violation(&self, s: &VesselState<T>) -> Option<(&'static str, T)> {
         let checks = [
             ("x (m)", s.position_m.x, self.max_position_m),
@@ -89,9 +91,24 @@ pub struct Simulator<T: Real> {
     sampling: Sampling,
     envelope: Envelope<T>,
     sample: Sample<T>,
-    /// `(sin psi, cos psi)` of the present state: computed once, used by the controller update
-    /// at the end of a step and by the first RK4 stage of the next.
-    trig: (T, T),
+}
+
+/// A hold RK4 step with every stage's sin/cos from the library: for the rare step whose
+/// headings are too far apart for [`sin_cos_near`]. Out of line, so that the common step has no
+/// call in its stages (around a call the compiler spills the step's registers).
+#[cold]
+#[inline(never)]
+fn hold_step_library_trig<T: Real>(
+    plant: &Vessel<T>,
+    f: &Vector2<T>,
+    current: &Vector2<T>,
+    t_s: T,
+    y: &Vector6<T>,
+    trig0: (T, T),
+    dt_s: T,
+) -> Vector6<T> {
+    let k1 = plant.derivative_trig(y, trig0, f, current);
+    rk4_step_from(|_, y: &Vector6<T>| plant.derivative(y, f, current), t_s, y, &k1, dt_s)
 }
 
 impl<T: Real> Simulator<T> {
@@ -128,8 +145,7 @@ impl<T: Real> Simulator<T> {
         controller.reset();
         let output = controller.update(t0_s, &initial)?;
         let sample = Sample { step: 0, t_s: t0_s, state: initial, output };
-        let trig = initial.heading_rad.sin_cos();
-        Ok(Self { plant, controller, current_m_s, dt_s, t0_s, sampling, envelope, sample, trig })
+        Ok(Self { plant, controller, current_m_s, dt_s, t0_s, sampling, envelope, sample })
     }
 
     /// The present sample.
@@ -203,25 +219,44 @@ impl<T: Real> Simulator<T> {
             what,
             value: to_f64(value),
         };
-        let (state, output, trig) = match self.sampling {
+        let (state, output) = match self.sampling {
             Sampling::Hold => {
-                let f = now.output.f;
+                let (f, t_s) = (now.output.f, now.t_s);
                 let (plant, current) = (&self.plant, &self.current_m_s);
-                let k1 = plant.derivative_trig(&y, self.trig, &f, current);
-                let stage = |_, y: &Vector6<T>| plant.derivative(y, &f, current);
-                let y_next = rk4_step_from(stage, now.t_s, &y, &k1, self.dt_s);
+                // One library sin/cos per step, of the first heading; the later headings of the
+                // step (stages and end) are a small turn away, and get theirs by angle addition
+                // from it (`trig::sin_cos_near`). Fresh every step, so the series' rounding never
+                // accumulates; and nothing waits for the call, as the stages' velocities do not
+                // depend on the heading. A step that turned too far for the series (a yaw rate
+                // over 1.5 rad/s at dt = 0.01 s) is taken again with the library's throughout.
+                let trig0 = y[2].sin_cos();
+                let psi0 = y[2];
+                let mut near = true;
+                let k1 = plant.derivative_trig(&y, trig0, &f, current);
+                let stage = |_, y: &Vector6<T>| {
+                    let (trig, ok) = sin_cos_near(y[2], psi0, trig0);
+                    near &= ok;
+                    plant.derivative_trig(y, trig, &f, current)
+                };
+                let mut y_next = rk4_step_from(stage, t_s, &y, &k1, self.dt_s);
+                // The controller's sin/cos of the new heading the same way: the library's would
+                // keep it waiting, and the next step starts from the controller's output.
+                let (mut trig, ok) = sin_cos_near(y_next[2], psi0, trig0);
+                if !(near && ok) {
+                    y_next = hold_step_library_trig(plant, &f, current, t_s, &y, trig0, self.dt_s);
+                    trig = y_next[2].sin_cos();
+                }
                 let state = VesselState::from_vector(&y_next);
                 if let Some((what, value)) = self.envelope.violation(&state) {
                     return Err(diverged(what, value));
                 }
-                let trig = state.heading_rad.sin_cos();
                 // The state is finite and time moves forward, so only a non-finite output
                 // can fail here; report it as the divergence it is.
                 let output = self.controller.update_trig(t_next, &state, trig).map_err(|e| match e {
                     Error::NonFinite { what, value } => Error::Diverged { step, t_s: to_f64(t_next), what, value },
                     other => other,
                 })?;
-                (state, output, trig)
+                (state, output)
             }
             Sampling::Continuous => {
                 let mut y8 = SVector::<T, 8>::zeros();
@@ -268,11 +303,10 @@ impl<T: Real> Simulator<T> {
                     }
                 }
                 self.controller.set_integral(t_next, &output);
-                (state, output, trig)
+                (state, output)
             }
         };
-        // Only now, with the step accepted: a failed step leaves sample and trig as they were.
-        self.trig = trig;
+        // Only now, with the step accepted: a failed step leaves the sample as it was.
         self.sample = Sample { step, t_s: t_next, state, output };
         Ok(&self.sample)
     }

@@ -350,31 +350,19 @@ impl<T: Real> Vessel<T> {
     }
 
     /// [`Vessel::derivative`] with `(sin psi, cos psi)` already computed.
-    #[inline(always)]
-    pub(crate) fn derivative_trig(
-        &self,
-        y: &Vector6<T>,
-        trig: (T, T),
-        f: &Vector2<T>,
-        current_m_s: &Vector2<T>,
-    ) -> Vector6<T> {
-        Vector6::from(self.derivative_scalars(&(*y).into(), trig, f, current_m_s))
-    }
-
-    /// [`Vessel::derivative`] on a plain array, the form the simulator's RK4 step works in.
     ///
     /// Written out per component, in scalars: from nalgebra's 3-vectors and 3x3 products the
     /// compiler staged partial results through the stack in pairs that did not line up with
     /// the loads after them, and each such load waited for its stores (a failed store-to-load
-    /// forwarding, about a third of the step's time).
+    /// forwarding; together a fifth of the simulator's step).
     #[inline(always)]
-    pub(crate) fn derivative_scalars(
+    pub(crate) fn derivative_trig(
         &self,
-        y: &[T; 6],
+        y: &Vector6<T>,
         (s, co): (T, T),
         f: &Vector2<T>,
         current_m_s: &Vector2<T>,
-    ) -> [T; 6] {
+    ) -> Vector6<T> {
         let (u, v, r) = (y[3], y[4], y[5]);
         let (m, d, b, mi) = (&self.mass, &self.damping, &self.actuation, &self.mass_inv);
         // C(nu) nu = [-a r, b r, a u - b v] with a = m22 v + m23 r, b = m11 u (eq. 2).
@@ -385,14 +373,14 @@ impl<T: Real> Vessel<T> {
         let g0 = b[(0, 0)] * f.x + coriolis_a * r - d[(0, 0)] * u;
         let g1 = b[(1, 1)] * f.y - coriolis_b * r - (d[(1, 1)] * v + d[(1, 2)] * r);
         let g2 = b[(2, 1)] * f.y - (coriolis_a * u - coriolis_b * v) - (d[(2, 1)] * v + d[(2, 2)] * r);
-        [
+        Vector6::new(
             u * co - v * s + current_m_s.x,
             u * s + v * co + current_m_s.y,
             r,
             mi[(0, 0)] * g0,
             mi[(1, 1)] * g1 + mi[(1, 2)] * g2,
             mi[(2, 1)] * g1 + mi[(2, 2)] * g2,
-        ]
+        )
     }
 }
 

@@ -1,4 +1,4 @@
-//! The simulator's `hold` step, which is written for speed (the RK4 stages in scalars, the
+//! The simulator's `hold` step, which is written for speed (the plant in scalars, the
 //! stage headings' sin/cos by angle addition from one library call), against the same step
 //! composed from the general public pieces: `Controller::update`, `Vessel::derivative` (the
 //! library's sin/cos in every stage) and the generic `rk4_step`.

@@ -1,0 +1,111 @@
+//! `sin`, `cos` of a heading a small step away from one whose `sin`, `cos` are known.
+//!
+//! Within one RK4 step the stage headings differ from the step's first heading `psi0` by
+//! `delta = dt/2 r` or `dt r`, a few milliradians for a marine vehicle. The angle-addition
+//! formulas with short Taylor series for `sin delta`, `cos delta` then give the stage's
+//! `sin`, `cos` from those of `psi0` (computed once per step by the math library) for a
+//! fraction of the cost of a library `sin_cos`, and as accurately (see the tests).
+
+use crate::{c, Real};
+
+/// Largest `|delta|` (rad) the series below are used for: 2^-6, a yaw rate of 1.56 rad/s over
+/// a step of 0.01 s. There the first omitted terms, `delta^9 / 9!` and `delta^8 / 8!`, are
+/// under 1e-19 of the result, far below its rounding; beyond it the caller uses the library.
+pub(crate) const MAX_DELTA_RAD: f64 = 1.0 / 64.0;
+
+/// `(sin delta, cos delta)` for `|delta| <= MAX_DELTA_RAD`, by their Taylor series to
+/// `delta^7` and `delta^6`, each evaluated as two halves in `z = delta^2` (Estrin's scheme:
+/// a shorter chain of dependent operations than Horner's, which is what a step waits on).
+#[inline(always)]
+pub(crate) fn small_sin_cos<T: Real>(delta: T) -> (T, T) {
+    let z = delta * delta;
+    let z2 = z * z;
+    // sin d = d ((1 - z/3!) + z^2 (1/5! - z/7!))
+    let sin_poly = (T::one() - z * c::<T>(1.0 / 6.0)) + z2 * (c::<T>(1.0 / 120.0) - z * c::<T>(1.0 / 5040.0));
+    // cos d = (1 - z/2!) + z^2 (1/4! - z/6!)
+    let cos_poly = (T::one() - z * c::<T>(0.5)) + z2 * (c::<T>(1.0 / 24.0) - z * c::<T>(1.0 / 720.0));
+    (delta * sin_poly, cos_poly)
+}
+
+/// `(sin psi, cos psi)` from `(sin psi0, cos psi0)` by angle addition, where
+/// `delta = psi - psi0` (exact in floats when `psi` is `psi0` plus a small step, unless both
+/// are within a step of 0, and then within an ulp of `psi`, which is tiny), and whether
+/// `|delta| <= MAX_DELTA_RAD` (false for NaN): when it is not, the result is meaningless and
+/// the caller must use the library instead. No library call here, on purpose: a call in the
+/// middle of an RK4 step makes the compiler spill its registers around it.
+#[inline(always)]
+pub(crate) fn sin_cos_near<T: Real>(psi: T, psi0: T, (sin0, cos0): (T, T)) -> ((T, T), bool) {
+    let delta = psi - psi0;
+    let (sd, cd) = small_sin_cos(delta);
+    // sin(a + d) = sin a cos d + cos a sin d; cos(a + d) = cos a cos d - sin a sin d.
+    ((sin0 * cd + cos0 * sd, cos0 * cd - sin0 * sd), delta.abs() <= c(MAX_DELTA_RAD))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Distance in units of the last place of `b`'s magnitude (at least that of 1e-300).
+    fn ulps(a: f64, b: f64) -> f64 {
+        let unit = f64::EPSILON * b.abs().max(1e-300);
+        (a - b).abs() / unit
+    }
+
+    #[test]
+    fn series_match_the_library_over_the_whole_range() {
+        let n = 20_000;
+        let mut worst = (0.0f64, 0.0f64);
+        for i in 0..=n {
+            let d = MAX_DELTA_RAD * (2.0 * i as f64 / n as f64 - 1.0);
+            let (s, co) = small_sin_cos(d);
+            let (s_ref, c_ref) = d.sin_cos();
+            worst.0 = worst.0.max(ulps(s, s_ref));
+            worst.1 = worst.1.max(ulps(co, c_ref));
+        }
+        // Horner in z rounds a few times; the library is within an ulp of exact.
+        assert!(worst.0 <= 2.0 && worst.1 <= 2.0, "worst sin, cos error in ulps: {worst:?}");
+    }
+
+    #[test]
+    fn angle_addition_matches_the_library_for_stage_sized_steps() {
+        let mut worst = 0.0f64;
+        for i in 0..2_000 {
+            // Headings over several turns (the heading is not wrapped) and steps of both signs.
+            let psi0 = -20.0 + 40.0 * (i as f64 / 2_000.0);
+            for &d in &[1e-9, -3e-5, 5e-3, -0.0156] {
+                let psi = psi0 + d;
+                let ((s, co), ok) = sin_cos_near(psi, psi0, psi0.sin_cos());
+                assert!(ok, "psi0 = {psi0}, delta = {d}");
+                let (s_ref, c_ref) = psi.sin_cos();
+                // Against the size of the vector (1), not of each component near its zero.
+                worst = worst.max((s - s_ref).abs().max((co - c_ref).abs()) / f64::EPSILON);
+            }
+        }
+        assert!(worst <= 4.0, "worst error {worst} eps");
+    }
+
+    #[test]
+    fn steps_beyond_the_series_range_or_nan_are_flagged() {
+        let psi0 = 0.3f64;
+        for psi in [psi0 + MAX_DELTA_RAD * 1.001, psi0 - MAX_DELTA_RAD * 1.001, psi0 - 7.0, f64::NAN] {
+            assert!(!sin_cos_near(psi, psi0, psi0.sin_cos()).1, "psi = {psi}");
+        }
+        assert!(sin_cos_near(psi0 + MAX_DELTA_RAD, psi0, psi0.sin_cos()).1);
+    }
+
+    #[test]
+    fn single_precision_is_within_its_rounding() {
+        let mut worst = 0.0f32;
+        for i in 0..2_000 {
+            let psi0 = -20.0f32 + 40.0 * (i as f32 / 2_000.0);
+            for &d in &[1e-6f32, -3e-3, 0.0156] {
+                let psi = psi0 + d;
+                let ((s, co), ok) = sin_cos_near(psi, psi0, psi0.sin_cos());
+                assert!(ok);
+                let (s_ref, c_ref) = (psi as f64).sin_cos();
+                worst = worst.max(((s as f64 - s_ref).abs().max((co as f64 - c_ref).abs()) / f32::EPSILON as f64) as f32);
+            }
+        }
+        assert!(worst <= 4.0, "worst error {worst} eps (f32)");
+    }
+}
