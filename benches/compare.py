@@ -34,7 +34,6 @@ import argparse
 import datetime as _dt
 import gc
 import math
-import os
 import platform
 import sys
 import time
@@ -44,6 +43,8 @@ from pathlib import Path
 import numpy as np
 import scipy
 from scipy.integrate import solve_ivp
+
+from machine import machine_info
 
 BENCH_DIR = Path(__file__).resolve().parent
 REPO_DIR = BENCH_DIR.parent
@@ -230,29 +231,6 @@ def timed(fn, repeats, setup=None):
 
 def fmt_rate(x):
     return f"{x:,.0f}"
-
-
-def machine_info():
-    model = "unknown"
-    cores_per_socket = None
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                key, _, value = line.partition(":")
-                key = key.strip()
-                if key == "model name" and model == "unknown":
-                    model = value.strip()
-                elif key == "cpu cores" and cores_per_socket is None:
-                    cores_per_socket = value.strip()
-    except OSError:
-        model = platform.processor() or "unknown"
-    logical = os.cpu_count()
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:
-        usable = logical
-    return {"cpu_model": model, "logical_cpus": logical, "usable_cpus": usable,
-            "cores_per_socket": cores_per_socket, "platform": platform.platform()}
 
 
 def load_reference(path):
