@@ -116,8 +116,10 @@ def main(argv=None) -> int:
 
     head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO_DIR, check=True,
                           stdout=subprocess.PIPE, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO_DIR,
-                           check=True, stdout=subprocess.PIPE, text=True).stdout.strip()
+    # Only what the bench binary is built from counts as a change to it.
+    dirty = subprocess.run(["git", "status", "--porcelain", "--", "crates", "Cargo.toml", "Cargo.lock",
+                            "benches/control_loop.rs"], cwd=REPO_DIR, check=True, stdout=subprocess.PIPE,
+                           text=True).stdout.strip()
     builds = [(f"HEAD {head}" + (" + uncommitted changes" if dirty else ""), REPO_DIR, build(REPO_DIR, None))]
     if args.baseline:
         tree = baseline_checkout(args.baseline)

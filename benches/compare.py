@@ -659,13 +659,17 @@ def main(argv=None):
 
 RESULTS_HEADER = """# Benchmark results: handpos versus plain NumPy and scipy
 
-Written by `benches/compare.py` (append-only; one dated section per run, newest last, with the
-machine it ran on, so later runs can be compared). To add a section, from the repo root with the
-package built into the venv:
+Append-only; one dated section per run, newest last, with the machine it ran on, so later runs
+can be compared. Two scripts write them, from the repo root:
 
-    .venv/bin/python benches/compare.py [--numpy-steps N] [--repeats R]
+    .venv/bin/python benches/compare.py [--numpy-steps N] [--repeats R]   # needs the built package
+    python3 benches/cargo_bench.py [--filter F] [--baseline REV] [--rounds N]
 
-It runs the paper's case study (Sec. VII: LAUV at its pivot point, l = 1 m, kv = 10, kp = 0.5,
+`cargo_bench.py` runs `cargo bench -p handpos-core --bench control_loop` and records criterion's
+figures; with `--baseline REV` it also builds the bench at REV and runs the two in turn, so that
+a speed-up is a ratio measured in one run.
+
+`compare.py` runs the paper's case study (Sec. VII: LAUV at its pivot point, l = 1 m, kv = 10, kp = 0.5,
 kI = 0.007, current (-0.05, 0.16) m/s; hold sampling, dt = 0.01 s, 600 s = 60,000 steps) as
 (1) handpos `Simulator.run()`, (2) handpos `Simulator.step()` from a Python loop, (3) the same
 equations in plain NumPy with RK4 and a Python loop (a prefix of `--numpy-steps` steps is timed),
@@ -676,7 +680,8 @@ they agree with each other and (4) with the independent reference
 "cost / run()" is the per-step cost divided by that of (1) (so 300 means 300 x slower than run()).
 
 Targets (issue 4): `Simulator.run()` >= 5 million steps/s including recording;
-`Simulator.step()` from Python <= 1 us per call; run() >= 300 x faster per step than (3).
+`Simulator.step()` from Python <= 1 us per call; run() >= 300 x faster per step than (3); and in
+`cargo bench`, one `closed_loop_step`, f64, hold, at most 100 ns.
 
 """
 
