@@ -78,6 +78,14 @@ def run_bench(exe: Path, checkout: Path, args) -> dict[str, tuple[float, float, 
     # criterion keeps its history under the working directory's target/criterion: run each
     # binary in its own checkout, so that neither compares itself with the other.
     out = subprocess.run(cmd, cwd=checkout, check=True, stdout=subprocess.PIPE, text=True).stdout
+    results = parse_criterion(out)
+    if not results:
+        raise SystemExit(f"cargo_bench: {exe.name} printed no timings (filter {args.filter!r} matched nothing?)")
+    return results
+
+
+def parse_criterion(out: str) -> dict[str, tuple[float, float, float]]:
+    """criterion's console report -> {benchmark: (lower, estimate, upper) in ns}."""
     results: dict[str, tuple[float, float, float]] = {}
     name = None
     for line in out.splitlines():
@@ -88,8 +96,6 @@ def run_bench(exe: Path, checkout: Path, args) -> dict[str, tuple[float, float, 
                                  for v, u in (("lo", "lu"), ("est", "eu"), ("hi", "hu")))
         elif line and not line[0].isspace() and not line.startswith(("Benchmarking", "Found", "Warning")):
             name = line.strip()
-    if not results:
-        raise SystemExit(f"cargo_bench: {exe.name} printed no timings (filter {args.filter!r} matched nothing?)")
     return results
 
 
