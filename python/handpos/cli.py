@@ -225,12 +225,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", metavar="DIR",
                      help="output folder (default: ./handpos-out/<name>)")
     run.add_argument("--strict", action="store_true",
-                     help="refuse to run when a condition of Theorem 1 fails")
+                     help="refuse to run when a condition of Theorem 1 (Corollary 1 for path "
+                     "following) fails")
     run.add_argument("--quiet", action="store_true",
                      help="print only warnings and errors")
     run.set_defaults(handler=_cmd_run)
 
-    check = commands.add_parser("check", help="print the conditions of Theorem 1")
+    check = commands.add_parser("check", help="print the conditions of Theorem 1 (Corollary 1 for "
+                                "path following)")
     check.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
                        help="scenario file (default: the paper's case study)")
     check.set_defaults(handler=_cmd_check)

@@ -354,7 +354,7 @@ impl<T: Real> Vessel<T> {
     /// Written out per component, in scalars: from nalgebra's 3-vectors and 3x3 products the
     /// compiler staged partial results through the stack in pairs that did not line up with
     /// the loads after them, and each such load waited for its stores (a failed store-to-load
-    /// forwarding; together a fifth of the simulator's step).
+    /// forwarding; six such loads had a quarter of the step's perf samples).
     #[inline(always)]
     pub(crate) fn derivative_trig(
         &self,
