@@ -209,7 +209,7 @@ impl<T: Real> Controller<T> {
     }
 
     /// [`Controller::update`] for a finite state whose `(sin psi, cos psi)` the caller has
-    /// (the simulator shares them with the plant's first RK4 stage).
+    /// (the simulator gets them by angle addition within its step).
     #[inline(always)]
     pub(crate) fn update_trig(&mut self, t_s: T, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
         let coords = self.coordinates(t_s, state, trig);

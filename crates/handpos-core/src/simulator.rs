@@ -93,8 +93,8 @@ pub struct Simulator<T: Real> {
     sample: Sample<T>,
 }
 
-/// A hold RK4 step with every stage's sin/cos from the library: for the rare step whose
-/// headings are too far apart for [`sin_cos_near`]. Out of line, so that the common step has no
+/// A hold RK4 step (`k1` given) with every stage's sin/cos from the library: for the rare step
+/// whose headings are too far apart for [`sin_cos_near`]. Out of line, so that the common step has no
 /// call in its stages (around a call the compiler spills the step's registers).
 #[cold]
 #[inline(never)]
@@ -104,11 +104,10 @@ fn hold_step_library_trig<T: Real>(
     current: &Vector2<T>,
     t_s: T,
     y: &Vector6<T>,
-    trig0: (T, T),
+    k1: &Vector6<T>,
     dt_s: T,
 ) -> Vector6<T> {
-    let k1 = plant.derivative_trig(y, trig0, f, current);
-    rk4_step_from(|_, y: &Vector6<T>| plant.derivative(y, f, current), t_s, y, &k1, dt_s)
+    rk4_step_from(|_, y: &Vector6<T>| plant.derivative(y, f, current), t_s, y, k1, dt_s)
 }
 
 impl<T: Real> Simulator<T> {
@@ -227,8 +226,9 @@ impl<T: Real> Simulator<T> {
                 // step (stages and end) are a small turn away, and get theirs by angle addition
                 // from it (`trig::sin_cos_near`). Fresh every step, so the series' rounding never
                 // accumulates; and nothing waits for the call, as the stages' velocities do not
-                // depend on the heading. A step that turned too far for the series (a yaw rate
-                // over 1.5 rad/s at dt = 0.01 s) is taken again with the library's throughout.
+                // depend on the heading. A step that turned too far for the series (1/16 rad: a
+                // yaw rate over 6 rad/s at dt = 0.01 s, over 0.6 rad/s at dt = 0.1 s) is taken
+                // again with the library's throughout, which costs about both steps' time.
                 let trig0 = y[2].sin_cos();
                 let psi0 = y[2];
                 let mut near = true;
@@ -243,7 +243,7 @@ impl<T: Real> Simulator<T> {
                 // keep it waiting, and the next step starts from the controller's output.
                 let (mut trig, ok) = sin_cos_near(y_next[2], psi0, trig0);
                 if !(near && ok) {
-                    y_next = hold_step_library_trig(plant, &f, current, t_s, &y, trig0, self.dt_s);
+                    y_next = hold_step_library_trig(plant, &f, current, t_s, &y, &k1, self.dt_s);
                     trig = y_next[2].sin_cos();
                 }
                 let state = VesselState::from_vector(&y_next);

@@ -8,28 +8,35 @@
 
 use crate::{c, Real};
 
-/// Largest `|delta|` (rad) the series below are used for: 2^-6, a yaw rate of 1.56 rad/s over
-/// a step of 0.01 s. There the first omitted terms, `delta^9 / 9!` and `delta^8 / 8!`, are
-/// under 1e-19 of the result, far below its rounding; beyond it the caller uses the library.
-pub(crate) const MAX_DELTA_RAD: f64 = 1.0 / 64.0;
+/// Largest `|delta|` (rad) the series below are used for: 2^-4, a yaw rate of 6.25 rad/s over
+/// a step of 0.01 s, 0.625 rad/s over 0.1 s. There the first omitted terms, `delta^11 / 11!`
+/// and `delta^10 / 10!`, are under 3e-19 of the result, far below its rounding; beyond it the
+/// caller uses the library.
+pub(crate) const MAX_DELTA_RAD: f64 = 1.0 / 16.0;
 
 /// `(sin delta, cos delta)` for `|delta| <= MAX_DELTA_RAD`, by their Taylor series to
-/// `delta^7` and `delta^6`, each evaluated as two halves in `z = delta^2` (Estrin's scheme:
-/// a shorter chain of dependent operations than Horner's, which is what a step waits on).
+/// `delta^9` and `delta^8`, evaluated by Estrin's scheme in `z = delta^2` (a shorter chain of
+/// dependent operations than Horner's, which is what a step waits on).
 #[inline(always)]
 pub(crate) fn small_sin_cos<T: Real>(delta: T) -> (T, T) {
     let z = delta * delta;
     let z2 = z * z;
-    // sin d = d ((1 - z/3!) + z^2 (1/5! - z/7!))
-    let sin_poly = (T::one() - z * c::<T>(1.0 / 6.0)) + z2 * (c::<T>(1.0 / 120.0) - z * c::<T>(1.0 / 5040.0));
-    // cos d = (1 - z/2!) + z^2 (1/4! - z/6!)
-    let cos_poly = (T::one() - z * c::<T>(0.5)) + z2 * (c::<T>(1.0 / 24.0) - z * c::<T>(1.0 / 720.0));
+    let z4 = z2 * z2;
+    // sin d = d ((1 - z/3!) + z^2 (1/5! - z/7!) + z^4/9!)
+    let sin_poly = (T::one() - z * c::<T>(1.0 / 6.0))
+        + z2 * (c::<T>(1.0 / 120.0) - z * c::<T>(1.0 / 5040.0))
+        + z4 * c::<T>(1.0 / 362_880.0);
+    // cos d = (1 - z/2!) + z^2 (1/4! - z/6!) + z^4/8!
+    let cos_poly = (T::one() - z * c::<T>(0.5))
+        + z2 * (c::<T>(1.0 / 24.0) - z * c::<T>(1.0 / 720.0))
+        + z4 * c::<T>(1.0 / 40_320.0);
     (delta * sin_poly, cos_poly)
 }
 
 /// `(sin psi, cos psi)` from `(sin psi0, cos psi0)` by angle addition, where
-/// `delta = psi - psi0` (exact in floats when `psi` is `psi0` plus a small step, unless both
-/// are within a step of 0, and then within an ulp of `psi`, which is tiny), and whether
+/// `delta = psi - psi0` (exact in floats when `psi` is `psi0` plus a small step, by Sterbenz's
+/// lemma, unless both are within a step of 0; then within half an ulp of `delta`, under 2e-18
+/// rad), and whether
 /// `|delta| <= MAX_DELTA_RAD` (false for NaN): when it is not, the result is meaningless and
 /// the caller must use the library instead. No library call here, on purpose: a call in the
 /// middle of an RK4 step makes the compiler spill its registers around it.
@@ -45,7 +52,8 @@ pub(crate) fn sin_cos_near<T: Real>(psi: T, psi0: T, (sin0, cos0): (T, T)) -> ((
 mod tests {
     use super::*;
 
-    /// Distance in units of the last place of `b`'s magnitude (at least that of 1e-300).
+    /// Distance in units of `eps |b|` (at least eps 1e-300): one ulp of `b`, or two just below
+    /// a power of two.
     fn ulps(a: f64, b: f64) -> f64 {
         let unit = f64::EPSILON * b.abs().max(1e-300);
         (a - b).abs() / unit
@@ -62,17 +70,19 @@ mod tests {
             worst.0 = worst.0.max(ulps(s, s_ref));
             worst.1 = worst.1.max(ulps(co, c_ref));
         }
-        // Horner in z rounds a few times; the library is within an ulp of exact.
-        assert!(worst.0 <= 2.0 && worst.1 <= 2.0, "worst sin, cos error in ulps: {worst:?}");
+        // The series round a few times; the library is within an ulp of exact. (Measured
+        // worst: 1.0 for sin, 0.5 for cos, in these units.)
+        assert!(worst.0 <= 1.5 && worst.1 <= 1.5, "worst sin, cos error in ulps: {worst:?}");
     }
 
     #[test]
     fn angle_addition_matches_the_library_for_stage_sized_steps() {
         let mut worst = 0.0f64;
-        for i in 0..2_000 {
-            // Headings over several turns (the heading is not wrapped) and steps of both signs.
-            let psi0 = -20.0 + 40.0 * (i as f64 / 2_000.0);
-            for &d in &[1e-9, -3e-5, 5e-3, -0.0156] {
+        // Headings over several turns, and wound up to the envelope's 1e6 rad (the heading is
+        // not wrapped); steps of both signs.
+        let wound = [1e3 + 0.25, -4.5e4, 1e6 - 0.5, -1e6 + 0.125];
+        for psi0 in (0..2_000).map(|i| -20.0 + 40.0 * (i as f64 / 2_000.0)).chain(wound) {
+            for &d in &[1e-9, -3e-5, 5e-3, -0.0625] {
                 let psi = psi0 + d;
                 let ((s, co), ok) = sin_cos_near(psi, psi0, psi0.sin_cos());
                 assert!(ok, "psi0 = {psi0}, delta = {d}");
@@ -81,7 +91,7 @@ mod tests {
                 worst = worst.max((s - s_ref).abs().max((co - c_ref).abs()) / f64::EPSILON);
             }
         }
-        assert!(worst <= 4.0, "worst error {worst} eps");
+        assert!(worst <= 2.0, "worst error {worst} eps");
     }
 
     #[test]
@@ -98,7 +108,7 @@ mod tests {
         let mut worst = 0.0f32;
         for i in 0..2_000 {
             let psi0 = -20.0f32 + 40.0 * (i as f32 / 2_000.0);
-            for &d in &[1e-6f32, -3e-3, 0.0156] {
+            for &d in &[1e-6f32, -3e-3, 0.0625] {
                 let psi = psi0 + d;
                 let ((s, co), ok) = sin_cos_near(psi, psi0, psi0.sin_cos());
                 assert!(ok);

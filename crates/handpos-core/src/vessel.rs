@@ -148,7 +148,7 @@ impl<T: Real> Coefficients<T> {
 const STRUCTURAL_ZEROS: [(usize, usize); 4] = [(0, 1), (0, 2), (1, 0), (2, 0)];
 
 /// A 3-DOF vessel (eq. 1-2), stored at its pivot point (Assumption 5), with the zeros of
-/// eq. (2) exact in `M`, `D`, `B` and `M^-1`.
+/// eq. (2) exact in `M`, `D` and `B`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vessel<T: Real> {
     mass: Matrix3<T>,
@@ -248,14 +248,10 @@ impl<T: Real> Vessel<T> {
         for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
             actuation_p[(row, col)] = T::zero();
         }
-        let mut mass_inv = mass_p
+        // (Its entries at the zeros of M are never read: the plant uses the blocks only.)
+        let mass_inv = mass_p
             .try_inverse()
             .ok_or(Error::MassNotPositiveDefinite { minor: "det M", value: 0.0 })?;
-        // The inverse of a block-diagonal matrix has the same blocks (exact in exact
-        // arithmetic; the cofactors make it so in floats, and this keeps it so).
-        for &(row, col) in &STRUCTURAL_ZEROS {
-            mass_inv[(row, col)] = T::zero();
-        }
         let coefficients = coefficients_of(&mass_p, &damping_p, &actuation_p);
         // Finite inputs can still overflow or underflow on the way (entries near 1e300 or
         // 1e-300); refuse a model whose derived numbers are not finite and non-zero where
@@ -300,17 +296,20 @@ impl<T: Real> Vessel<T> {
         Self::from_matrices(mass, damping, actuation, Frame::Centre)
     }
 
-    /// Mass matrix at the pivot point (kg, kg m, kg m^2).
+    /// Mass matrix at the pivot point (kg, kg m, kg m^2). The entries that eq. (2) makes zero
+    /// are exactly zero, whatever tiny values (below 1e-12 of their neighbours) were given.
     pub fn mass(&self) -> &Matrix3<T> {
         &self.mass
     }
 
-    /// Damping matrix at the pivot point.
+    /// Damping matrix at the pivot point, with the zeros of eq. (2) exact as in [`Vessel::mass`].
     pub fn damping(&self) -> &Matrix3<T> {
         &self.damping
     }
 
-    /// Actuation matrix at the pivot point (columns: thrust, rudder).
+    /// Actuation matrix at the pivot point (columns: thrust, rudder); thrust acts in surge
+    /// only and the rudder in sway and yaw only, exactly (entries below 1e-12 of their column
+    /// are set to zero).
     pub fn actuation(&self) -> &Matrix3x2<T> {
         &self.actuation
     }

@@ -56,17 +56,18 @@ fn the_case_study_steps_as_the_general_composition_does() {
 
 #[test]
 fn a_fast_turn_takes_the_library_path_and_matches_too() {
-    // Stage headings beyond the 15.6 mrad the series is used for: r = 3 rad/s over a step of
-    // 0.01 s (the half steps are within it, the full step is not), r = 0.5 rad/s over 0.1 s,
-    // and r = 30 rad/s, where the series would be wrong by 1e-9 if it were used.
-    for (r, dt_s) in [(3.0, 0.01), (0.5, 0.1), (-2.0, 0.02), (30.0, 0.01)] {
+    // Steps that turn 0.4 to 0.6 rad, beyond the 1/16 rad the series is used for and far
+    // enough beyond it that the series would be off by 1e-12 or more: this fails if the
+    // simulator used the series there (checked by making it always claim to be in range).
+    for (r, dt_s) in [(40.0, 0.01), (-60.0, 0.01), (5.0, 0.1)] {
         let gap = worst_gap(
             Vessel::lauv().unwrap(),
             common::paper_controller(1.0, Mode::Tracking),
             state(1.0, -2.0, 0.4, 1.2, 0.1, r),
             Vector2::new(0.1, -0.2),
             dt_s,
-            5,
+            // (Two steps: from such a turn the controller's answer blows the run up in five.)
+            2,
         );
         assert!(gap < 1e-13, "r = {r}, dt = {dt_s}: worst relative gap {gap:e}");
     }
@@ -112,7 +113,6 @@ fn a_vessel_keeps_exact_structural_zeros_and_its_plant_is_the_dense_product() {
     for &(row, col) in &[(0, 1), (0, 2), (1, 0), (2, 0)] {
         assert_eq!(vessel.mass()[(row, col)], 0.0, "M[{row}][{col}]");
         assert_eq!(vessel.damping()[(row, col)], 0.0, "D[{row}][{col}]");
-        assert_eq!(inv[(row, col)], 0.0, "M^-1[{row}][{col}]");
     }
     for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
         assert_eq!(vessel.actuation()[(row, col)], 0.0, "B[{row}][{col}]");

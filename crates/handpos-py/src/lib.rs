@@ -60,16 +60,20 @@ impl PyVessel {
         self.0.pivot_offset_m()
     }
 
+    /// M at the pivot point (3x3); the zeros of eq. (2) are exact (entries given below 1e-12
+    /// of their neighbours are stored as 0).
     #[getter]
     fn mass<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         matrix_to_numpy(py, self.0.mass())
     }
 
+    /// D at the pivot point (3x3), with the zeros of eq. (2) exact as in `mass`.
     #[getter]
     fn damping<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         matrix_to_numpy(py, self.0.damping())
     }
 
+    /// B at the pivot point (3x2, columns thrust and rudder), its off-pattern entries exactly 0.
     #[getter]
     fn actuation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         matrix_to_numpy(py, self.0.actuation())
