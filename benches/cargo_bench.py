@@ -65,6 +65,8 @@ def baseline_checkout(rev: str) -> Path:
     tree = BASELINE_DIR / sha[:12]
     if not tree.exists():
         BASELINE_DIR.mkdir(parents=True, exist_ok=True)
+        # `cargo clean` removes target/ and the worktree with it, while git still lists it.
+        subprocess.run(["git", "worktree", "prune"], cwd=REPO_DIR, check=True)
         subprocess.run(["git", "worktree", "add", "--detach", str(tree), sha], cwd=REPO_DIR, check=True)
     return tree
 
@@ -75,9 +77,11 @@ def run_bench(exe: Path, checkout: Path, args) -> dict[str, tuple[float, float, 
            "--measurement-time", str(args.measurement_time)]
     if args.filter:
         cmd.append(args.filter)
-    # criterion keeps its history under the working directory's target/criterion: run each
-    # binary in its own checkout, so that neither compares itself with the other.
-    out = subprocess.run(cmd, cwd=checkout, check=True, stdout=subprocess.PIPE, text=True).stdout
+    # criterion keeps its history under the target directory (CARGO_TARGET_DIR, else the working
+    # directory's target/): the binary's own (it sits in <target>/release/deps), so that neither
+    # build compares itself with the other.
+    env = dict(os.environ, CARGO_TARGET_DIR=str(exe.parents[2]))
+    out = subprocess.run(cmd, cwd=checkout, env=env, check=True, stdout=subprocess.PIPE, text=True).stdout
     results = parse_criterion(out)
     if not results:
         raise SystemExit(f"cargo_bench: {exe.name} printed no timings (filter {args.filter!r} matched nothing?)")
@@ -97,6 +101,27 @@ def parse_criterion(out: str) -> dict[str, tuple[float, float, float]]:
         elif line and not line[0].isspace() and not line.startswith(("Benchmarking", "Found", "Warning")):
             name = line.strip()
     return results
+
+
+def summarize(labels: list[str], runs: list[list[dict]]) -> tuple[list[dict[str, float]], list[str]]:
+    """Per build (`labels[i]`, its runs `runs[i]`), the median point estimate of each benchmark
+    it has, and the markdown table: median [lowest, highest], and with two builds their ratio."""
+    names = list(dict.fromkeys(n for rs in runs for run in rs for n in run))
+    # Each build over the benchmarks it has (a baseline may lack a newer one).
+    estimates = [{n: [run[n][1] for run in rs if n in run] for n in names} for rs in runs]
+    median = [{n: statistics.median(v) for n, v in est.items() if v} for est in estimates]
+    spread = [{n: (min(v), max(v)) for n, v in est.items() if v} for est in estimates]
+    ratio = len(labels) == 2
+    table = ["| benchmark | " + " | ".join(labels) + (" | ratio |" if ratio else " |"),
+             "|---|" + "---|" * len(labels) + ("---|" if ratio else "")]
+    for n in names:
+        cells = [f"{fmt_ns(median[i][n])} [{fmt_ns(spread[i][n][0])}, {fmt_ns(spread[i][n][1])}]"
+                 if n in median[i] else "-" for i in range(len(labels))]
+        if ratio:
+            both = n in median[0] and n in median[1]
+            cells.append(f"{median[0][n] / median[1][n]:.2f}" if both else "-")
+        table.append(f"| {n} | " + " | ".join(cells) + " |")
+    return median, table
 
 
 def fmt_ns(x: float) -> str:
@@ -124,8 +149,8 @@ def main(argv=None) -> int:
                           stdout=subprocess.PIPE, text=True).stdout.strip()
     # Only what the bench binary is built from counts as a change to it.
     dirty = subprocess.run(["git", "status", "--porcelain", "--", "crates", "Cargo.toml", "Cargo.lock",
-                            "benches/control_loop.rs"], cwd=REPO_DIR, check=True, stdout=subprocess.PIPE,
-                           text=True).stdout.strip()
+                            "benches/control_loop.rs", ".cargo", "rust-toolchain", "rust-toolchain.toml"],
+                           cwd=REPO_DIR, check=True, stdout=subprocess.PIPE, text=True).stdout.strip()
     builds = [(f"HEAD {head}" + (" + uncommitted changes" if dirty else ""), REPO_DIR, build(REPO_DIR, None))]
     if args.baseline:
         tree = baseline_checkout(args.baseline)
@@ -137,20 +162,7 @@ def main(argv=None) -> int:
             print(f"round {r + 1}/{args.rounds}: {label}", file=sys.stderr, flush=True)
             runs[i].append(run_bench(exe, checkout, args))
 
-    names = list(runs[0][0])
-    median = [{n: statistics.median(run[n][1] for run in rs if n in run) for n in names} for rs in runs]
-    spread = [{n: (min(run[n][1] for run in rs if n in run), max(run[n][1] for run in rs if n in run))
-               for n in names} for rs in runs]
-    header = "| benchmark | " + " | ".join(label for label, _, _ in builds)
-    header += " | ratio |" if args.baseline else " |"
-    rule = "|---|" + "---|" * len(builds) + ("---|" if args.baseline else "")
-    rows = []
-    for n in names:
-        cells = [f"{fmt_ns(median[i][n])} [{fmt_ns(spread[i][n][0])}, {fmt_ns(spread[i][n][1])}]"
-                 for i in range(len(builds))]
-        if args.baseline:
-            cells.append(f"{median[0][n] / median[1][n]:.2f}" if n in median[1] else "-")
-        rows.append(f"| {n} | " + " | ".join(cells) + " |")
+    median, table = summarize([label for label, _, _ in builds], runs)
 
     info = machine_info()
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -168,9 +180,7 @@ def main(argv=None) -> int:
         "[lowest, highest of those estimates]" + ("; the builds were run in turn, and ratio = HEAD / baseline"
                                                   if args.baseline else ""),
         "",
-        header,
-        rule,
-        *rows,
+        *table,
         "",
     ]
     if TARGET_BENCH in median[0]:

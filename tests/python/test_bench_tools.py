@@ -51,3 +51,12 @@ def test_criterion_report_is_parsed_to_nanoseconds(cargo_bench):
 
 def test_output_without_timings_parses_to_nothing(cargo_bench):
     assert cargo_bench.parse_criterion("Benchmarking f64/x: Warming up\nerror: no such bench\n") == {}
+
+
+def test_a_benchmark_the_baseline_lacks_gets_no_ratio(cargo_bench):
+    head = [{"a": (1.0, 10.0, 11.0), "new": (1.0, 5.0, 6.0)}, {"a": (1.0, 12.0, 13.0), "new": (1.0, 7.0, 8.0)}]
+    base = [{"a": (1.0, 20.0, 21.0)}, {"a": (1.0, 22.0, 23.0)}]
+    median, table = cargo_bench.summarize(["HEAD", "baseline"], [head, base])
+    assert median == [{"a": 11.0, "new": 6.0}, {"a": 21.0}]
+    assert table[2] == "| a | 11.0 ns [10.0 ns, 12.0 ns] | 21.0 ns [20.0 ns, 22.0 ns] | 0.52 |"
+    assert table[3] == "| new | 6.0 ns [5.0 ns, 7.0 ns] | - | - |"
