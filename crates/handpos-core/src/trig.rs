@@ -71,7 +71,7 @@ mod tests {
             worst.1 = worst.1.max(ulps(co, c_ref));
         }
         // The series round a few times; the library is within an ulp of exact. (Measured
-        // worst: 1.0 for sin, 0.5 for cos, in these units.)
+        // worst: 1.18 for sin, 0.50 for cos, in these units.)
         assert!(worst.0 <= 1.5 && worst.1 <= 1.5, "worst sin, cos error in ulps: {worst:?}");
     }
 
@@ -91,6 +91,7 @@ mod tests {
                 worst = worst.max((s - s_ref).abs().max((co - c_ref).abs()) / f64::EPSILON);
             }
         }
+        // (Measured worst: 1.0.)
         assert!(worst <= 2.0, "worst error {worst} eps");
     }
 
@@ -116,6 +117,7 @@ mod tests {
                 worst = worst.max(((s as f64 - s_ref).abs().max((co as f64 - c_ref).abs()) / f32::EPSILON as f64) as f32);
             }
         }
-        assert!(worst <= 4.0, "worst error {worst} eps (f32)");
+        // (Measured worst: 0.91.)
+        assert!(worst <= 2.0, "worst error {worst} eps (f32)");
     }
 }
