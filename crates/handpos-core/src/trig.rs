@@ -15,21 +15,21 @@ use crate::{c, Real};
 pub(crate) const MAX_DELTA_RAD: f64 = 1.0 / 16.0;
 
 /// `(sin delta, cos delta)` for `|delta| <= MAX_DELTA_RAD`, by their Taylor series to
-/// `delta^9` and `delta^8`, evaluated by Estrin's scheme in `z = delta^2` (a shorter chain of
-/// dependent operations than Horner's, which is what a step waits on).
+/// `delta^9` and `delta^8`, in Horner's form in `z = delta^2`. (Not Estrin's, although its
+/// chain of dependent operations is shorter: its `z^4` underflows into subnormal numbers for
+/// the tiny turns of a steady state, `delta` below 1e-8 in f32, and subnormal arithmetic
+/// made the f32 step 2.5 times slower. Horner's multiplies `z` only by numbers near 1.)
 #[inline(always)]
 pub(crate) fn small_sin_cos<T: Real>(delta: T) -> (T, T) {
     let z = delta * delta;
-    let z2 = z * z;
-    let z4 = z2 * z2;
-    // sin d = d ((1 - z/3!) + z^2 (1/5! - z/7!) + z^4/9!)
-    let sin_poly = (T::one() - z * c::<T>(1.0 / 6.0))
-        + z2 * (c::<T>(1.0 / 120.0) - z * c::<T>(1.0 / 5040.0))
-        + z4 * c::<T>(1.0 / 362_880.0);
-    // cos d = (1 - z/2!) + z^2 (1/4! - z/6!) + z^4/8!
-    let cos_poly = (T::one() - z * c::<T>(0.5))
-        + z2 * (c::<T>(1.0 / 24.0) - z * c::<T>(1.0 / 720.0))
-        + z4 * c::<T>(1.0 / 40_320.0);
+    // sin d = d (1 - z/3! (1 - z/(4 5) (1 - z/(6 7) (1 - z/(8 9)))))
+    let sin_poly = T::one()
+        - z * c::<T>(1.0 / 6.0)
+            * (T::one() - z * c::<T>(1.0 / 20.0) * (T::one() - z * c::<T>(1.0 / 42.0) * (T::one() - z * c::<T>(1.0 / 72.0))));
+    // cos d = 1 - z/2! (1 - z/(3 4) (1 - z/(5 6) (1 - z/(7 8))))
+    let cos_poly = T::one()
+        - z * c::<T>(0.5)
+            * (T::one() - z * c::<T>(1.0 / 12.0) * (T::one() - z * c::<T>(1.0 / 30.0) * (T::one() - z * c::<T>(1.0 / 56.0))));
     (delta * sin_poly, cos_poly)
 }
 
@@ -71,7 +71,7 @@ mod tests {
             worst.1 = worst.1.max(ulps(co, c_ref));
         }
         // The series round a few times; the library is within an ulp of exact. (Measured
-        // worst: 1.18 for sin, 0.50 for cos, in these units.)
+        // worst: 1.00 for sin, 0.50 for cos, in these units.)
         assert!(worst.0 <= 1.5 && worst.1 <= 1.5, "worst sin, cos error in ulps: {worst:?}");
     }
 
