@@ -8,7 +8,7 @@ with the machine, to ``benches/RESULTS.md``; optionally against another revision
 Criterion's own figures move by tens of percent on a shared virtual machine (another job, the
 host). A speed-up is therefore measured as a ratio within one run: with ``--baseline REV`` the
 benchmark is built at REV too (in a git worktree under ``target/bench-baseline``, with its own
-target directory), and the two binaries are run in turn, ``--rounds`` times each, so that both
+target directory inside it), and the two binaries are run in turn, ``--rounds`` times each, so that both
 see the same machine; the table gives each one's median over the rounds and the ratio.
 
 Only the standard library is needed (no venv): ``python3`` is enough.
@@ -154,7 +154,9 @@ def main(argv=None) -> int:
     builds = [(f"HEAD {head}" + (" + uncommitted changes" if dirty else ""), REPO_DIR, build(REPO_DIR, None))]
     if args.baseline:
         tree = baseline_checkout(args.baseline)
-        builds.append((f"baseline {args.baseline} ({tree.name})", tree, build(tree, BASELINE_DIR / "target")))
+        # Each worktree its own target directory: in one shared by two revisions, cargo took
+        # the bench built for the other one as fresh (same file name, sources not newer).
+        builds.append((f"baseline {args.baseline} ({tree.name})", tree, build(tree, tree / "target")))
 
     runs: list[list[dict]] = [[] for _ in builds]
     for r in range(args.rounds):
