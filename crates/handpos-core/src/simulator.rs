@@ -94,8 +94,8 @@ pub struct Simulator<T: Real> {
 }
 
 /// A hold RK4 step (`k1` given) with every stage's sin/cos from the library: for the rare step
-/// whose headings are too far apart for [`sin_cos_near`]. Out of line, so that the common step has no
-/// call in its stages (around a call the compiler spills the step's registers).
+/// whose headings are too far apart for [`sin_cos_near`]. Out of line, so that the common step
+/// has no call in its stages (around a call the compiler spills the step's registers).
 #[cold]
 #[inline(never)]
 fn hold_step_library_trig<T: Real>(

@@ -16,9 +16,10 @@ pub(crate) const MAX_DELTA_RAD: f64 = 1.0 / 16.0;
 
 /// `(sin delta, cos delta)` for `|delta| <= MAX_DELTA_RAD`, by their Taylor series to
 /// `delta^9` and `delta^8`, in Horner's form in `z = delta^2`. (Not Estrin's, although its
-/// chain of dependent operations is shorter: its `z^4` underflows into subnormal numbers for
-/// the tiny turns of a steady state, `delta` below 1e-8 in f32, and subnormal arithmetic
-/// made the f32 step 2.5 times slower. Horner's multiplies `z` only by numbers near 1.)
+/// chain of dependent operations is shorter: its `z^4 = delta^8` underflows into subnormal
+/// numbers for the tiny turns of a steady state, `delta` below 2e-5 in f32, and subnormal
+/// arithmetic made the f32 step 2.5 times slower. Horner's multiplies `z` only by numbers near
+/// 1, so its products stay normal down to `delta` of 1e-19.)
 #[inline(always)]
 pub(crate) fn small_sin_cos<T: Real>(delta: T) -> (T, T) {
     let z = delta * delta;
@@ -36,9 +37,8 @@ pub(crate) fn small_sin_cos<T: Real>(delta: T) -> (T, T) {
 /// `(sin psi, cos psi)` from `(sin psi0, cos psi0)` by angle addition, where
 /// `delta = psi - psi0` (exact in floats when `psi` is `psi0` plus a small step, by Sterbenz's
 /// lemma, unless both are within a step of 0; then within half an ulp of `delta`, under 2e-18
-/// rad), and whether
-/// `|delta| <= MAX_DELTA_RAD` (false for NaN): when it is not, the result is meaningless and
-/// the caller must use the library instead. No library call here, on purpose: a call in the
+/// rad), and whether `|delta| <= MAX_DELTA_RAD` (false for NaN): when it is not, the result is
+/// meaningless and the caller must use the library instead. No library call here, on purpose: a call in the
 /// middle of an RK4 step makes the compiler spill its registers around it.
 #[inline(always)]
 pub(crate) fn sin_cos_near<T: Real>(psi: T, psi0: T, (sin0, cos0): (T, T)) -> ((T, T), bool) {
@@ -82,7 +82,8 @@ mod tests {
         // not wrapped); steps of both signs.
         let wound = [1e3 + 0.25, -4.5e4, 1e6 - 0.5, -1e6 + 0.125];
         for psi0 in (0..2_000).map(|i| -20.0 + 40.0 * (i as f64 / 2_000.0)).chain(wound) {
-            for &d in &[1e-9, -3e-5, 5e-3, -0.0625] {
+            // (The largest just inside the range: psi0 + d rounds, and psi - psi0 with it.)
+            for &d in &[1e-9, -3e-5, 5e-3, -0.062] {
                 let psi = psi0 + d;
                 let ((s, co), ok) = sin_cos_near(psi, psi0, psi0.sin_cos());
                 assert!(ok, "psi0 = {psi0}, delta = {d}");
@@ -109,7 +110,7 @@ mod tests {
         let mut worst = 0.0f32;
         for i in 0..2_000 {
             let psi0 = -20.0f32 + 40.0 * (i as f32 / 2_000.0);
-            for &d in &[1e-6f32, -3e-3, 0.0625] {
+            for &d in &[1e-6f32, -3e-3, 0.062] {
                 let psi = psi0 + d;
                 let ((s, co), ok) = sin_cos_near(psi, psi0, psi0.sin_cos());
                 assert!(ok);
