@@ -34,7 +34,7 @@ fn initial<T: Real>() -> VesselState<T> {
 }
 
 fn simulator<T: Real>(sampling: Sampling) -> Simulator<T> {
-    Simulator::new(Vessel::lauv().unwrap(), controller(), Vector2::new(c(-0.05), c(0.16)), initial(), c(0.01), sampling, T::zero())
+    Simulator::new(Vessel::lauv().unwrap(), controller(), Vector2::new(c(-0.05), c(0.16)), initial(), c(0.01), sampling, 0.0)
         .unwrap()
 }
 
@@ -47,10 +47,10 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
         velocity: Vector3::new(c(1.499), c(-0.0046), c(0.0144)),
     };
     let mut ctrl = controller::<T>();
-    let mut t = T::zero();
+    let mut t = 0.0f64;
     group.bench_function("controller_update", |b| {
         b.iter(|| {
-            t += c(0.01);
+            t += 0.01;
             black_box(ctrl.update(black_box(t), black_box(&state)).unwrap());
         })
     });

@@ -42,12 +42,15 @@ fn main() -> Result<(), Error> {
 
     // The autopilot: f32, as on a small flight computer; a line 30 degrees east of north.
     let model = Vessel::<f32>::lauv()?;
-    let line = Line::new(Vector2::new(0.0, 0.0), 30f32.to_radians(), 1.0)?;
+    // Its clock counts seconds since boot (f64, as every handpos time); the mission starts an
+    // hour after boot, so the line's reference point is at its start at t0 = 3600 s.
+    const BOOT_TO_START_S: f64 = 3600.0;
+    let line = Line::new(Vector2::new(0.0, 0.0), 30f32.to_radians(), 1.0)?.with_time_origin(BOOT_TO_START_S)?;
     let mut autopilot = Controller::new(&model, line, 1.0, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking)?;
 
     const PLANT_HZ: u32 = 1000;
     const AUTOPILOT_HZ: u32 = 50;
-    let mut t_s = 0.0f32;
+    let mut t_s = BOOT_TO_START_S;
     for tick in 0..(600 * PLANT_HZ) {
         if tick % (PLANT_HZ / AUTOPILOT_HZ) == 0 {
             let out = autopilot.update(t_s, &vehicle.measure())?;
@@ -56,13 +59,13 @@ fn main() -> Result<(), Error> {
             if tick % (100 * PLANT_HZ) == 0 {
                 let e = out.error_m;
                 println!(
-                    "t = {:5.0} s  along {:8.3} m  cross {:8.3} m  thrust {:6.3} N  rudder {:7.4} rad",
-                    t_s, e.x, e.y, out.f.x, out.f.y
+                    "t - t0 = {:5.0} s  along {:8.3} m  cross {:8.3} m  thrust {:6.3} N  rudder {:7.4} rad",
+                    t_s - BOOT_TO_START_S, e.x, e.y, out.f.x, out.f.y
                 );
             }
         }
         vehicle.advance(1.0 / PLANT_HZ as f64);
-        t_s = (tick + 1) as f32 / PLANT_HZ as f32;
+        t_s = BOOT_TO_START_S + f64::from(tick + 1) / f64::from(PLANT_HZ);
     }
     let est = autopilot.current_estimate_m_s().unwrap_or(Vector2::new(f32::NAN, f32::NAN));
     let s = vehicle.measure();

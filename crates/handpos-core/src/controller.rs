@@ -3,12 +3,18 @@
 
 use nalgebra::Vector2;
 
-use crate::error::{finite, positive, Error};
+use crate::error::{finite, finite_time, no_overflow, positive, Error};
 use crate::line::Line;
 use crate::vessel::{Coefficients, Vessel, VesselState};
-use crate::{c, to_f64, Real};
+use crate::{c, Real};
+
+/// The default [`Controller::max_gap_s`] (s): 1 s, some 10 to 100 periods of a marine
+/// autopilot; the outer loop's slowest poles (about -0.025 1/s with the paper's gains) barely
+/// move in that time, while a longer dropout would weigh one stale error too heavily.
+pub const DEFAULT_MAX_GAP_S: f64 = 1.0;
 
 /// What the outer loop makes the hand position do.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     /// Track the moving reference point of the line (eq. 12, Theorem 1).
@@ -48,6 +54,7 @@ impl<T: Real> Gains<T> {
 
 /// One evaluation of the control law, with the terms that made it (for logging and plots).
 /// Vectors marked "line frame" have x along the line and y across it.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlOutput<T: Real> {
     /// `[tau_u, tau_r]`, the model inputs of eq. (3) (eq. 9).
@@ -77,6 +84,10 @@ pub struct ControlOutput<T: Real> {
     /// `k_Iy int e_y / k_vy` (m/s): observable in both modes, the only part of the current that
     /// path following (eq. 34) estimates.
     pub cross_current_estimate_m_s: T,
+    /// `Some(interval)` (s) when the time since the previous [`Controller::update`] exceeded
+    /// [`Controller::max_gap_s`]: the integral states were held over that interval instead of
+    /// integrated across it (see [`Controller::update`]); `None` otherwise.
+    pub gap_s: Option<f64>,
 }
 
 /// The controller of the paper for one vessel, one line and one set of gains.
@@ -84,7 +95,11 @@ pub struct ControlOutput<T: Real> {
 /// [`Controller::evaluate`] is the control law as a pure function of time, state and integral
 /// states (what the theorem's continuous-time closed loop uses); [`Controller::update`] is the
 /// sampled controller an autopilot calls at a fixed rate: it integrates the position error
-/// between calls itself (trapezoid rule) and starts with zero integral states.
+/// between calls itself (trapezoid rule) and starts with zero integral states, or with the
+/// current estimate it is given ([`Controller::set_current_estimate_m_s`]).
+///
+/// Times are `f64` seconds on the autopilot's clock, whatever `T` (see [`Line`]); pass the
+/// clock the line's time origin ([`Line::with_time_origin`]) refers to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Controller<T: Real> {
     k: Coefficients<T>,
@@ -94,7 +109,9 @@ pub struct Controller<T: Real> {
     mode: Mode,
     integral_m_s: Vector2<T>,
     /// Time and integral rate of the previous update.
-    last: Option<(T, Vector2<T>)>,
+    last: Option<(f64, Vector2<T>)>,
+    /// Longest interval between updates that is integrated (s); see [`Controller::update`].
+    max_gap_s: f64,
     /// Reciprocals taken once here, so that the law multiplies instead of dividing.
     inv: Reciprocals<T>,
 }
@@ -152,6 +169,7 @@ impl<T: Real> Controller<T> {
             mode,
             integral_m_s: Vector2::zeros(),
             last: None,
+            max_gap_s: DEFAULT_MAX_GAP_S,
         })
     }
 
@@ -197,13 +215,99 @@ impl<T: Real> Controller<T> {
         self.last = None;
     }
 
-    /// The sampled controller: integrates the position error since the previous call by the
-    /// trapezoid rule (the first call starts the integral at zero), then evaluates the law.
+    /// The longest interval between two updates that is integrated (s); default
+    /// [`DEFAULT_MAX_GAP_S`].
+    pub fn max_gap_s(&self) -> f64 {
+        self.max_gap_s
+    }
+
+    /// Sets [`Controller::max_gap_s`] (> 0): a few sample periods of the autopilot is right.
+    pub fn set_max_gap_s(&mut self, max_gap_s: f64) -> Result<(), Error> {
+        let max_gap_s = finite_time("largest integration gap (s)", max_gap_s)?;
+        if !(max_gap_s > 0.0) {
+            return Err(Error::InvalidParameter { name: "largest integration gap (s)", value: max_gap_s, expected: "> 0" });
+        }
+        self.max_gap_s = max_gap_s;
+        Ok(())
+    }
+
+    /// Follows `line` from now on (a mission's next leg), switching at time `t_s`, and keeps
+    /// what the integral states know of the current: the NED current estimate is rotated into
+    /// the new line's frame (`int e_i = k_vi V_i / k_Ii` per axis, eq. 23 corrected, ERRATA
+    /// item 5). In path following only the cross-line part is observed, so the estimate carried
+    /// over is the old cross-line current projected on the new line's cross axis. The trapezoid
+    /// restarts at the next update: the old line's error is not integrated into the new one.
     ///
-    /// Fails if `t_s` is earlier than the previous call or anything is non-finite; the
-    /// controller is left unchanged then.
-    pub fn update(&mut self, t_s: T, state: &VesselState<T>) -> Result<ControlOutput<T>, Error> {
-        finite("controller time t (s)", t_s)?;
+    /// Fails, leaving the controller unchanged, if `t_s` is not finite or earlier than the
+    /// previous update.
+    pub fn set_line(&mut self, line: Line<T>, t_s: f64) -> Result<(), Error> {
+        let t_s = finite_time("line switch time t (s)", t_s)?;
+        if let Some((t_last, _)) = self.last
+            && t_s < t_last
+        {
+            return Err(Error::TimeWentBackwards { t_s, last_t_s: t_last });
+        }
+        let current_ned = self.line.vector_to_ned(&self.integral_m_s.component_mul(&self.inv.current_per_integral));
+        self.line = line;
+        self.integral_m_s = self.integral_for_current(&current_ned);
+        self.last = None;
+        Ok(())
+    }
+
+    /// Sets the integral states `int (h - p_d) dt` (line frame, m s); in path following the
+    /// along-track one is set to 0 (eq. 34a has no integral term). The next update starts the
+    /// trapezoid from them.
+    pub fn set_integral_m_s(&mut self, integral_m_s: Vector2<T>) -> Result<(), Error> {
+        finite("integral state along (m s)", integral_m_s.x)?;
+        finite("integral state across (m s)", integral_m_s.y)?;
+        self.integral_m_s = match self.mode {
+            Mode::Tracking => integral_m_s,
+            Mode::PathFollowing => Vector2::new(T::zero(), integral_m_s.y),
+        };
+        self.last = None;
+        Ok(())
+    }
+
+    /// A bumpless start from a known current (NED, m/s; from a previous mission, a current
+    /// meter or a tide table): sets the integral states to the values they reach at steady
+    /// state in that current, `int e_i = k_vi V_i / k_Ii` (eq. 23 corrected), so that the
+    /// integral term compensates the current from the first update. In path following only
+    /// the cross-line part is used.
+    pub fn set_current_estimate_m_s(&mut self, current_m_s: Vector2<T>) -> Result<(), Error> {
+        finite("current estimate x (m/s)", current_m_s.x)?;
+        finite("current estimate y (m/s)", current_m_s.y)?;
+        let integral = self.integral_for_current(&current_m_s);
+        finite("integral state along (m s)", integral.x)?;
+        finite("integral state across (m s)", integral.y)?;
+        self.integral_m_s = integral;
+        self.last = None;
+        Ok(())
+    }
+
+    /// The integral states whose current estimate is `current_ned` (NED, m/s).
+    fn integral_for_current(&self, current_ned: &Vector2<T>) -> Vector2<T> {
+        let integral = self.line.vector_to_line(current_ned).component_div(&self.inv.current_per_integral);
+        match self.mode {
+            Mode::Tracking => integral,
+            Mode::PathFollowing => Vector2::new(T::zero(), integral.y),
+        }
+    }
+
+    /// The sampled controller: integrates the position error since the previous call by the
+    /// trapezoid rule (the first call after construction, [`Controller::reset`] or a
+    /// `set_*` starts from the integral states as they are), then evaluates the law.
+    ///
+    /// Gaps: an interval longer than [`Controller::max_gap_s`] since the previous call (a
+    /// navigation dropout, a late sample) is not integrated: the trapezoid across it would
+    /// weigh one stale error by the whole gap (one sample 30 s late moved the LAUV's current
+    /// estimate from -0.050 to -0.365 m/s), so the integral states are held and the gap is
+    /// reported in [`ControlOutput::gap_s`]. The law is still evaluated at the new state.
+    ///
+    /// Fails if `t_s` is earlier than the previous call, if an input is non-finite
+    /// ([`Error::NonFinite`]) or if the law overflows ([`Error::Overflow`]); the controller is
+    /// left unchanged then.
+    pub fn update(&mut self, t_s: f64, state: &VesselState<T>) -> Result<ControlOutput<T>, Error> {
+        finite_time("controller time t (s)", t_s)?;
         state.check_finite("controller state")?;
         self.update_trig(t_s, state, state.heading_rad.sin_cos())
     }
@@ -211,24 +315,27 @@ impl<T: Real> Controller<T> {
     /// [`Controller::update`] for a finite state whose `(sin psi, cos psi)` the caller has
     /// (the simulator gets them by angle addition within its step).
     #[inline(always)]
-    pub(crate) fn update_trig(&mut self, t_s: T, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
-        let coords = self.coordinates(t_s, state, trig);
+    pub(crate) fn update_trig(&mut self, t_s: f64, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
+        let coords = self.coordinates(self.line.elapsed(t_s), state, trig);
         let rate_now = self.integral_rate(&coords.error);
-        let integral = match self.last {
-            None => self.integral_m_s,
+        let (integral, gap_s) = match self.last {
+            None => (self.integral_m_s, None),
             Some((t_last, _)) if t_s < t_last => {
-                return Err(Error::TimeWentBackwards { t_s: to_f64(t_s), last_t_s: to_f64(t_last) });
+                return Err(Error::TimeWentBackwards { t_s, last_t_s: t_last });
             }
+            Some((t_last, _)) if t_s - t_last > self.max_gap_s => (self.integral_m_s, Some(t_s - t_last)),
+            // The interval in f64, then in T: exact to T's precision whatever the clock reads.
             Some((t_last, rate_last)) => {
-                self.integral_m_s + (rate_last + rate_now) * ((t_s - t_last) * c(0.5))
+                (self.integral_m_s + (rate_last + rate_now) * (c::<T>(t_s - t_last) * c(0.5)), None)
             }
         };
-        let out = self.law(&coords, state, &integral);
-        finite("controller output tau_u", out.tau.x)?;
-        finite("controller output tau_r", out.tau.y)?;
+        let mut out = self.law(&coords, state, &integral);
+        out.gap_s = gap_s;
+        no_overflow("controller output tau_u", out.tau.x)?;
+        no_overflow("controller output tau_r", out.tau.y)?;
         // f = tau / (tau per unit input) can overflow where tau does not (a tiny b11 / m11).
-        finite("controller output thrust", out.f.x)?;
-        finite("controller output rudder", out.f.y)?;
+        no_overflow("controller output thrust", out.f.x)?;
+        no_overflow("controller output rudder", out.f.y)?;
         self.integral_m_s = integral;
         self.last = Some((t_s, rate_now));
         Ok(out)
@@ -237,7 +344,7 @@ impl<T: Real> Controller<T> {
     /// Adopts the integral states of `output`, an [`Controller::evaluate`] at time `t_s`, for
     /// a caller that integrates them itself (as the continuous-sampling simulator does); the
     /// next [`Controller::update`] integrates from there.
-    pub fn set_integral(&mut self, t_s: T, output: &ControlOutput<T>) {
+    pub fn set_integral(&mut self, t_s: f64, output: &ControlOutput<T>) {
         self.integral_m_s = output.integral_m_s;
         self.last = Some((t_s, output.integral_rate_m));
     }
@@ -245,26 +352,27 @@ impl<T: Real> Controller<T> {
     /// The control law at time `t_s` for `state` and integral states `integral_m_s` (line
     /// frame): eq. (6) coordinates, eq. (12) or (34) outer loop, eq. (9) linearization.
     #[inline]
-    pub fn evaluate(&self, t_s: T, state: &VesselState<T>, integral_m_s: &Vector2<T>) -> ControlOutput<T> {
-        self.evaluate_trig(t_s, state, integral_m_s, state.heading_rad.sin_cos())
+    pub fn evaluate(&self, t_s: f64, state: &VesselState<T>, integral_m_s: &Vector2<T>) -> ControlOutput<T> {
+        self.evaluate_elapsed(self.line.elapsed(t_s), state, integral_m_s, state.heading_rad.sin_cos())
     }
 
-    /// [`Controller::evaluate`] with `(sin psi, cos psi)` already computed.
+    /// [`Controller::evaluate`] `elapsed_s` after the line's time origin, with
+    /// `(sin psi, cos psi)` already computed.
     #[inline(always)]
-    pub(crate) fn evaluate_trig(
+    pub(crate) fn evaluate_elapsed(
         &self,
-        t_s: T,
+        elapsed_s: T,
         state: &VesselState<T>,
         integral_m_s: &Vector2<T>,
         trig: (T, T),
     ) -> ControlOutput<T> {
-        self.law(&self.coordinates(t_s, state, trig), state, integral_m_s)
+        self.law(&self.coordinates(elapsed_s, state, trig), state, integral_m_s)
     }
 
-    /// eq. (6) in the line frame, and the errors against the reference of eq. (12);
-    /// `(sin_psi, cos_psi)` of the NED heading.
+    /// eq. (6) in the line frame, and the errors against the reference of eq. (12),
+    /// `elapsed_s` after the line's origin; `(sin_psi, cos_psi)` of the NED heading.
     #[inline(always)]
-    fn coordinates(&self, t_s: T, state: &VesselState<T>, (sin_psi, cos_psi): (T, T)) -> Coordinates<T> {
+    fn coordinates(&self, elapsed_s: T, state: &VesselState<T>, (sin_psi, cos_psi): (T, T)) -> Coordinates<T> {
         let l = self.hand_distance_m;
         let u_d = self.line.speed_m_s();
         let (u, v, r) = (state.velocity.x, state.velocity.y, state.velocity.z);
@@ -281,13 +389,13 @@ impl<T: Real> Controller<T> {
         let hand_offset = Vector2::new(cos, sin) * l;
         let side = v + l * r;
         let xi34 = Vector2::new(u * cos - side * sin, u * sin + side * cos);
-        // eq. (12): xi_1d = u_d t, xi_2d = 0, xi_3d = u_d, xi_4d = 0.
+        // eq. (12): xi_1d = u_d (t - t0), xi_2d = 0, xi_3d = u_d, xi_4d = 0.
         Coordinates {
-            t_s,
+            elapsed_s,
             sin,
             cos,
             hand_offset,
-            error: pivot + hand_offset - Vector2::new(u_d * t_s, T::zero()),
+            error: pivot + hand_offset - Vector2::new(u_d * elapsed_s, T::zero()),
             velocity_error: xi34 - Vector2::new(u_d, T::zero()),
         }
     }
@@ -331,13 +439,14 @@ impl<T: Real> Controller<T> {
             f: Vector2::new(tau_u * self.inv.thrust_per_tau_u, tau_r * self.inv.rudder_per_tau_r),
             mu,
             hand_position_m: state.position_m + self.line.vector_to_ned(&q.hand_offset),
-            reference_m: self.line.point(q.t_s),
+            reference_m: self.line.point_after(q.elapsed_s),
             error_m: *e,
             velocity_error_m_s: *ev,
             integral_m_s: *integral_m_s,
             integral_rate_m: self.integral_rate(e),
             current_estimate_m_s: self.current_from_integral(integral_m_s),
             cross_current_estimate_m_s: integral_m_s.y * self.inv.current_per_integral.y,
+            gap_s: None,
         }
     }
 
@@ -358,7 +467,8 @@ impl<T: Real> Controller<T> {
 /// integrator of the sampled controller (one sin/cos per sample).
 #[derive(Debug, Clone, Copy)]
 struct Coordinates<T: Real> {
-    t_s: T,
+    /// Time since the line's origin (s).
+    elapsed_s: T,
     sin: T,
     cos: T,
     /// `l (cos psi, sin psi)`, line frame.

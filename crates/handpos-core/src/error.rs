@@ -7,11 +7,30 @@ use core::fmt;
 #[non_exhaustive]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Error {
-    /// A number that must be finite is NaN or infinite.
+    /// An input that must be finite is NaN or infinite (bad input: the caller's value).
     NonFinite {
         /// What the number is (`"mass[1][2]"`, `"initial state"`, ...).
         what: &'static str,
         /// Its value.
+        value: f64,
+    },
+    /// A computed value is NaN or infinite although every input was finite: the control law
+    /// overflowed (for example a state so far from the line that `kp e` exceeds the float
+    /// range, or a vessel whose actuation is tiny next to the force asked of it).
+    Overflow {
+        /// What overflowed (`"controller output thrust"`, ...).
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A diagonal entry of the damping matrix is negative. handpos takes `D` as in
+    /// `M nu' + C(nu) nu + D nu = B f`, where damping opposes motion and the diagonal is
+    /// positive; SNAME/Fossen hydrodynamic derivatives (`X_u`, `Y_v`, `N_r` < 0) enter as
+    /// `D = -[[X_u, 0, 0], [0, Y_v, Y_r], [0, N_v, N_r]]`.
+    NegativeDamping {
+        /// Row and column of the diagonal entry (0-based).
+        index: usize,
+        /// The entry.
         value: f64,
     },
     /// An entry of a vessel matrix is NaN or infinite.
@@ -113,6 +132,16 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Error::NonFinite { what, value } => write!(f, "{what} must be finite, got {value:?}"),
+            Error::Overflow { what, value } => {
+                write!(f, "{what} is {value:?} for finite inputs: the control law overflowed")
+            }
+            Error::NegativeDamping { index, value } => write!(
+                f,
+                "damping matrix entry [{index}][{index}] = {value:?} is negative: D is the damping of \
+                 M nu' + C nu + D nu = B f and opposes motion, so its diagonal is positive; SNAME \
+                 coefficients (X_u, Y_v, N_r < 0) enter with their signs flipped, \
+                 D = -[[X_u, 0, 0], [0, Y_v, Y_r], [0, N_v, N_r]]"
+            ),
             Error::NonFiniteEntry { matrix, row, col, value } => {
                 write!(f, "{matrix} matrix entry [{row}][{col}] must be finite, got {value:?}")
             }
@@ -171,6 +200,25 @@ pub(crate) fn finite<T: crate::Real>(what: &'static str, x: T) -> Result<T, Erro
         Ok(x)
     } else {
         Err(Error::NonFinite { what, value: crate::to_f64(x) })
+    }
+}
+
+/// Fails with [`Error::Overflow`] unless `x`, computed from finite inputs, is finite.
+pub(crate) fn no_overflow<T: crate::Real>(what: &'static str, x: T) -> Result<T, Error> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(Error::Overflow { what, value: crate::to_f64(x) })
+    }
+}
+
+/// Fails with [`Error::NonFinite`] unless the time `t_s` (f64 whatever the working precision)
+/// is finite.
+pub(crate) fn finite_time(what: &'static str, t_s: f64) -> Result<f64, Error> {
+    if t_s.is_finite() {
+        Ok(t_s)
+    } else {
+        Err(Error::NonFinite { what, value: t_s })
     }
 }
 

@@ -24,6 +24,19 @@ pub fn rk4_step<T: Real, const N: usize>(
 /// side at the start of the step for another purpose need not evaluate it twice).
 #[inline]
 pub fn rk4_step_from<T: Real, const N: usize>(
+    f: impl FnMut(T, &SVector<T, N>) -> SVector<T, N>,
+    t_s: T,
+    y: &SVector<T, N>,
+    k1: &SVector<T, N>,
+    dt_s: T,
+) -> SVector<T, N> {
+    y + rk4_increment_from(f, t_s, y, k1, dt_s)
+}
+
+/// The increment `dt/6 (k1 + 2 k2 + 2 k3 + k4)` of [`rk4_step_from`], for a caller that adds
+/// it to the state itself (with compensated summation, say).
+#[inline]
+pub fn rk4_increment_from<T: Real, const N: usize>(
     mut f: impl FnMut(T, &SVector<T, N>) -> SVector<T, N>,
     t_s: T,
     y: &SVector<T, N>,
@@ -34,5 +47,5 @@ pub fn rk4_step_from<T: Real, const N: usize>(
     let k2 = f(t_s + half, &(y + k1 * half));
     let k3 = f(t_s + half, &(y + k2 * half));
     let k4 = f(t_s + dt_s, &(y + k3 * dt_s));
-    y + (k1 + (k2 + k3) * c::<T>(2.0) + k4) * (dt_s / c(6.0))
+    (k1 + (k2 + k3) * c::<T>(2.0) + k4) * (dt_s / c(6.0))
 }

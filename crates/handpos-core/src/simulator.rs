@@ -3,13 +3,14 @@
 use nalgebra::{SVector, Vector2, Vector6};
 
 use crate::controller::{ControlOutput, Controller};
-use crate::error::{finite, positive, Error};
-use crate::rk4::{rk4_step, rk4_step_from};
+use crate::error::{finite, finite_time, positive, Error};
+use crate::rk4::rk4_increment_from;
 use crate::trig::sin_cos_near;
 use crate::vessel::{Vessel, VesselState};
 use crate::{c, to_f64, Real};
 
 /// How the controller is sampled inside a step.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Sampling {
     /// Once at the start of each step, its output held over the step (zero-order hold), as an
@@ -24,6 +25,7 @@ pub enum Sampling {
 /// The region a run must stay in; leaving it (or any value becoming non-finite) stops the run
 /// with [`Error::Diverged`]. The defaults are far outside anything a marine vehicle does and
 /// far inside what floats hold, so they only catch runs that have blown up.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Envelope<T: Real> {
     /// Largest |x|, |y| of the pivot point (m). Default 1e7 (beyond the Earth's size).
@@ -48,6 +50,16 @@ impl<T: Real> Default for Envelope<T> {
 }
 
 impl<T: Real> Envelope<T> {
+    /// An envelope with the given bounds (each > 0).
+    pub fn new(max_position_m: T, max_speed_m_s: T, max_yaw_rate_rad_s: T, max_heading_rad: T) -> Result<Self, Error> {
+        Ok(Self {
+            max_position_m: positive("envelope max position (m)", max_position_m)?,
+            max_speed_m_s: positive("envelope max speed (m/s)", max_speed_m_s)?,
+            max_yaw_rate_rad_s: positive("envelope max yaw rate (rad/s)", max_yaw_rate_rad_s)?,
+            max_heading_rad: positive("envelope max heading (rad)", max_heading_rad)?,
+        })
+    }
+
     /// The first quantity outside the envelope (NaN counts as outside), if any.
     #[inline]
     pub fn violation(&self, s: &VesselState<T>) -> Option<(&'static str, T)> {
@@ -65,12 +77,13 @@ impl<T: Real> Envelope<T> {
 
 /// One recorded instant: the state and the control output computed from it (the output that
 /// is applied over the following step in `hold` sampling).
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample<T: Real> {
     /// Steps taken so far.
     pub step: u64,
-    /// Time (s).
-    pub t_s: T,
+    /// Time (s), f64 whatever `T` (see [`crate::Line`]).
+    pub t_s: f64,
     /// Vessel state.
     pub state: VesselState<T>,
     /// Control output at this state.
@@ -87,14 +100,20 @@ pub struct Simulator<T: Real> {
     controller: Controller<T>,
     current_m_s: Vector2<T>,
     dt_s: T,
-    t0_s: T,
+    /// `dt_s` as f64, for the time of each step.
+    dt_f64: f64,
+    t0_s: f64,
     sampling: Sampling,
     envelope: Envelope<T>,
     sample: Sample<T>,
+    /// Whether positions are summed with compensation (f32 and other short floats).
+    compensate: bool,
+    /// The rounding error of the position sums so far (Kahan), NED (m).
+    position_carry: Vector2<T>,
 }
 
 /// A hold RK4 step (`k1` given) with every stage's sin/cos from the library: for the rare step
-/// whose headings are too far apart for [`sin_cos_near`]. Out of line, so that the common step
+/// whose headings are too far apart for [`sin_cos_near`]; returns the increment. Out of line, so that the common step
 /// has no call in its stages (around a call the compiler spills the step's registers).
 #[cold]
 #[inline(never)]
@@ -102,16 +121,22 @@ fn hold_step_library_trig<T: Real>(
     plant: &Vessel<T>,
     f: &Vector2<T>,
     current: &Vector2<T>,
-    t_s: T,
     y: &Vector6<T>,
     k1: &Vector6<T>,
     dt_s: T,
 ) -> Vector6<T> {
-    rk4_step_from(|_, y: &Vector6<T>| plant.derivative(y, f, current), t_s, y, k1, dt_s)
+    rk4_increment_from(|_, y: &Vector6<T>| plant.derivative(y, f, current), T::zero(), y, k1, dt_s)
 }
 
 impl<T: Real> Simulator<T> {
-    /// A simulator from `initial` at time `t0_s`; the controller is reset (integral states 0).
+    /// A simulator from `initial` at time `t0_s`. The controller starts from the integral
+    /// states it has (zero for a new one; [`Controller::set_current_estimate_m_s`] for a
+    /// bumpless start); its [`Controller::max_gap_s`] is raised to at least 1.5 `dt_s`, so
+    /// that no step of the simulator counts as a gap.
+    ///
+    /// Positions are summed with Kahan's compensation when `T` is shorter than f64 (f32): the
+    /// plant's position grows by some 0.01 m a step, and at 600 m f32 rounds each increment by
+    /// up to 3e-5 m, a drift of 3e-3 m/s that the integral states would take for current.
     pub fn new(
         plant: Vessel<T>,
         mut controller: Controller<T>,
@@ -119,16 +144,17 @@ impl<T: Real> Simulator<T> {
         initial: VesselState<T>,
         dt_s: T,
         sampling: Sampling,
-        t0_s: T,
+        t0_s: f64,
     ) -> Result<Self, Error> {
         finite("current x (m/s)", current_m_s.x)?;
         finite("current y (m/s)", current_m_s.y)?;
         positive("dt (s)", dt_s)?;
-        finite("t0 (s)", t0_s)?;
-        if !(t0_s + dt_s > t0_s) {
+        finite_time("t0 (s)", t0_s)?;
+        let dt_f64 = to_f64(dt_s);
+        if !(t0_s + dt_f64 > t0_s) {
             return Err(Error::InvalidParameter {
                 name: "t0 (s)",
-                value: to_f64(t0_s),
+                value: t0_s,
                 expected: "small enough that t0 + dt > t0 (else time cannot advance)",
             });
         }
@@ -141,10 +167,45 @@ impl<T: Real> Simulator<T> {
                 expected: "inside the envelope in the initial state (|position| <= 1e7 m, |speed| <= 1e3 m/s, |r| <= 1e3 rad/s, |psi| <= 1e6 rad)",
             });
         }
-        controller.reset();
+        if controller.max_gap_s() < 1.5 * dt_f64 {
+            controller.set_max_gap_s(1.5 * dt_f64)?;
+        }
+        // The first update integrates nothing: the controller starts from its integral states.
+        let integral = controller.integral_m_s();
+        controller.set_integral_m_s(integral)?;
         let output = controller.update(t0_s, &initial)?;
         let sample = Sample { step: 0, t_s: t0_s, state: initial, output };
-        Ok(Self { plant, controller, current_m_s, dt_s, t0_s, sampling, envelope, sample })
+        let compensate = c::<T>(1.0 + 1e-10) == T::one();
+        Ok(Self {
+            plant,
+            controller,
+            current_m_s,
+            dt_s,
+            dt_f64,
+            t0_s,
+            sampling,
+            envelope,
+            sample,
+            compensate,
+            position_carry: Vector2::zeros(),
+        })
+    }
+
+    /// `y + increment` for the six plant states, the position with compensated summation when
+    /// [`Simulator::new`] chose it; returns the new carry too.
+    #[inline(always)]
+    fn advance(&self, y: &Vector6<T>, increment: &Vector6<T>) -> (Vector6<T>, Vector2<T>) {
+        let mut y_next = y + increment;
+        let mut carry = self.position_carry;
+        if self.compensate {
+            for i in 0..2 {
+                let d = increment[i] - carry[i];
+                let sum = y[i] + d;
+                carry[i] = (sum - y[i]) - d;
+                y_next[i] = sum;
+            }
+        }
+        (y_next, carry)
     }
 
     /// The present sample.
@@ -210,7 +271,7 @@ impl<T: Real> Simulator<T> {
         let now = &self.sample;
         let step = now.step + 1;
         // Time from the step count, so that it does not accumulate rounding over long runs.
-        let t_next = self.t0_s + self.dt_s * c::<T>(step as f64);
+        let t_next = self.t0_s + self.dt_f64 * (step as f64);
         let y = now.state.to_vector();
         let diverged = |what: &'static str, value: T| Error::Diverged {
             step,
@@ -218,9 +279,9 @@ impl<T: Real> Simulator<T> {
             what,
             value: to_f64(value),
         };
-        let (state, output) = match self.sampling {
+        let (state, output, carry) = match self.sampling {
             Sampling::Hold => {
-                let (f, t_s) = (now.output.f, now.t_s);
+                let f = now.output.f;
                 let (plant, current) = (&self.plant, &self.current_m_s);
                 // One library sin/cos per step, of the first heading; the later headings of the
                 // step (stages and end) are a small turn away, and get theirs by angle addition
@@ -238,14 +299,15 @@ impl<T: Real> Simulator<T> {
                     near &= ok;
                     plant.derivative_trig(y, trig, &f, current)
                 };
-                let mut y_next = rk4_step_from(stage, t_s, &y, &k1, self.dt_s);
+                let mut increment = rk4_increment_from(stage, T::zero(), &y, &k1, self.dt_s);
                 // The controller's sin/cos of the new heading the same way: the library's would
                 // keep it waiting, and the next step starts from the controller's output.
-                let (mut trig, ok) = sin_cos_near(y_next[2], psi0, trig0);
+                let (mut trig, ok) = sin_cos_near(y[2] + increment[2], psi0, trig0);
                 if !(near && ok) {
-                    y_next = hold_step_library_trig(plant, &f, current, t_s, &y, &k1, self.dt_s);
-                    trig = y_next[2].sin_cos();
+                    increment = hold_step_library_trig(plant, &f, current, &y, &k1, self.dt_s);
+                    trig = (y[2] + increment[2]).sin_cos();
                 }
+                let (y_next, carry) = self.advance(&y, &increment);
                 let state = VesselState::from_vector(&y_next);
                 if let Some((what, value)) = self.envelope.violation(&state) {
                     return Err(diverged(what, value));
@@ -253,34 +315,36 @@ impl<T: Real> Simulator<T> {
                 // The state is finite and time moves forward, so only a non-finite output
                 // can fail here; report it as the divergence it is.
                 let output = self.controller.update_trig(t_next, &state, trig).map_err(|e| match e {
-                    Error::NonFinite { what, value } => Error::Diverged { step, t_s: to_f64(t_next), what, value },
+                    Error::Overflow { what, value } => Error::Diverged { step, t_s: t_next, what, value },
                     other => other,
                 })?;
-                (state, output)
+                (state, output, carry)
             }
             Sampling::Continuous => {
                 let mut y8 = SVector::<T, 8>::zeros();
                 y8.fixed_rows_mut::<6>(0).copy_from(&y);
                 y8.fixed_rows_mut::<2>(6).copy_from(&now.output.integral_m_s);
                 let (plant, controller, current) = (&self.plant, &self.controller, &self.current_m_s);
-                let y8_next = rk4_step(
-                    |t, y8: &SVector<T, 8>| {
-                        let y6: Vector6<T> = y8.fixed_rows::<6>(0).into_owned();
-                        let integral = Vector2::new(y8[6], y8[7]);
-                        // One sin/cos per stage, shared by the controller and the plant.
-                        let trig = y6[2].sin_cos();
-                        let out = controller.evaluate_trig(t, &VesselState::from_vector(&y6), &integral, trig);
-                        let d6 = plant.derivative_trig(&y6, trig, &out.f, current);
-                        let mut d8 = SVector::<T, 8>::zeros();
-                        d8.fixed_rows_mut::<6>(0).copy_from(&d6);
-                        d8.fixed_rows_mut::<2>(6).copy_from(&out.integral_rate_m);
-                        d8
-                    },
-                    now.t_s,
-                    &y8,
-                    self.dt_s,
-                );
-                let state = VesselState::from_vector(&y8_next.fixed_rows::<6>(0).into_owned());
+                // Stage times as offsets from the step's start, added to the time since the
+                // line's origin in T (the f64 clock is never rounded to T).
+                let elapsed_now = controller.line().elapsed(now.t_s);
+                let mut closed_loop = |t, y8: &SVector<T, 8>| {
+                    let y6: Vector6<T> = y8.fixed_rows::<6>(0).into_owned();
+                    let integral = Vector2::new(y8[6], y8[7]);
+                    // One sin/cos per stage, shared by the controller and the plant.
+                    let trig = y6[2].sin_cos();
+                    let out = controller.evaluate_elapsed(elapsed_now + t, &VesselState::from_vector(&y6), &integral, trig);
+                    let d6 = plant.derivative_trig(&y6, trig, &out.f, current);
+                    let mut d8 = SVector::<T, 8>::zeros();
+                    d8.fixed_rows_mut::<6>(0).copy_from(&d6);
+                    d8.fixed_rows_mut::<2>(6).copy_from(&out.integral_rate_m);
+                    d8
+                };
+                let k1 = closed_loop(T::zero(), &y8);
+                let increment8 = rk4_increment_from(&mut closed_loop, T::zero(), &y8, &k1, self.dt_s);
+                let y8_next = y8 + increment8;
+                let (y_next, carry) = self.advance(&y, &increment8.fixed_rows::<6>(0).into_owned());
+                let state = VesselState::from_vector(&y_next);
                 let integral = Vector2::new(y8_next[6], y8_next[7]);
                 if let Some((what, value)) = self.envelope.violation(&state) {
                     return Err(diverged(what, value));
@@ -291,7 +355,8 @@ impl<T: Real> Simulator<T> {
                     }
                 }
                 let trig = state.heading_rad.sin_cos();
-                let output = self.controller.evaluate_trig(t_next, &state, &integral, trig);
+                let elapsed = self.controller.line().elapsed(t_next);
+                let output = self.controller.evaluate_elapsed(elapsed, &state, &integral, trig);
                 for (what, x) in [
                     ("controller output tau_u", output.tau.x),
                     ("controller output tau_r", output.tau.y),
@@ -303,11 +368,12 @@ impl<T: Real> Simulator<T> {
                     }
                 }
                 self.controller.set_integral(t_next, &output);
-                (state, output)
+                (state, output, carry)
             }
         };
         // Only now, with the step accepted: a failed step leaves the sample as it was.
         self.sample = Sample { step, t_s: t_next, state, output };
+        self.position_carry = carry;
         Ok(&self.sample)
     }
 

@@ -12,6 +12,7 @@ use crate::{c, to_f64, Real};
 pub const MAX_PIVOT_RADII: f64 = 100.0;
 
 /// Where the origin of the given matrices lies.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Frame {
     /// Any point on the centre line (e.g. the centre of gravity): the pivot point is found and
@@ -71,6 +72,7 @@ impl<T: Real> VesselState<T> {
 ///
 /// `det = m22 m33 - m23^2` in every denominator (the printed eq. 40-41 drop the square; see
 /// `ERRATA.md` item 1).
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[allow(missing_docs)] // the fields are the paper's symbols
 pub struct Coefficients<T: Real> {
@@ -185,6 +187,13 @@ impl<T: Real> Vessel<T> {
         check_entries("damping", damping.as_slice(), 3)?;
         check_entries("actuation", actuation.as_slice(), 3)?;
         check_mass(&mass)?;
+        // A negative diagonal is the usual slip of entering SNAME derivatives (Y_v < 0) as D.
+        for index in 0..3 {
+            let value = damping[(index, index)];
+            if value < T::zero() {
+                return Err(Error::NegativeDamping { index, value: to_f64(value) });
+            }
+        }
         // Assumption 2 (port-starboard symmetry) gives the zero pattern of eq. (2).
         for &(row, col) in &STRUCTURAL_ZEROS {
             check_zero("mass", row, col, mass[(row, col)], &mass)?;

@@ -51,7 +51,7 @@ fn stepping_and_updating_allocate_nothing() {
             let mut sum = 0.0;
             for i in 0..1000 {
                 sum += sim.step().unwrap().output.tau.x;
-                sum += ctrl.update(i as f32 * 0.01, &state).unwrap().tau.x as f64;
+                sum += ctrl.update(i as f64 * 0.01, &state).unwrap().tau.x as f64;
             }
             let _ = handpos_core::check_conditions(&ctrl, Vector2::new(-0.05, 0.16)).unwrap();
             MEASURING.with(|m| m.set(false));

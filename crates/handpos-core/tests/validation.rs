@@ -183,7 +183,7 @@ fn hostile_cases_found_by_the_property_tests() {
     let gains = Gains::uniform(0.5, 10.0, 0.007);
     let mut ctrl = Controller::new(&vessel, line, f64::MAX, gains, Mode::Tracking).unwrap();
     let err = ctrl.update(0.0, &common::paper_initial()).unwrap_err();
-    assert!(matches!(err, Error::NonFinite { what: "controller output thrust", .. }), "{err}");
+    assert!(matches!(err, Error::Overflow { what: "controller output thrust", .. }), "{err}");
     // t0 so large that t0 + dt == t0: time would stand still.
     let ctrl = Controller::new(&vessel, line, 1.0, gains, Mode::Tracking).unwrap();
     let err = Simulator::new(vessel, ctrl, Vector2::zeros(), common::paper_initial(), 0.01, Sampling::Hold, 1e300)

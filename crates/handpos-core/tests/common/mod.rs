@@ -38,7 +38,7 @@ pub fn paper_simulator<T: Real>(dt_s: f64, sampling: Sampling, mode: Mode) -> Si
         paper_initial(),
         c(dt_s),
         sampling,
-        T::zero(),
+        0.0,
     )
     .expect("valid simulator")
 }
