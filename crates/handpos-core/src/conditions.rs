@@ -1,23 +1,27 @@
 //! The conditions of Theorem 1 (tracking) and Corollary 1 (path following), checked from their
-//! definitions, and the steady state the theorem predicts.
+//! definitions, the steady state the theorem predicts, and (for a controller run at a fixed
+//! rate with its output held over the step) the stability of the sampled outer loop.
 //!
 //! A violated condition is a report, not an error: the theorem's conditions are sufficient,
 //! not necessary (the paper's own case study violates (13) with the public LAUV numbers and
 //! still converges; see `ERRATA.md`).
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix3, Vector2};
 
 use crate::controller::{Controller, Mode};
-use crate::error::{finite, Error};
-use crate::Real;
+use crate::error::{finite, positive, Error};
+use crate::{c, Real};
 
 /// How `value` must compare with `bound` for a condition to hold.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Relation {
     /// `value > bound`.
     Greater,
     /// `0 < value < bound`.
     PositiveAndLess,
+    /// `value < bound`.
+    Less,
 }
 
 impl Relation {
@@ -25,12 +29,13 @@ impl Relation {
     pub fn symbol(self) -> &'static str {
         match self {
             Relation::Greater => ">",
-            Relation::PositiveAndLess => "<",
+            Relation::PositiveAndLess | Relation::Less => "<",
         }
     }
 }
 
 /// One condition with its value and verdict.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Condition<T: Real> {
     /// A short stable name (`"eq13_speed"`, ...).
@@ -58,16 +63,25 @@ impl<T: Real> Condition<T> {
         relation: Relation,
         bound: T,
     ) -> Self {
+        // Written so that NaN never holds.
         let holds = match relation {
             Relation::Greater => value > bound,
             Relation::PositiveAndLess => value > T::zero() && value < bound,
+            Relation::Less => value < bound,
         };
         Self { name, equation, description, value, bound, relation, holds }
+    }
+
+    /// The same with `holds` decided by a test more exact than `value < bound` (the sampled
+    /// radii, which round to 1 for tiny steps).
+    fn decided(self, holds: bool) -> Self {
+        Self { holds, ..self }
     }
 }
 
 /// The equilibrium Theorem 1 / Corollary 1 predict: psi at the crab angle, `r = v_r = 0`,
 /// `u_r` at the desired relative speed.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SteadyState<T: Real> {
     /// Crab angle phi relative to the line (rad): `atan2(-V_y, u_d - V_x)` (tracking) or
@@ -88,33 +102,100 @@ pub struct SteadyState<T: Real> {
     pub rudder_rad: T,
 }
 
-/// Number of conditions in a report.
-pub const CONDITION_COUNT: usize = 12;
-
-/// All conditions, in a fixed order, and the predicted steady state.
+/// The conditions that hold in a report (12 of the continuous-time theorem, 2 sampled ones),
+/// in a fixed order, and the predicted steady state.
+///
+/// The conditions are stored inline, [`ConditionReport::CAPACITY`] at most, without
+/// allocation; [`ConditionReport::conditions`] gives the ones this report has.
+#[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConditionReport<T: Real> {
-    /// The conditions.
-    pub conditions: [Condition<T>; CONDITION_COUNT],
+    storage: [Condition<T>; CAPACITY],
+    len: usize,
     /// The predicted steady state.
     pub steady_state: SteadyState<T>,
+    /// The supremum of the line speeds `u_d` (m/s) for which (13) / (35) holds in this
+    /// current: `(13)` holds for every `u_d` in `(u_lo, eq13_max_speed_m_s)` and fails above
+    /// it. `None` when no positive `u_d` makes it hold: when `|V_y| >= Y2/Y1` (the current
+    /// across the line alone is too strong, see
+    /// [`ConditionReport::eq13_max_cross_current_m_s`]), when `Y2/Y1` is not positive and
+    /// finite (Assumption 6 broken), or in tracking when `V_x + sqrt((Y2/Y1)^2 - V_y^2) <= 0`
+    /// (a current against the line so strong that even `u_d -> 0` is too fast relative to
+    /// the water).
+    pub eq13_max_speed_m_s: Option<T>,
+    /// In a report of [`check_conditions_sampled`]: [`largest_stable_dt_s`] for the
+    /// controller, so that a message can say which step would do. `None` in a report of
+    /// [`check_conditions`], or when no step makes the sampled loop stable.
+    pub largest_stable_dt_s: Option<T>,
+    eq13_bound_m_s: T,
 }
 
+/// See [`ConditionReport::CAPACITY`].
+const CAPACITY: usize = 14;
+
 impl<T: Real> ConditionReport<T> {
+    /// The most conditions a report holds: the 12 of [`check_conditions`] plus the 2 sampled
+    /// ones of [`check_conditions_sampled`].
+    pub const CAPACITY: usize = CAPACITY;
+
+    /// The conditions of this report, in a fixed order.
+    pub fn conditions(&self) -> &[Condition<T>] {
+        self.storage.get(..self.len).unwrap_or(&self.storage)
+    }
+
+    /// The condition named `name`, if the report has it.
+    pub fn get(&self, name: &str) -> Option<&Condition<T>> {
+        self.conditions().iter().find(|c| c.name == name)
+    }
+
     /// Whether every condition holds.
     pub fn ok(&self) -> bool {
-        self.conditions.iter().all(|c| c.holds)
+        self.conditions().iter().all(|c| c.holds)
     }
 
     /// The conditions that fail.
     pub fn failures(&self) -> impl Iterator<Item = &Condition<T>> {
-        self.conditions.iter().filter(|c| !c.holds)
+        self.conditions().iter().filter(|c| !c.holds)
     }
+
+    /// The largest current across the line `|V_y|` (m/s) for which (13) / (35) can hold at
+    /// some line speed: `Y2/Y1`, since `U_d >= |V_y|` whatever `u_d` is. `None` when `Y2/Y1`
+    /// is not positive and finite (Assumption 6 broken: no current will do).
+    pub fn eq13_max_cross_current_m_s(&self) -> Option<T> {
+        positive_finite(self.eq13_bound_m_s)
+    }
+
+    /// Appends `condition` (dropped if the report were full, which the fixed lists of this
+    /// module never make it).
+    fn push(&mut self, condition: Condition<T>) {
+        if let Some(slot) = self.storage.get_mut(self.len) {
+            *slot = condition;
+            self.len += 1;
+        }
+    }
+}
+
+fn positive_finite<T: Real>(x: T) -> Option<T> {
+    (x.is_finite() && x > T::zero()).then_some(x)
 }
 
 /// Checks Theorem 1 (tracking) or Corollary 1 (path following) for `controller` in the
 /// constant current `current_m_s` (NED), from the definitions of `a, b, c, d` in the proof
-/// (the printed (16) is wrong; ERRATA item 4).
+/// (the printed (16) is wrong; ERRATA item 4). Continuous time: the sampled loop is
+/// [`check_conditions_sampled`].
+///
+/// The forward-motion condition (Assumption 7) differs per mode, as the two outer loops
+/// regulate different velocities of the hand position `h` (line frame, current `V`):
+/// - tracking (eq. 12): `h` follows `p_d`, moving at `u_d` over ground, so at steady state its
+///   velocity relative to the water is `(u_d - V_x, -V_y)` and the vessel heads at the crab
+///   angle `atan2(-V_y, u_d - V_x)`; it points forward along the line (`|phi| < 90 deg`) only
+///   if `u_d > V_x` (`"assumption7_tracking"`). With `u_d < V_x` the current carries `h` faster
+///   than the reference and the vessel must head backwards to hold it back.
+/// - path following (eq. 34a): the outer loop regulates the *water-relative* along-line
+///   velocity `xi_3` of `h` to `u_d`, so its ground velocity along the line is `u_d + V_x`;
+///   the vessel makes progress along the path only if `u_d + V_x > 0`
+///   (`"assumption7_path_following"`). The crab angle `atan2(-V_y, u_d)` always points forward,
+///   so the printed `u_d > V_x` is neither needed nor sufficient here.
 ///
 /// Fails only for a non-finite current; `l > 0` and positive gains hold by construction of the
 /// controller (they are still reported, as (14) asks).
@@ -133,10 +214,36 @@ pub fn check_conditions<T: Real>(
     let v = line.vector_to_line(&current_m_s);
     let zero = T::zero();
     let one = T::one();
+    let eq13_bound = k.y2 / k.y1;
 
-    let (speed_name, speed_eq, speed_desc, along) = match controller.mode() {
-        Mode::Tracking => ("eq13_speed", "(13)", "0 < U_d < Y2/Y1, U_d = |(u_d - V_x, V_y)| (equivalently d > c)", u_d - v.x),
-        Mode::PathFollowing => ("eq35_speed", "(35)", "0 < U_d < Y2/Y1, U_d = |(u_d, V_y)| (equivalently d > c)", u_d),
+    // Water-relative along-line velocity of h at steady state, and the forward condition.
+    let (along, forward) = match controller.mode() {
+        Mode::Tracking => (
+            u_d - v.x,
+            Condition::new(
+                "assumption7_tracking",
+                "Assumption 7 (Theorem 1)",
+                "u_d > V_x (line frame): h moves at u_d over ground, so the vessel moves at u_d - V_x through the water; the crab angle atan2(-V_y, u_d - V_x) points forward only then",
+                u_d,
+                Greater,
+                v.x,
+            ),
+        ),
+        Mode::PathFollowing => (
+            u_d,
+            Condition::new(
+                "assumption7_path_following",
+                "Assumption 7 (Corollary 1, eq. 34a)",
+                "u_d + V_x > 0 (line frame): h moves at u_d through the water, so at u_d + V_x over ground; it progresses along the path only then",
+                u_d + v.x,
+                Greater,
+                zero,
+            ),
+        ),
+    };
+    let (speed_name, speed_eq, speed_desc) = match controller.mode() {
+        Mode::Tracking => ("eq13_speed", "(13)", "0 < U_d < Y2/Y1, U_d = |(u_d - V_x, V_y)| (equivalently d > c)"),
+        Mode::PathFollowing => ("eq35_speed", "(35)", "0 < U_d < Y2/Y1, U_d = |(u_d, V_y)| (equivalently d > c)"),
     };
     let u_rel = (along * along + v.y * v.y).sqrt();
     let crab = (-v.y).atan2(along);
@@ -144,17 +251,17 @@ pub fn check_conditions<T: Real>(
     // The proof's constants (after (18)), for the speed u_rel.
     let a = (k.y1 - (k.x1 - one) / l) * u_rel;
     let b = k.y2 + k.x2 / l;
-    let c = k.y1 * u_rel * u_rel / l;
+    let cc = k.y1 * u_rel * u_rel / l;
     let d = k.y2 * u_rel / l;
 
     let conditions = [
         Condition::new("assumption6_y1", "Assumption 6", "Y1 > 0 (stable sway: Y(u_r) < 0)", k.y1, Greater, zero),
         Condition::new("assumption6_y2", "Assumption 6", "Y2 > 0 (stable sway: Y(u_r) < 0)", k.y2, Greater, zero),
-        Condition::new("assumption7", "Assumption 7", "u_d > V_x (forward motion, line frame)", u_d, Greater, v.x),
-        Condition::new(speed_name, speed_eq, speed_desc, u_rel, PositiveAndLess, k.y2 / k.y1),
+        forward,
+        Condition::new(speed_name, speed_eq, speed_desc, u_rel, PositiveAndLess, eq13_bound),
         Condition::new("a_positive", "(16), corrected", "a = (Y1 - (X1 - 1)/l) U_d > 0", a, Greater, zero),
         Condition::new("b_positive", "(16), corrected", "b = Y2 + X2/l > 0, i.e. l > -X2/Y2", b, Greater, zero),
-        Condition::new("c_positive", "proof of Thm 1", "c = Y1 U_d^2 / l > 0", c, Greater, zero),
+        Condition::new("c_positive", "proof of Thm 1", "c = Y1 U_d^2 / l > 0", cc, Greater, zero),
         // d > c, which makes psi = phi + pi a saddle, is (13) again (d/c = Y2 / (Y1 U_d)); it
         // is not listed twice.
         Condition::new("d_positive", "proof of Thm 1", "d = Y2 U_d / l > 0", d, Greater, zero),
@@ -174,5 +281,298 @@ pub fn check_conditions<T: Real>(
         thrust_n: tau_u / k.tau_u_per_thrust,
         rudder_rad: zero,
     };
-    Ok(ConditionReport { conditions, steady_state })
+    let mut report = ConditionReport {
+        storage: [conditions[0]; CAPACITY],
+        len: 0,
+        steady_state,
+        eq13_max_speed_m_s: eq13_max_speed(controller.mode(), eq13_bound, v),
+        largest_stable_dt_s: None,
+        eq13_bound_m_s: eq13_bound,
+    };
+    for condition in conditions {
+        report.push(condition);
+    }
+    Ok(report)
+}
+
+/// The supremum of the `u_d > 0` with `U_d(u_d) < B = Y2/Y1`, from (13) / (35) solved for
+/// `u_d` (line-frame current `v`):
+/// - tracking: `(u_d - V_x)^2 + V_y^2 < B^2` is the interval `|u_d - V_x| < sqrt(B^2 - V_y^2)`,
+///   whose upper end is `V_x + sqrt(B^2 - V_y^2)`;
+/// - path following: `u_d^2 + V_y^2 < B^2`, upper end `sqrt(B^2 - V_y^2)`.
+///
+/// Empty (None) when `B^2 <= V_y^2` or the upper end is not positive.
+fn eq13_max_speed<T: Real>(mode: Mode, bound: T, v: Vector2<T>) -> Option<T> {
+    let bound = positive_finite(bound)?;
+    let room = bound * bound - v.y * v.y;
+    if !(room > T::zero()) {
+        return None;
+    }
+    let half_width = room.sqrt();
+    let top = match mode {
+        Mode::Tracking => v.x + half_width,
+        Mode::PathFollowing => half_width,
+    };
+    positive_finite(top)
+}
+
+/// The safety factor on the step of the sampled conditions: the sampled outer loop must be
+/// stable at the step `(1 + SAMPLED_STEP_MARGIN) dt`, i.e. `dt` must stay this fraction below
+/// the step at which the linear sampled loop loses stability.
+///
+/// Why a margin on the step and not on the radius (`rho < 1 - m`): the slow poles of the PID
+/// loop (near `-0.025 +- 0.009j` rad/s with the paper's gains) map to `z = exp(s dt)`, with
+/// `|z| = 0.9996` at `dt = 0.015 s`, so every radius margin would refuse small steps, which are
+/// the safest. The loss of stability at large steps comes from the fast pole near `-k_v`,
+/// whose `z` approaches `-1`; a margin on the step measures the distance to that.
+///
+/// The value, measured with the paper's gains (kp 0.5, kv 10, kI 0.007, l = 1 m), LAUV and
+/// current (-0.05, 0.16) m/s, hold sampling: the linear sampled loop loses stability at
+/// `dt* = 0.2000 s` in both modes (the fast eigenvalue, near `1 - dt k_v`, reaches -1; the
+/// radius is 0.9962 at 0.15 s, 0.9950 at 0.1995 s, 1.0000 at 0.2 s, 1.1005 at 0.21 s). The
+/// nonlinear loop diverges earlier, by how hard the start turns it: bisecting the step at which
+/// 200 s runs stop diverging, for u_d = 0.5 and 1 m/s, both modes and initial headings 45 (the
+/// paper's), 0, 90, 180 and -90 deg, gave boundaries from 0.1768 s (tracking, u_d = 1,
+/// psi0 = 45 deg: `0.884 dt*`) to 0.1990 s (`0.995 dt*`); no step below a boundary failed. The
+/// condition must refuse every step at or above `0.884 dt*`, so the margin must exceed
+/// `1/0.884 - 1 = 0.13`; with 0.25 it accepts `dt < 0.8 dt* = 0.16 s`, 10 % below the worst
+/// boundary measured, and still accepts the step 0.15 s that converges in every case.
+pub const SAMPLED_STEP_MARGIN: f64 = 0.25;
+
+/// The per-step transition matrix of one axis of the sampled outer loop, written
+/// `A = I + h B(h)`; this returns `B(h)`. State `(w, e, s)` = (water-relative velocity error of
+/// `h`, position error, integral state), `mu = -kv w - kp e - kI s` held over the step `h`:
+/// `w+ = w + h mu`, `e+ = e + h w + h^2/2 mu` (`+ h V`, a constant input that does not affect
+/// stability), `s+ = s + h/2 (e + e+) = s + h e + h^2/2 w + h^3/4 mu` (the trapezoid rule of
+/// [`Controller::update`]).
+///
+/// Why `B` and not `A`: the eigenvalues of `A` are `z = 1 + h lambda(B)`, and for small steps
+/// they crowd around 1 (a triple root at `h = 0`), where the roots of a cubic are known to
+/// `eps^(1/3)` only; those of `B` are near the continuous poles (roots of
+/// `s^3 + kv s^2 + kp s + kI`, well apart), and `|z| < 1` is decided without cancellation as
+/// `2 Re lambda + h |lambda|^2 < 0`.
+fn sampled_axis_generator<T: Real>(kv: T, kp: T, ki: T, h: T) -> Matrix3<T> {
+    let half: T = c(0.5);
+    let h2 = h * half;
+    let h3 = h * h * c(0.25);
+    let one = T::one();
+    // Rows: w+, e+, s+; columns: w, e, s; (A - I) / h.
+    Matrix3::new(
+        -kv, -kp, -ki,
+        one - h2 * kv, -h2 * kp, -h2 * ki,
+        h2 - h3 * kv, one - h3 * kp, -h3 * ki,
+    )
+}
+
+/// The eigenvalues `(re, im)` of a real 3x3 matrix, from its characteristic polynomial
+/// `z^3 - tr z^2 + (sum of principal 2x2 minors) z - det` solved in closed form (no iteration
+/// to converge, no allocation, no_std).
+fn eigenvalues3<T: Real>(m: &Matrix3<T>) -> [(T, T); 3] {
+    let tr = m[(0, 0)] + m[(1, 1)] + m[(2, 2)];
+    let minors = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)] + m[(0, 0)] * m[(2, 2)] - m[(0, 2)] * m[(2, 0)]
+        + m[(1, 1)] * m[(2, 2)]
+        - m[(1, 2)] * m[(2, 1)];
+    cubic_roots(-tr, minors, -m.determinant())
+}
+
+/// The roots `(re, im)` of `z^3 + a z^2 + b z + c0` (Cardano, or the trigonometric form for
+/// three real roots), the real root polished by Newton's method before deflating by it.
+fn cubic_roots<T: Real>(a: T, b: T, c0: T) -> [(T, T); 3] {
+    let zero = T::zero();
+    let three: T = c(3.0);
+    let third = T::one() / three;
+    let p = b - a * a * third;
+    let q: T = c::<T>(2.0 / 27.0) * a * a * a - a * b * third + c0;
+    let disc: T = q * q * c(0.25) + p * p * p * c(1.0 / 27.0);
+    let shift = a * third;
+    if disc > zero {
+        // One real root, then the other two from the quadratic. The larger cube root first,
+        // the other from u v = -p/3, avoiding cancellation.
+        let s = disc.sqrt();
+        let w = if q > zero { -q * c(0.5) - s } else { -q * c(0.5) + s };
+        let u = w.cbrt();
+        let t = if u == zero { u } else { u - p / (three * u) };
+        let mut r = t - shift;
+        for _ in 0..3 {
+            let f = ((r + a) * r + b) * r + c0;
+            let d = (three * r + c::<T>(2.0) * a) * r + b;
+            let next = r - f / d;
+            if next.is_finite() {
+                r = next;
+            }
+        }
+        // z^3 + a z^2 + b z + c0 = (z - r)(z^2 + bb z + cc).
+        let bb = a + r;
+        let cc = b + r * bb;
+        let qd = bb * bb - c::<T>(4.0) * cc;
+        let half: T = c(0.5);
+        if qd < zero {
+            let im = (-qd).sqrt() * half;
+            [(r, zero), (-bb * half, im), (-bb * half, -im)]
+        } else {
+            // Real pair: the larger-magnitude root first, the other from their product cc.
+            let big = -(bb + bb.signum() * qd.sqrt()) * half;
+            let small = if big == zero { zero } else { cc / big };
+            [(r, zero), (big, zero), (small, zero)]
+        }
+    } else if p == zero {
+        [(-shift, zero); 3]
+    } else {
+        // Three real roots: t_k = 2 sqrt(-p/3) cos(theta/3 - 2 pi k / 3).
+        let m = c::<T>(2.0) * (-p * third).sqrt();
+        let arg = (three * q / (p * m)).max(-T::one()).min(T::one());
+        let theta = arg.acos() * third;
+        let step = T::two_pi() * third;
+        let root = |k: f64| (m * (theta - step * c::<T>(k)).cos() - shift, zero);
+        [root(0.0), root(1.0), root(2.0)]
+    }
+}
+
+/// For one axis at step `h`: the spectral radius of `A = I + h B` and whether it is `< 1`
+/// (decided as `max (2 Re lambda + h |lambda|^2) < 0` over the eigenvalues of `B`, exact where
+/// `|1 + h lambda|` rounds to 1).
+fn axis_radius<T: Real>(kv: T, kp: T, ki: T, h: T) -> (T, bool) {
+    let one = T::one();
+    let mut radius = T::zero();
+    let mut stable = true;
+    for (re, im) in eigenvalues3(&sampled_axis_generator(kv, kp, ki, h)) {
+        let (zr, zi) = (one + h * re, h * im);
+        radius = radius.max((zr * zr + zi * zi).sqrt());
+        stable &= c::<T>(2.0) * re + h * (re * re + im * im) < T::zero();
+    }
+    (radius, stable && radius.is_finite())
+}
+
+/// The spectral radius of the per-step transition matrix of the sampled outer loop, per axis
+/// of the line frame `[along, across]`, at the step `dt_s`, without margin (see
+/// [`check_conditions_sampled`] for the model). In path following the along axis is the
+/// `1 x 1` loop `w+ = (1 - h k_vx) w` of eq. (34a), whose radius is `|1 - h k_vx|`.
+///
+/// Fails unless `dt_s` is positive and finite.
+pub fn sampled_spectral_radii<T: Real>(controller: &Controller<T>, dt_s: T) -> Result<Vector2<T>, Error> {
+    positive("dt (s)", dt_s)?;
+    let (r, _) = radii_at(controller, dt_s);
+    Ok(r)
+}
+
+/// Radii per axis at step `h` and whether each is inside the unit circle.
+fn radii_at<T: Real>(controller: &Controller<T>, h: T) -> (Vector2<T>, [bool; 2]) {
+    let g = controller.gains();
+    let along = match controller.mode() {
+        Mode::Tracking => axis_radius(g.kv.x, g.kp.x, g.ki.x, h),
+        Mode::PathFollowing => {
+            let r = (T::one() - h * g.kv.x).abs();
+            (r, r < T::one())
+        }
+    };
+    let across = axis_radius(g.kv.y, g.kp.y, g.ki.y, h);
+    (Vector2::new(along.0, across.0), [along.1, across.1])
+}
+
+/// Whether both axes of the linear sampled loop are stable with the margin at step `h`.
+fn sampled_holds<T: Real>(controller: &Controller<T>, h: T) -> bool {
+    let (_, [x, y]) = radii_at(controller, h * c(1.0 + SAMPLED_STEP_MARGIN));
+    x && y
+}
+
+/// [`check_conditions`] plus the conditions of the outer loop sampled at the fixed step
+/// `dt_s` with its output held over the step ([`crate::Sampling::Hold`], an autopilot's
+/// zero-order hold): `"sampled_x"` (along the line) and `"sampled_y"` (across it).
+///
+/// Model, per axis of the line frame, with `w` the water-relative velocity error of `h`, `e`
+/// its position error and `s` the integral state, as [`Controller::update`] computes them
+/// (trapezoid rule for `s`, then the law), and `mu` held over the step `h`:
+/// `mu_k = -k_v w_k - k_p e_k - k_I s_k`, `w_{k+1} = w_k + h mu_k`,
+/// `e_{k+1} = e_k + h w_k + h^2/2 mu_k` (`+ h V`, no effect on stability),
+/// `s_{k+1} = s_k + h/2 (e_k + e_{k+1})`. In path following the along axis has
+/// `mu = -k_vx w` only (eq. 34a: `e` drifts freely), so it is the `1 x 1` loop in `w`.
+/// Each condition's value is the spectral radius of its transition matrix at the step
+/// `(1 + SAMPLED_STEP_MARGIN) dt_s` (see [`SAMPLED_STEP_MARGIN`] for why the margin is on the
+/// step), and it holds if that radius is `< 1`.
+///
+/// Necessary, not sufficient: the feedback linearization (eq. 9) makes `h` a double integrator
+/// only at the sampling instants, since `f` (not `mu`) is held and the vessel's nonlinear
+/// terms change within the step. This is the stability of the linearized sampled loop, not a
+/// proof that the nonlinear one converges.
+///
+/// Also sets [`ConditionReport::largest_stable_dt_s`]. Fails for a non-finite current or
+/// unless `dt_s` is positive and finite.
+pub fn check_conditions_sampled<T: Real>(
+    controller: &Controller<T>,
+    current_m_s: Vector2<T>,
+    dt_s: T,
+) -> Result<ConditionReport<T>, Error> {
+    positive("dt (s)", dt_s)?;
+    let mut report = check_conditions(controller, current_m_s)?;
+    let (r, [x_holds, y_holds]) = radii_at(controller, dt_s * c(1.0 + SAMPLED_STEP_MARGIN));
+    let along_desc = match controller.mode() {
+        Mode::Tracking => "spectral radius of the sampled along-line PID loop (w, e, s), mu held over (1 + margin) dt, < 1",
+        Mode::PathFollowing => "|1 - (1 + margin) dt k_vx| < 1: the sampled along-line velocity loop of eq. (34a), mu held over the step",
+    };
+    report.push(Condition::new(
+        "sampled_x",
+        "sampled (12a) / (34a), hold",
+        along_desc,
+        r.x,
+        Relation::Less,
+        T::one(),
+    )
+    .decided(x_holds));
+    report.push(Condition::new(
+        "sampled_y",
+        "sampled (12b) / (34b), hold",
+        "spectral radius of the sampled cross-line PID loop (w, e, s), mu held over (1 + margin) dt, < 1",
+        r.y,
+        Relation::Less,
+        T::one(),
+    )
+    .decided(y_holds));
+    report.largest_stable_dt_s = largest_stable_dt_s(controller);
+    Ok(report)
+}
+
+/// The largest step `dt` (s) for which the sampled conditions of [`check_conditions_sampled`]
+/// hold (margin included), by bisection; `None` if they hold for no step (the continuous loop
+/// is not Hurwitz, so small steps fail too) or for every step tried (up to `2^60` times the
+/// smallest).
+///
+/// Method: from `h0 = 1e-6 / max(k_v, sqrt(k_p), cbrt(k_I))` (the loop's fastest rate), the
+/// step is doubled until the conditions fail, then the last interval bisected to a relative
+/// width of `1e-6`. This assumes the steps that hold form one interval `(0, dt_max)`, as
+/// they do for a Hurwitz PID loop (eigenvalues `~ 1 + h s` for small `h`, leaving the unit
+/// circle once through `-1` as `h k_v` grows); the tests scan the paper's gains to confirm it.
+pub fn largest_stable_dt_s<T: Real>(controller: &Controller<T>) -> Option<T> {
+    let g = controller.gains();
+    let rate = g.kv.x.max(g.kv.y).max(g.kp.x.max(g.kp.y).sqrt()).max(g.ki.x.max(g.ki.y).cbrt());
+    let mut lo = positive_finite(c::<T>(1e-6) / rate)?;
+    if !sampled_holds(controller, lo) {
+        return None;
+    }
+    let two: T = c(2.0);
+    let mut hi = lo * two;
+    let mut found = false;
+    for _ in 0..60 {
+        if !sampled_holds(controller, hi) {
+            found = true;
+            break;
+        }
+        lo = hi;
+        hi *= two;
+    }
+    if !found {
+        return None;
+    }
+    let tolerance: T = c(1e-6);
+    for _ in 0..200 {
+        if hi - lo <= tolerance * hi {
+            break;
+        }
+        let mid = (lo + hi) * c(0.5);
+        if sampled_holds(controller, mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(lo)
 }

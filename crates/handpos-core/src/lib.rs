@@ -17,7 +17,9 @@
 //!   ([`Controller::update`]);
 //! - [`rk4`]: a classic fixed-step Runge-Kutta integrator, generic over the state dimension;
 //! - [`simulator`]: plant plus controller stepped at a fixed rate, `hold` or `continuous` sampling;
-//! - [`conditions`]: the conditions of Theorem 1 / Corollary 1 and the predicted steady state.
+//! - [`conditions`]: the conditions of Theorem 1 / Corollary 1, the predicted steady state, and
+//!   the stability of the sampled outer loop;
+//! - [`verdict`]: whether a run has converged to that steady state (the criterion sweeps use).
 //!
 //! Everything is generic over the float type (`f32`, `f64`), allocation-free, and builds
 //! without `std` (`--no-default-features --features libm`).
@@ -43,9 +45,13 @@ pub mod line;
 pub mod rk4;
 pub mod simulator;
 mod trig;
+pub mod verdict;
 pub mod vessel;
 
-pub use conditions::{check_conditions, Condition, ConditionReport, Relation, SteadyState};
+pub use conditions::{
+    check_conditions, check_conditions_sampled, largest_stable_dt_s, sampled_spectral_radii, Condition,
+    ConditionReport, Relation, SteadyState, SAMPLED_STEP_MARGIN,
+};
 pub use controller::{ControlOutput, Controller, Gains, Mode};
 pub use error::Error;
 pub use line::Line;

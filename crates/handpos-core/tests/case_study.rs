@@ -127,7 +127,7 @@ fn rk4_step_is_fourth_order_on_a_known_solution() {
 fn conditions_report_13_violated_for_the_case_study_and_met_at_half_speed() {
     let current = Vector2::new(CURRENT[0], CURRENT[1]);
     let report = check_conditions(&common::paper_controller::<f64>(1.0, Mode::Tracking), current).unwrap();
-    let eq13 = report.conditions.iter().find(|c| c.name == "eq13_speed").unwrap();
+    let eq13 = report.conditions().iter().find(|c| c.name == "eq13_speed").unwrap();
     assert!(!eq13.holds && (eq13.value - 1.062).abs() < 1e-3 && (eq13.bound - 0.82).abs() < 1e-3, "{eq13:?}");
     assert!(!report.ok());
     // Everything else holds for the case study.
@@ -199,7 +199,7 @@ fn condition_a_binds_at_l_equal_m33_over_m23_not_at_the_printed_m22_over_m23() {
         let c = Controller::new(&vessel, Line::along_x(0.5).unwrap(), l, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking)
             .unwrap();
         let r = check_conditions(&c, Vector2::zeros()).unwrap();
-        r.conditions.iter().find(|c| c.name == "a_positive").unwrap().holds
+        r.conditions().iter().find(|c| c.name == "a_positive").unwrap().holds
     };
     assert!(!a_holds(0.99 * binding) && a_holds(1.01 * binding), "a must change sign at l = m33/m23 = {binding}");
     assert!(a_holds(0.5 * printed), "l = {} < m22/m23 = {printed} already gives a > 0", 0.5 * printed);
