@@ -54,6 +54,11 @@ fn stepping_and_updating_allocate_nothing() {
                 sum += ctrl.update(i as f32 * 0.01, &state).unwrap().tau.x as f64;
             }
             let _ = handpos_core::check_conditions(&ctrl, Vector2::new(-0.05, 0.16)).unwrap();
+            let sampled = handpos_core::check_conditions_sampled(&ctrl, Vector2::new(-0.05, 0.16), 0.01).unwrap();
+            let mut monitor = handpos_core::verdict::ConvergenceMonitor::new(
+                Default::default(), mode, sampled.steady_state.heading_rad, 0.0, 1.0).unwrap();
+            monitor.observe(0.95, Vector2::zeros(), 0.0, 0.0);
+            assert!(sampled.conditions().len() == 14 && monitor.verdict().samples_judged == 1);
             MEASURING.with(|m| m.set(false));
             let after = ALLOCATIONS.load(Ordering::SeqCst);
             assert!(sum.is_finite());
