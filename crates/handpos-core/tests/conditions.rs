@@ -125,6 +125,7 @@ fn sampled_radii_match_the_eigenvalues_of_the_literal_recursion() {
                 let along = match mode {
                     Mode::Tracking => literal_radius(kv, kp, ki, h),
                     Mode::PathFollowing => (1.0 - h * kv).abs(),
+                    _ => unreachable!(),
                 };
                 let across = literal_radius(1.5 * kv, 2.0 * kp, ki, h);
                 assert!((r.x - along).abs() < 1e-9 * along.max(1.0), "{mode:?} gains {kp},{kv},{ki} h {h}: {} vs {along}", r.x);
@@ -226,6 +227,7 @@ fn eq13_max_speed_is_where_13_changes_in_both_modes() {
             let along = match mode {
                 Mode::Tracking => top - current.x,
                 Mode::PathFollowing => top,
+                _ => unreachable!(),
             };
             assert!(((along * along + current.y * current.y).sqrt() - bound).abs() < 1e-12);
             let just = |u: f64| holds(&controller(u, mode), current, name);
