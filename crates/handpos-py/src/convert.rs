@@ -192,6 +192,7 @@ arguments! {
     hand_distance_m: f64 = number() as "hand_distance_m";
     dt_s: f64 = number() as "dt_s";
     t0_s: f64 = number() as "t0_s";
+    max_gap_s: f64 = number() as "max_gap_s";
     duration_s: f64 = number() as "duration_s";
     record_every: u64 = count() as "record_every";
     frame: &'static str = choice(&["centre", "pivot"]) as "frame";
@@ -236,5 +237,6 @@ pub fn output_dict<'py>(py: Python<'py>, o: &ControlOutput<f64>) -> PyResult<Bou
     let est = o.current_estimate_m_s.unwrap_or(Vector2::new(f64::NAN, f64::NAN));
     d.set_item("current_estimate_m_s", array2(py, &est))?;
     d.set_item("cross_current_estimate_m_s", o.cross_current_estimate_m_s)?;
+    d.set_item("gap_s", o.gap_s)?;
     Ok(d)
 }

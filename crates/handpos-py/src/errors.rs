@@ -23,7 +23,8 @@ pub fn to_pyerr(e: Error) -> PyErr {
         | Error::NoThrust { .. }
         | Error::NoPivotPoint { .. }
         | Error::PivotTooFar { .. }
-        | Error::NotAtPivot { .. } => ModelError::new_err(msg),
+        | Error::NotAtPivot { .. }
+        | Error::NegativeDamping { .. } => ModelError::new_err(msg),
         Error::Diverged { .. } => DivergenceError::new_err(msg),
         _ => ConfigError::new_err(msg),
     }

@@ -12,10 +12,12 @@ mod errors;
 mod record;
 
 use handpos_core::nalgebra::Vector2;
+use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor};
 use handpos_core::{
-    check_conditions, ConditionReport, Controller, Frame, Gains, Line, Mode, Sampling, Simulator, Vessel,
+    check_conditions, check_conditions_sampled, ConditionReport, Controller, Frame, Gains, Line, Mode, Sampling,
+    Simulator, Vessel,
 };
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -145,7 +147,7 @@ impl PyVessel {
     }
 }
 
-/// Straight reference: `start_m + speed_m_s * t * (cos course, sin course)`.
+/// Straight reference: `start_m + speed_m_s * (t - t0_s) * (cos course, sin course)`.
 #[pyclass(name = "Line", module = "handpos._handpos", frozen)]
 #[derive(Clone)]
 struct PyLine(Line<f64>);
@@ -153,17 +155,24 @@ struct PyLine(Line<f64>);
 #[pymethods]
 impl PyLine {
     #[new]
-    #[pyo3(signature = (start_m = None, course_rad = 0.0, speed_m_s = 1.0))]
+    #[pyo3(signature = (start_m = None, course_rad = 0.0, speed_m_s = 1.0, t0_s = 0.0))]
     fn new(
         start_m: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = convert::course_rad)] course_rad: f64,
         #[pyo3(from_py_with = convert::speed_m_s)] speed_m_s: f64,
+        #[pyo3(from_py_with = convert::t0_s)] t0_s: f64,
     ) -> PyResult<Self> {
         let start = match start_m {
             Some(s) => vector2(s, "start_m")?,
             None => Vector2::zeros(),
         };
-        Line::new(start, course_rad, speed_m_s).map(Self).map_err(to_pyerr)
+        Line::new(start, course_rad, speed_m_s).and_then(|l| l.with_time_origin(t0_s)).map(Self).map_err(to_pyerr)
+    }
+
+    /// The time at which the reference point is at `start_m` (s, the controller's clock).
+    #[getter]
+    fn t0_s(&self) -> f64 {
+        self.0.t0_s()
     }
 
     #[getter]
@@ -190,7 +199,14 @@ impl PyLine {
 
     fn __repr__(&self) -> String {
         let s = self.0.start_m();
-        format!("Line(start_m=({}, {}), course_rad={}, speed_m_s={})", s.x, s.y, self.0.course_rad(), self.0.speed_m_s())
+        format!(
+            "Line(start_m=({}, {}), course_rad={}, speed_m_s={}, t0_s={})",
+            s.x,
+            s.y,
+            self.0.course_rad(),
+            self.0.speed_m_s(),
+            self.0.t0_s()
+        )
     }
 }
 
@@ -198,6 +214,15 @@ fn mode_name(mode: Mode) -> &'static str {
     match mode {
         Mode::Tracking => "tracking",
         Mode::PathFollowing => "path_following",
+        _ => "unknown",
+    }
+}
+
+fn mode_from_name(mode: &str) -> PyResult<Mode> {
+    match mode {
+        "tracking" => Ok(Mode::Tracking),
+        "path_following" => Ok(Mode::PathFollowing),
+        other => Err(config_error(format!("mode must be 'tracking' or 'path_following', got {other:?}"))),
     }
 }
 
@@ -219,13 +244,7 @@ impl PyController {
         ki: &Bound<'_, PyAny>,
         #[pyo3(from_py_with = convert::mode)] mode: &str,
     ) -> PyResult<Self> {
-        let mode = match mode {
-            "tracking" => Mode::Tracking,
-            "path_following" => Mode::PathFollowing,
-            other => {
-                return Err(config_error(format!("mode must be 'tracking' or 'path_following', got {other:?}")));
-            }
-        };
+        let mode = mode_from_name(mode)?;
         let gains = Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? };
         Controller::new(&vessel, line, hand_distance_m, gains, mode).map(Self).map_err(to_pyerr)
     }
@@ -240,7 +259,7 @@ impl PyController {
         let s = convert::state(state, "state")?;
         let out = self.0.update(t_s, &s).map_err(|e| match e {
             // Finite inputs whose output overflows: name the inputs, not only the output.
-            handpos_core::Error::NonFinite { what, .. } if what.starts_with("controller output") => {
+            handpos_core::Error::Overflow { .. } => {
                 config_error(format!("{e} for t_s = {t_s:?} and state = {:?}", s.to_vector().as_slice()))
             }
             other => to_pyerr(other),
@@ -250,6 +269,36 @@ impl PyController {
 
     fn reset(&mut self) {
         self.0.reset();
+    }
+
+    /// Follows `line` from time `t_s` on, keeping the NED current estimate.
+    fn set_line(
+        &mut self,
+        #[pyo3(from_py_with = line_arg)] line: Line<f64>,
+        #[pyo3(from_py_with = convert::t_s)] t_s: f64,
+    ) -> PyResult<()> {
+        self.0.set_line(line, t_s).map_err(to_pyerr)
+    }
+
+    /// Sets the integral states (line frame, m s).
+    fn set_integral_m_s(&mut self, integral_m_s: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.0.set_integral_m_s(vector2(integral_m_s, "integral_m_s")?).map_err(to_pyerr)
+    }
+
+    /// A bumpless start from a known current (NED, m/s).
+    fn set_current_estimate_m_s(&mut self, current_m_s: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.0.set_current_estimate_m_s(vector2(current_m_s, "current_m_s")?).map_err(to_pyerr)
+    }
+
+    /// The longest interval between updates that is integrated (s).
+    #[getter]
+    fn get_max_gap_s(&self) -> f64 {
+        self.0.max_gap_s()
+    }
+
+    #[setter]
+    fn set_max_gap_s(&mut self, #[pyo3(from_py_with = convert::max_gap_s)] max_gap_s: f64) -> PyResult<()> {
+        self.0.set_max_gap_s(max_gap_s).map_err(to_pyerr)
     }
 
     #[getter]
@@ -272,15 +321,27 @@ impl PyController {
         self.0.hand_distance_m()
     }
 
-    fn check<'py>(&self, py: Python<'py>, current_m_s: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    /// The conditions of Theorem 1 / Corollary 1 in `current_m_s`; with `dt_s`, also those
+    /// of the hold-sampled outer loop at that step.
+    #[pyo3(signature = (current_m_s, dt_s = None))]
+    fn check<'py>(
+        &self,
+        py: Python<'py>,
+        current_m_s: &Bound<'_, PyAny>,
+        dt_s: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let current = finite_floats::<2>(current_m_s, "current_m_s")?;
-        report_dict(py, &check_conditions(&self.0, current.into()).map_err(to_pyerr)?)
+        let report = match dt_s {
+            None => check_conditions(&self.0, current.into()),
+            Some(dt) => check_conditions_sampled(&self.0, current.into(), convert::dt_s(dt)?),
+        };
+        report_dict(py, &report.map_err(to_pyerr)?)
     }
 }
 
 fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound<'py, PyDict>> {
     let list = PyList::empty(py);
-    for c in &r.conditions {
+    for c in r.conditions() {
         let d = PyDict::new(py);
         d.set_item("name", c.name)?;
         d.set_item("equation", c.equation)?;
@@ -304,17 +365,80 @@ fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound
     d.set_item("ok", r.ok())?;
     d.set_item("conditions", list)?;
     d.set_item("steady_state", ss)?;
+    d.set_item("eq13_max_speed_m_s", r.eq13_max_speed_m_s)?;
+    d.set_item("eq13_max_cross_current_m_s", r.eq13_max_cross_current_m_s())?;
+    d.set_item("largest_stable_dt_s", r.largest_stable_dt_s)?;
     Ok(d)
 }
 
-/// The condition report of Theorem 1 / Corollary 1 for a controller in a current.
+/// The condition report of Theorem 1 / Corollary 1 for a controller in a current (and of the
+/// sampled loop at `dt_s`, if given).
 #[pyfunction(name = "check_conditions")]
+#[pyo3(signature = (controller, current_m_s, dt_s = None))]
 fn check_conditions_py<'py>(
     py: Python<'py>,
     #[pyo3(from_py_with = controller_arg)] controller: Controller<f64>,
     current_m_s: &Bound<'_, PyAny>,
+    dt_s: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    PyController(controller).check(py, current_m_s)
+    PyController(controller).check(py, current_m_s, dt_s)
+}
+
+/// Judges recorded samples by the convergence criterion of `handpos_core::verdict` (the last
+/// `window_fraction` of the run from `t_start_s` to `t_end_s`); arrays of equal length.
+#[pyfunction]
+#[pyo3(signature = (
+    t_s, along_m, cross_m, psi_rad, r_rad_s, *, mode, predicted_heading_rad, t_start_s, t_end_s,
+    window_fraction = 0.1, position_tolerance_m = 0.1, heading_tolerance_rad = 1f64.to_radians(),
+    yaw_rate_tolerance_rad_s = 0.5f64.to_radians()
+))]
+#[allow(clippy::too_many_arguments)]
+fn judge_convergence<'py>(
+    py: Python<'py>,
+    t_s: PyReadonlyArray1<'_, f64>,
+    along_m: PyReadonlyArray1<'_, f64>,
+    cross_m: PyReadonlyArray1<'_, f64>,
+    psi_rad: PyReadonlyArray1<'_, f64>,
+    r_rad_s: PyReadonlyArray1<'_, f64>,
+    #[pyo3(from_py_with = convert::mode)] mode: &str,
+    predicted_heading_rad: f64,
+    t_start_s: f64,
+    t_end_s: f64,
+    window_fraction: f64,
+    position_tolerance_m: f64,
+    heading_tolerance_rad: f64,
+    yaw_rate_tolerance_rad_s: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mode = mode_from_name(mode)?;
+    let criterion = ConvergenceCriterion { window_fraction, position_tolerance_m, heading_tolerance_rad, yaw_rate_tolerance_rad_s };
+    let mut monitor =
+        ConvergenceMonitor::new(criterion, mode, predicted_heading_rad, t_start_s, t_end_s).map_err(to_pyerr)?;
+    let (t, along, cross, psi, r) = (t_s.as_array(), along_m.as_array(), cross_m.as_array(), psi_rad.as_array(), r_rad_s.as_array());
+    let n = t.len();
+    for (name, len) in [("along_m", along.len()), ("cross_m", cross.len()), ("psi_rad", psi.len()), ("r_rad_s", r.len())] {
+        if len != n {
+            return Err(config_error(format!("{name} must have as many samples as t_s ({n}), got {len}")));
+        }
+    }
+    for i in 0..n {
+        monitor.observe(t[i], Vector2::new(along[i], cross[i]), psi[i], r[i]);
+    }
+    let v = monitor.verdict();
+    let d = PyDict::new(py);
+    d.set_item("converged", v.converged)?;
+    d.set_item("failed", v.failed)?;
+    d.set_item("samples_judged", v.samples_judged)?;
+    d.set_item("window_start_s", monitor.window_start_s())?;
+    d.set_item("worst_position_error_m", v.worst_position_error_m)?;
+    d.set_item("worst_heading_error_rad", v.worst_heading_error_rad)?;
+    d.set_item("worst_yaw_rate_rad_s", v.worst_yaw_rate_rad_s)?;
+    let c = PyDict::new(py);
+    c.set_item("window_fraction", window_fraction)?;
+    c.set_item("position_tolerance_m", position_tolerance_m)?;
+    c.set_item("heading_tolerance_rad", heading_tolerance_rad)?;
+    c.set_item("yaw_rate_tolerance_rad_s", yaw_rate_tolerance_rad_s)?;
+    d.set_item("criterion", c)?;
+    Ok(d)
 }
 
 /// Fixed-step RK4 plant plus controller.
@@ -343,7 +467,7 @@ impl PySimulator {
         let initial = state(initial_state, "initial_state")?;
         Simulator::new(vessel, controller, current, initial, dt_s, sampling, t0_s).map(Self).map_err(|e| match e {
             // The first controller output overflowed: name the inputs it came from.
-            handpos_core::Error::NonFinite { what, .. } if what.starts_with("controller output") => config_error(format!(
+            handpos_core::Error::Overflow { .. } => config_error(format!(
                 "{e} for t0_s = {t0_s:?} and initial_state = {:?}",
                 initial.to_vector().as_slice()
             )),
@@ -501,5 +625,6 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
     m.add_class::<PySimulator>()?;
     m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
+    m.add_function(wrap_pyfunction!(judge_convergence, m)?)?;
     Ok(())
 }
