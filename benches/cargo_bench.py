@@ -147,7 +147,11 @@ def main(argv=None) -> int:
 
     head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=REPO_DIR, check=True,
                           stdout=subprocess.PIPE, text=True).stdout.strip()
-    # Only what the bench binary is built from counts as a change to it.
+    # Only what the bench binary is built from counts as a change to it. The bench is
+    # crates/handpos-core/benches/control_loop.rs (under "crates"); benches/control_loop.rs is where
+    # it was before it moved into the crate, kept so that a checkout of such a revision is covered.
+    # A baseline needs nothing from here: `build` runs `cargo bench --bench control_loop` in the
+    # baseline's own worktree, and its own Cargo.toml says where its bench is.
     dirty = subprocess.run(["git", "status", "--porcelain", "--", "crates", "Cargo.toml", "Cargo.lock",
                             "benches/control_loop.rs", ".cargo", "rust-toolchain", "rust-toolchain.toml"],
                            cwd=REPO_DIR, check=True, stdout=subprocess.PIPE, text=True).stdout.strip()

@@ -49,7 +49,7 @@ from machine import machine_info
 BENCH_DIR = Path(__file__).resolve().parent
 REPO_DIR = BENCH_DIR.parent
 DEFAULT_RESULTS = BENCH_DIR / "RESULTS.md"
-DEFAULT_REFERENCE = REPO_DIR / "data" / "reference" / "case-study-reference.csv"
+DEFAULT_REFERENCE = REPO_DIR / "crates" / "handpos-core" / "tests" / "data" / "case-study-reference.csv"
 DEFAULT_VESSEL = REPO_DIR / "data" / "vessels" / "lauv.toml"
 
 # ------------------------------------------------------------------------------------------------
@@ -675,7 +675,7 @@ kI = 0.007, current (-0.05, 0.16) m/s; hold sampling, dt = 0.01 s, 600 s = 60,00
 equations in plain NumPy with RK4 and a Python loop (a prefix of `--numpy-steps` steps is timed),
 (4) scipy `solve_ivp` DOP853 (rtol = atol = 1e-12) on the continuous closed loop, and checks that
 they agree with each other and (4) with the independent reference
-`data/reference/case-study-reference.csv`.
+`crates/handpos-core/tests/data/case-study-reference.csv`.
 "ns/step" is wall time per control step (for solve_ivp: per 0.01 s of simulated time);
 "cost / run()" is the per-step cost divided by that of (1) (so 300 means 300 x slower than run()).
 

@@ -23,15 +23,17 @@ from handpos import Result, Scenario, ScenarioError
 from handpos.result import CSV_COLUMNS
 
 DATA = Path(__file__).resolve().parents[2] / "data"
+# Inside the core crate, so that its packaged tests have it too.
+CORE_TEST_DATA = Path(__file__).resolve().parents[2] / "crates" / "handpos-core" / "tests" / "data"
 # The LAUV as published (data/vessels/lauv.toml, about its centre), independent of the preset.
 _LAUV_FILE = tomllib.loads((DATA / "vessels" / "lauv.toml").read_text(encoding="utf-8"))
 LAUV_CENTRE = {key: _LAUV_FILE[key] for key in ("mass", "damping", "actuation")}
 
 # An independent reference run of the paper's case study, every 10 s: the continuous-time
 # closed loop integrated with scipy DOP853 at rtol = atol = 1e-12
-# (data/reference/case-study-reference.csv; x, y: pivot point; eI: line-frame integral of the
+# (crates/handpos-core/tests/data/case-study-reference.csv; x, y: pivot point; eI: line-frame integral of the
 # error of h; SI units, radians).
-_REFERENCE_LINES = [line for line in (DATA / "reference" / "case-study-reference.csv")
+_REFERENCE_LINES = [line for line in (CORE_TEST_DATA / "case-study-reference.csv")
                     .read_text(encoding="utf-8").splitlines() if not line.startswith("#")]
 REFERENCE_COLUMNS = tuple(_REFERENCE_LINES[0].split(","))
 REFERENCE_ROWS = [tuple(float(x) for x in line.split(",")) for line in _REFERENCE_LINES[1:]]

@@ -45,7 +45,7 @@ fn case_study_reaches_the_predicted_steady_state() {
 
 #[test]
 fn continuous_sampling_matches_the_independent_reference_run() {
-    // data/reference/case-study-reference.csv: DOP853 at 1e-12 on the same closed loop, every
+    // tests/data/case-study-reference.csv: DOP853 at 1e-12 on the same closed loop, every
     // 10 s. RK4 at dt = 0.01 s has a global error far below the tolerances here.
     let rows = common::reference_rows();
     let mut sim = paper_simulator::<f64>(0.01, Sampling::Continuous, Mode::Tracking);

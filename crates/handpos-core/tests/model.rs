@@ -165,7 +165,7 @@ fn linearization_holds_by_finite_differences_too() {
 
 #[test]
 fn first_control_of_the_case_study_matches_the_reference_run() {
-    // data/reference/case-study-reference.csv row t = 0: tau_u = -7.0711, tau_r = -28.284.
+    // tests/data/case-study-reference.csv row t = 0: tau_u = -7.0711, tau_r = -28.284.
     let ctrl = common::paper_controller::<f64>(1.0, Mode::Tracking);
     let out = ctrl.evaluate(0.0, &common::paper_initial(), &Vector2::zeros());
     let row = common::reference_rows()[0];

@@ -43,10 +43,11 @@ pub fn paper_simulator<T: Real>(dt_s: f64, sampling: Sampling, mode: Mode) -> Si
     .expect("valid simulator")
 }
 
-/// The reference run (data/reference/case-study-reference.csv): rows of
+/// The reference run (tests/data/case-study-reference.csv, inside the crate so that the packaged
+/// crate's tests find it): rows of
 /// t,x,y,psi,u_r,v_r,r,hx,hy,eI_x,eI_y,tau_u,tau_r.
 pub fn reference_rows() -> Vec<[f64; 13]> {
-    let text = include_str!("../../../../data/reference/case-study-reference.csv");
+    let text = include_str!("../data/case-study-reference.csv");
     text.lines()
         .filter(|l| !l.starts_with('#') && !l.starts_with('t'))
         .map(|l| {

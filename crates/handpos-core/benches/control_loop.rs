@@ -6,7 +6,7 @@
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
-//! Results per machine: benches/RESULTS.md.
+//! Results per machine: benches/RESULTS.md at the repository's root.
 
 use std::hint::black_box;
 
