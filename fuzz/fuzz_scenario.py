@@ -60,7 +60,9 @@ def check_one(data: bytes) -> bool:
         if err.table not in NATIVE_TABLES or not str(err).startswith(f"{SOURCE}: [{err.table}]: "):
             raise AssertionError(f"native error not named by its table: {err!r}") from err
         return True
-    if len(report["conditions"]) != len(scenario_type.paper().check()["conditions"]):
+    # Theorem 1's 12 conditions, and the 2 of the sampled outer loop with hold sampling.
+    expected = 14 if scenario.simulation.sampling == "hold" else 12
+    if len(report["conditions"]) != expected:
         raise AssertionError(f"condition report of {len(report['conditions'])} conditions")
     return True
 

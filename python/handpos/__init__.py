@@ -21,6 +21,7 @@ from handpos._handpos import (
     Vessel,
     __version__,
     check_conditions,
+    judge_convergence,
 )
 
 from handpos.result import Result
@@ -41,4 +42,5 @@ __all__ = [
     "Vessel",
     "__version__",
     "check_conditions",
+    "judge_convergence",
 ]

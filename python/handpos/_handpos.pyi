@@ -20,6 +20,7 @@ __all__ = [
     "Controller",
     "Simulator",
     "check_conditions",
+    "judge_convergence",
     "RUN_KEYS",
     "__version__",
 ]
@@ -106,11 +107,18 @@ class Vessel:
 
 @final
 class Line:
-    """Straight reference: ``start_m + speed_m_s * t * (cos course, sin course)``."""
+    """Straight reference: ``start_m + speed_m_s * (t - t0_s) * (cos course, sin course)``.
+    ``t0_s`` is the time of the controller's clock at which the reference is at ``start_m``."""
 
     def __new__(
-        cls, start_m: ArrayLike2 | None = None, course_rad: float = 0.0, speed_m_s: float = 1.0
+        cls,
+        start_m: ArrayLike2 | None = None,
+        course_rad: float = 0.0,
+        speed_m_s: float = 1.0,
+        t0_s: float = 0.0,
     ) -> Line: ...
+    @property
+    def t0_s(self) -> float: ...
     @property
     def start_m(self) -> FloatArray: ...
     @property
@@ -130,6 +138,7 @@ class ControlOutput(TypedDict):
     integral_m_s: FloatArray  # integral of `error_m`, line frame
     current_estimate_m_s: FloatArray  # NED; NaN where not observable (path following)
     cross_current_estimate_m_s: float  # across the line, to starboard; both modes
+    gap_s: float | None  # the interval not integrated (longer than max_gap_s), else None
 
 @final
 class Controller:
@@ -148,6 +157,17 @@ class Controller:
     def update(self, t_s: float, state: ArrayLike2) -> ControlOutput:
         """One sample: integrates the error since the last call (trapezoid) and returns inputs."""
     def reset(self) -> None: ...
+    def set_line(self, line: Line, t_s: float) -> None:
+        """Follows ``line`` from time ``t_s`` on, keeping the NED current estimate."""
+    def set_integral_m_s(self, integral_m_s: ArrayLike2) -> None:
+        """Sets the integral states (line frame, m s)."""
+    def set_current_estimate_m_s(self, current_m_s: ArrayLike2) -> None:
+        """A bumpless start from a known current (NED, m/s)."""
+    @property
+    def max_gap_s(self) -> float:
+        """The longest interval between updates that is integrated (s)."""
+    @max_gap_s.setter
+    def max_gap_s(self, max_gap_s: float) -> None: ...
     @property
     def integral_m_s(self) -> FloatArray: ...
     @property
@@ -156,14 +176,16 @@ class Controller:
     def mode(self) -> str: ...
     @property
     def hand_distance_m(self) -> float: ...
-    def check(self, current_m_s: ArrayLike2) -> ConditionReport: ...
+    def check(self, current_m_s: ArrayLike2, dt_s: float | None = None) -> ConditionReport:
+        """The conditions of Theorem 1 / Corollary 1 in `current_m_s`; with `dt_s`, also those
+        of the hold-sampled outer loop at that step."""
 
 class Condition(TypedDict):
     name: str
     equation: str
     description: str
     value: float
-    relation: Literal[">", "<"]  # "<" means 0 < value < bound
+    relation: Literal[">", "<"]  # "<": value < bound (and 0 < value for eq13/eq35_speed)
     bound: float
     holds: bool
 
@@ -180,8 +202,50 @@ class ConditionReport(TypedDict):
     ok: bool
     conditions: list[Condition]
     steady_state: SteadyState
+    eq13_max_speed_m_s: float | None  # largest u_d for which (13) / (35) holds here
+    eq13_max_cross_current_m_s: float | None  # Y2/Y1: (13) needs |V_y| below it
+    largest_stable_dt_s: float | None  # with dt_s: the largest step the sampled check accepts
 
-def check_conditions(controller: Controller, current_m_s: ArrayLike2) -> ConditionReport: ...
+def check_conditions(
+    controller: Controller, current_m_s: ArrayLike2, dt_s: float | None = None
+) -> ConditionReport:
+    """The condition report of Theorem 1 / Corollary 1 for a controller in a current (and of the
+    sampled loop at `dt_s`, if given)."""
+
+class ConvergenceCriterion(TypedDict):
+    window_fraction: float
+    position_tolerance_m: float
+    heading_tolerance_rad: float
+    yaw_rate_tolerance_rad_s: float
+
+class Verdict(TypedDict):
+    converged: bool
+    failed: str | None  # "position", "heading", "yaw_rate", "no_samples_in_window", "non_finite"
+    samples_judged: int
+    window_start_s: float
+    worst_position_error_m: float
+    worst_heading_error_rad: float
+    worst_yaw_rate_rad_s: float
+    criterion: ConvergenceCriterion
+
+def judge_convergence(
+    t_s: FloatArray,
+    along_m: FloatArray,
+    cross_m: FloatArray,
+    psi_rad: FloatArray,
+    r_rad_s: FloatArray,
+    *,
+    mode: Literal["tracking", "path_following"],
+    predicted_heading_rad: float,
+    t_start_s: float,
+    t_end_s: float,
+    window_fraction: float = 0.1,
+    position_tolerance_m: float = 0.1,
+    heading_tolerance_rad: float = ...,
+    yaw_rate_tolerance_rad_s: float = ...,
+) -> Verdict:
+    """Judges recorded samples by the convergence criterion of `handpos_core::verdict` (the last
+    `window_fraction` of the run from `t_start_s` to `t_end_s`); arrays of equal length."""
 
 RUN_KEYS: list[str]
 """Keys of the dict returned by ``Simulator.run``; the first 19 are the CSV columns."""

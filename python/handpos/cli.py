@@ -3,14 +3,16 @@
 ``handpos run [SCENARIO.toml] [--out DIR] [--strict] [--quiet]``
     Simulate a scenario (default: the paper's case study), write ``trajectory.csv``,
     ``summary.json`` and the figures to DIR (default ``./handpos-out/<name>``) and print the
-    predicted steady state next to the reached one. A failed condition of Theorem 1 is a
-    warning; ``--strict`` refuses to run instead.
+    predicted steady state next to the reached one, and the verdict of the convergence
+    criterion (``handpos_core::verdict``). A failed condition of Theorem 1 is a warning;
+    ``--strict`` refuses to run instead, and exits 1 when the run did not converge.
 ``handpos check [SCENARIO.toml]``
-    Print the conditions of Theorem 1 (Corollary 1 for path following) as a table.
+    Print the conditions of Theorem 1 (Corollary 1 for path following) as a table, with those
+    of the sampled outer loop when the scenario samples with ``hold``.
 
-Exit codes: 0 success; 1 a condition fails (``check``, ``run --strict``) or the results cannot
-be written; 2 bad scenario file or command line; 3 the run diverged (partial data written);
-130 interrupted (Ctrl-C).
+Exit codes: 0 success; 1 a condition fails (``check``, ``run --strict``), the run did not
+converge (``run --strict``) or the results cannot be written; 2 bad scenario file or command
+line; 3 the run diverged (partial data written); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import math
 import re
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -84,6 +86,61 @@ def _failed_conditions(report: Any) -> list[dict[str, Any]]:
     return [dict(c) for c in report["conditions"] if not c["holds"]]
 
 
+def _hint(condition: Mapping[str, Any], report: Any) -> str:
+    """What a user can do about a failed condition, where the report knows."""
+    name = str(condition["name"])
+    if name in ("eq13_speed", "eq35_speed"):
+        text = (f"{condition['equation']} is sufficient, not necessary (the run may converge "
+                "all the same); ")
+        top = report.get("eq13_max_speed_m_s")
+        cross = report.get("eq13_max_cross_current_m_s")
+        if top is not None:
+            return text + f"it holds in this current for u_d < {_number(top, '.4g')} m/s"
+        if cross is not None:
+            return text + ("no speed u_d makes it hold in this current: it needs the current "
+                           f"across the line below Y2/Y1 = {_number(cross, '.4g')} m/s")
+        return text + "no speed u_d makes it hold (Y2/Y1 is not positive: Assumption 6)"
+    if name.startswith("sampled_"):
+        dt = report.get("largest_stable_dt_s")
+        if dt is not None:
+            return ("the hold-sampled outer loop needs a shorter step: the condition holds for "
+                    f"dt < {_number(dt, '.4g')} s")
+        return "no step makes the hold-sampled outer loop stable with these gains"
+    return ""
+
+
+def _describe_failure(condition: Mapping[str, Any], report: Any) -> str:
+    hint = _hint(condition, report)
+    return (
+        f"condition {condition['name']} [{condition['equation']}] does not hold: "
+        f"{condition['description']}; value {_number(condition['value'])}, "
+        f"bound {_number(condition['bound'])}" + (f". {hint}" if hint else "")
+    )
+
+
+def _verdict_line(summary: Mapping[str, Any]) -> str:
+    """One line: the verdict of the convergence criterion and what it rests on."""
+    verdict = summary.get("convergence")
+    if not isinstance(verdict, Mapping):
+        return "verdict: none"
+    crit = verdict["criterion"]
+    tolerances = (f"|e| <= {_number(crit['position_tolerance_m'], 'g')} m, heading within "
+                  f"{_number(math.degrees(crit['heading_tolerance_rad']), 'g')} deg of the "
+                  f"prediction, |r| <= {_number(math.degrees(crit['yaw_rate_tolerance_rad_s']), 'g')} deg/s")
+    window = f"over the last {_number(float(summary['duration']) - float(verdict['window_start_s']), 'g')} s"
+    if summary.get("converged"):
+        return f"verdict: converged ({tolerances} {window})"
+    failed = verdict.get("failed")
+    worst = {
+        "position": f"worst |e| {_number(verdict['worst_position_error_m'], '.3g')} m",
+        "heading": f"worst heading error {_number(math.degrees(verdict['worst_heading_error_rad']), '.3g')} deg",
+        "yaw_rate": f"worst |r| {_number(math.degrees(verdict['worst_yaw_rate_rad_s']), '.3g')} deg/s",
+        "no_samples_in_window": "the run ended before the window",
+        "non_finite": "a value became non-finite",
+    }.get(str(failed), str(failed))
+    return f"verdict: NOT converged: {worst} (needs {tolerances} {window})"
+
+
 class _Progress:
     """``progress(fraction)`` callback: a self-erasing percentage on a terminal's stderr,
     shown only once the run has taken longer than PROGRESS_AFTER_S."""
@@ -133,6 +190,7 @@ def _print_run_table(scenario: Scenario, result: Result) -> None:
     for line in _table(rows, [False, True, True]):
         print("  " + line)
     print("  (predicted current = the true current, which the estimate should reach)")
+    print("  " + _verdict_line(summary))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -140,11 +198,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     report = scenario.check()
     failed = _failed_conditions(report)
     for condition in failed:
-        _warn(
-            f"condition {condition['name']} [{condition['equation']}] does not hold: "
-            f"{condition['description']}; value {_number(condition['value'])}, "
-            f"bound {_number(condition['bound'])}"
-        )
+        _warn(_describe_failure(condition, report))
     if failed and args.strict:
         _error(f"refusing to run: {len(failed)} condition(s) fail (--strict)")
         return EXIT_FAILED
@@ -168,15 +222,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.diverged:
         summary = result.summary
         where = summary.get("divergence") or {}
-        _error(
-            f"the run diverged at step {where.get('step', '?')} "
-            f"(t = {_number(where.get('t_s'), 'g')} s): {result.error}; "
-            f"partial data written to {out_dir}"
-        )
+        # The native message already says where: "run diverged at step N (t = T s): ...".
+        reason = result.error or (f"run diverged at step {where.get('step', '?')} "
+                                  f"(t = {_number(where.get('t_s'), 'g')} s)")
+        _error(f"{reason}; partial data written to {out_dir}")
         return EXIT_DIVERGED
     if result.interrupted:
         _error(f"{result.error}; partial data written to {out_dir}")
         return EXIT_INTERRUPTED
+    if result.converged is False:
+        if args.strict:
+            _error(f"the run did not converge (--strict): {_verdict_line(result.summary)}")
+            return EXIT_FAILED
+        if args.quiet:
+            _warn(f"the run did not converge: {_verdict_line(result.summary)}")
     return EXIT_OK
 
 
@@ -201,6 +260,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
         f"rudder {_number(math.degrees(steady['rudder_rad']))} deg"
     )
     failed = _failed_conditions(report)
+    for condition in failed:
+        hint = _hint(condition, report)
+        if hint:
+            print(f"{condition['name']}: {hint}")
     if failed:
         print(f"{len(failed)} of {len(rows) - 1} conditions do not hold")
         return EXIT_FAILED
@@ -213,7 +276,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="handpos",
         description="Hand-position trajectory tracking of under-actuated marine vehicles "
         "(Paliotta, Lefeber, Pettersen, CDC 2016).",
-        epilog="Exit codes: 0 ok, 1 a condition fails or output cannot be written, "
+        epilog="Exit codes: 0 ok, 1 a condition fails, the run did not converge (--strict) or "
+        "output cannot be written, "
         "2 bad scenario, 3 diverged, 130 interrupted.",
     )
     parser.add_argument("--version", action="version", version=f"handpos {handpos.__version__}")
@@ -226,7 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="output folder (default: ./handpos-out/<name>)")
     run.add_argument("--strict", action="store_true",
                      help="refuse to run when a condition of Theorem 1 (Corollary 1 for path "
-                     "following) fails")
+                     "following) fails, and exit 1 when the run does not converge")
     run.add_argument("--quiet", action="store_true",
                      help="print only warnings and errors")
     run.set_defaults(handler=_cmd_run)

@@ -124,6 +124,7 @@ class Result:
         interrupted: bool = False,
         divergence_step: int | None = None,
         divergence_t_s: float | None = None,
+        verdict: Mapping[str, Any] | None = None,
         copy: bool = True,
     ) -> Result:
         """Build a Result and its summary from recorded data and the condition report.
@@ -131,6 +132,9 @@ class Result:
         ``report`` is the native ``ConditionReport`` (``ok``, ``conditions``, ``steady_state``).
         The predicted crab angle is the NED heading of the steady state of Theorem 1
         (``phi = atan2(-V_y, u_d - V_x)`` in the line frame, plus the line's course).
+        ``verdict`` is ``handpos._handpos.judge_convergence``'s dict; the summary's
+        ``converged`` is its verdict (``False`` for a diverged or interrupted run, ``None``
+        when no verdict was given).
         """
         result = cls(data, {}, copy=copy)
         steady_state = dict(report["steady_state"])
@@ -157,11 +161,16 @@ class Result:
                 **{c["name"]: {k: v for k, v in c.items() if k != "name"} for c in report["conditions"]},
             },
             "steady_state": steady_state,
+            "converged": None,
+            "convergence": None,
             "steps": max(len(result) - 1, 0),
             "dt": float(dt_s),
             "duration": float(duration_s),
             "sampling": sampling,
         }
+        if verdict is not None:
+            summary["converged"] = bool(verdict["converged"]) and not (diverged or interrupted)
+            summary["convergence"] = dict(verdict)
         if divergence_step is not None:
             summary["divergence"] = {"step": divergence_step, "t_s": divergence_t_s}
         if len(result) > 0:
@@ -217,6 +226,13 @@ class Result:
         """Why the run stopped early (divergence or Ctrl-C), else ``None``."""
         error = self._summary.get("error")
         return error if isinstance(error, str) else None
+
+    @property
+    def converged(self) -> bool | None:
+        """The verdict of the convergence criterion (``summary["convergence"]``), or ``None``
+        for a Result built without one."""
+        converged = self._summary.get("converged")
+        return converged if isinstance(converged, bool) else None
 
     @property
     def diverged(self) -> bool:

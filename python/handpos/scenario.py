@@ -725,11 +725,16 @@ class Scenario:
         return vessel, controller, simulator
 
     def check(self) -> ConditionReport:
-        """Conditions of Theorem 1 / Corollary 1 and the predicted steady state."""
+        """Conditions of Theorem 1 / Corollary 1 and the predicted steady state; with
+        ``sampling = "hold"`` also those of the sampled outer loop at ``[simulation] dt``."""
+        _, controller, _ = self.build()
+        return self._check(controller)
+
+    def _check(self, controller: Controller) -> ConditionReport:
         from handpos import _handpos as native
 
-        _, controller, _ = self.build()
-        return native.check_conditions(controller, self.current.velocity_m_s)
+        dt_s = self.simulation.dt_s if self.simulation.sampling == "hold" else None
+        return native.check_conditions(controller, self.current.velocity_m_s, dt_s=dt_s)
 
     def run(
         self,
@@ -745,7 +750,7 @@ class Scenario:
         from handpos import _handpos as native
 
         vessel, controller, simulator = self.build()
-        report = native.check_conditions(controller, self.current.velocity_m_s)
+        report = self._check(controller)
         outcome = run_in_chunks(
             simulator,
             self.simulation.steps,
@@ -755,6 +760,16 @@ class Scenario:
             divergence_error=native.DivergenceError,
         )
         data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
+        # The verdict of handpos_core::verdict, judged on the window before the planned end,
+        # so that a run that stopped early (diverged, interrupted) has no sample there.
+        columns = {k: np.asarray(data[k], dtype=np.float64)
+                   for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
+        verdict = native.judge_convergence(
+            columns["t"], columns["along_track_error"], columns["cross_track_error"],
+            columns["psi"], columns["r"], mode=self.controller.mode,
+            predicted_heading_rad=float(report["steady_state"]["heading_rad"]),
+            t_start_s=0.0, t_end_s=self.simulation.steps * self.simulation.dt_s,
+        )
         return Result.from_run(
             data,
             name=self.name,
@@ -770,5 +785,6 @@ class Scenario:
             interrupted=outcome.interrupted,
             divergence_step=outcome.divergence_step,
             divergence_t_s=outcome.divergence_t_s,
+            verdict=cast(Mapping[str, Any], verdict),
             copy=False,  # the concatenated arrays belong to nobody else
         )

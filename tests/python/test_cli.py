@@ -225,7 +225,11 @@ def test_default_output_folder_and_quiet(tmp_path: Path, monkeypatch: pytest.Mon
     monkeypatch.chdir(tmp_path)
     completed = run_cli(["run", str(path), "--quiet"])
     assert completed.code == 0, completed.err
-    assert completed.out == "" and completed.err == ""  # conditions hold at 0.5 m/s
+    # The conditions hold at 0.5 m/s, so --quiet prints nothing but the one warning a 2 s run
+    # earns: it has not converged (still 47 m from the line).
+    assert completed.out == ""
+    assert completed.err.startswith("handpos: warning: the run did not converge: verdict: NOT"), completed.err
+    assert completed.err.count("\n") == 1
     assert (tmp_path / "handpos-out" / "short-run-1" / "trajectory.csv").is_file()
 
 

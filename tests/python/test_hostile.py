@@ -80,8 +80,9 @@ def all_moderate(*values: Any) -> bool:
 
 
 def finite_arrays(data: Mapping[str, Any], skip: Sequence[str] = ()) -> bool:
+    # None is a value's absence (an output's gap_s when there was no gap), not a number.
     return all(np.isfinite(np.asarray(v, dtype=float)).all() for k, v in data.items()
-               if k not in skip)
+               if k not in skip and v is not None)
 
 
 # ------------------------------------------------------------------------------ strategies
@@ -497,7 +498,7 @@ MINIMAL_CASES: list[tuple[str, Callable[[], Any], str]] = [
     # Found by the property tests after that: finite inputs whose commands overflow, and a
     # start time at which time stands still.
     ("thrust overflows", lambda: _controller(hand_distance_m=1.7976931348623157e308).update(0.0, PAPER_STATE),
-     "controller output thrust must be finite, got -inf for t_s = 0.0"),
+     "controller output thrust is -inf for finite inputs: the control law overflowed for t_s = 0.0"),
     ("time cannot advance", lambda: _simulator(t0_s=1.7976931348623157e308),
      "t0 (s) must be small enough that t0 + dt > t0"),
 ]
