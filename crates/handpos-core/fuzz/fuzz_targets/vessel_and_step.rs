@@ -129,7 +129,8 @@ fn exercise<T: Real>(v: &[f64; 46], flags: u8) {
         heading_rad: n(39),
         velocity: Vector3::new(n(40), n(41), n(42)),
     };
-    let (dt, t0) = (n(43), n(44));
+    // Times are f64 whatever T (the controller's clock).
+    let (dt, t0) = (n(43), v[44]);
     let mut sampled = controller.clone();
     match sampled.update(t0, &state) {
         Ok(out) => assert!(finite(out.tau.as_slice()) && finite(out.f.as_slice()), "update returned {out:?}"),
