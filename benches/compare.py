@@ -78,7 +78,7 @@ def load_vessel(path):
 
 
 def pivot_model(mass, damping, actuation):
-    """Move a model given about the centre to its pivot point (Assumption 5, ERRATA 'Pivot point').
+    """Move a model given about the centre to its pivot point (Assumption 5, docs/ERRATA.md 'The pivot point').
 
     Returns the pivot offset x_P and M_P = T'MT, D_P = T'DT, B_P = T'B with
     T = [[1,0,0],[0,1,-x_P],[0,0,1]] (velocities at the centre = T * velocities at the pivot)."""
@@ -90,7 +90,7 @@ def pivot_model(mass, damping, actuation):
 
 
 def paper_coefficients(m, d):
-    """Appendix I, eq. (39)-(43) with the ERRATA denominators det = m22 m33 - m23^2."""
+    """Appendix I, eq. (39)-(43) with the denominators of docs/ERRATA.md item 1, det = m22 m33 - m23^2."""
     m11, m22, m23, m33 = m[0, 0], m[1, 1], m[1, 2], m[2, 2]
     d11, d22, d23, d32, d33 = d[0, 0], d[1, 1], d[1, 2], d[2, 1], d[2, 2]
     det = m22 * m33 - m23 ** 2
@@ -329,7 +329,7 @@ def main(argv=None):
                    if kname in mine_ref), default=float("nan"))
     check(f"pivot model vs {args.vessel.name} [reference_values] (4 dp)", ref_dev, 6e-5)
     check("sway row of M_P^-1 B_P", float(np.max(np.abs(loop["g"][1]))), 1e-12)
-    # Component form (3d)-(3f) with Appendix I (ERRATA) against the matrix form of (1b).
+    # Component form (3d)-(3f) with Appendix I (docs/ERRATA.md) against the matrix form of (1b).
     rng = np.random.default_rng(1)
     worst = 0.0
     for _ in range(20):
@@ -342,7 +342,7 @@ def main(argv=None):
                          (-coef["X1"] * u + coef["X2"]) * r + (-coef["Y1"] * u - coef["Y2"]) * v,
                          (coef["Frv0"] + coef["Frvu"] * u) * v + (coef["Frr0"] + coef["Frru"] * u) * r])
         worst = max(worst, float(np.max(np.abs(nd - comp))))
-    check("eq. (3d)-(3f) + Appendix I (ERRATA) vs M^-1(-C nu - D nu)", worst, 1e-12)
+    check("eq. (3d)-(3f) + Appendix I (docs/ERRATA.md) vs M^-1(-C nu - D nu)", worst, 1e-12)
     # Eq. (5) with l r^2: d/dt of (xi3, xi4) by finite differences of the plant.
     st = np.array([1.0, 2.0, 0.7, 1.2, -0.3, 0.4])
     fz = np.array([3.0, 0.1])
@@ -413,7 +413,7 @@ def main(argv=None):
     check("solve_ivp at 600 s vs Theorem 1 steady state (psi=crab, u_r=U_d, v_r=r=0)", ss_dev, 1e-5)
     ki_kv = np.array(KI) / np.array(KV)
     cur_est = ki_kv * sol.y[6:, -1]
-    check("current estimate kI*int(e)/kv at 600 s vs V (ERRATA 5)",
+    check("current estimate kI*int(e)/kv at 600 s vs V (docs/ERRATA.md item 5)",
           float(np.max(np.abs(cur_est - np.array(CURRENT)))), 1e-4)
 
     # --- (3) the NumPy hold loop --------------------------------------------------------------

@@ -186,7 +186,7 @@ def test_columns_are_consistent(paper_runs: dict[str, Result]) -> None:
 
 # ------------------------------------------------------------------------------ conditions
 def test_check_conditions_of_the_paper_case() -> None:
-    """ERRATA: the paper's own case violates (13), U_d = 1.062 > Y2/Y1 = 0.82."""
+    """docs/ERRATA.md: the paper's own case violates (13), U_d = 1.062 > Y2/Y1 = 0.82."""
     s = Scenario.paper()
     _, controller, _ = s.build()
     report = handpos.check_conditions(controller, s.current.velocity_m_s)

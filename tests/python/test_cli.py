@@ -70,7 +70,7 @@ def test_paper_run_succeeds_with_a_warning(paper_run: tuple[Completed, Path]) ->
     assert_no_traceback(completed)
     warnings = [line for line in completed.err.splitlines()
                 if line.startswith("handpos: warning:")]
-    # ERRATA: the paper case violates (13) (and the proof's d > c, the same condition)
+    # docs/ERRATA.md: the paper case violates (13) (and the proof's d > c, the same condition)
     assert warnings and any("13" in line for line in warnings)
     assert all("value" in line and "bound" in line for line in warnings)
     assert "predicted" in completed.out and "reached" in completed.out

@@ -4,7 +4,7 @@
 //!
 //! A violated condition is a report, not an error: the theorem's conditions are sufficient,
 //! not necessary (the paper's own case study violates (13) with the public LAUV numbers and
-//! still converges; see `ERRATA.md`).
+//! still converges; see `docs/ERRATA.md`).
 
 use nalgebra::{Matrix3, Vector2};
 
@@ -181,7 +181,7 @@ fn positive_finite<T: Real>(x: T) -> Option<T> {
 
 /// Checks Theorem 1 (tracking) or Corollary 1 (path following) for `controller` in the
 /// constant current `current_m_s` (NED), from the definitions of `a, b, c, d` in the proof
-/// (the printed (16) is wrong; ERRATA item 4). Continuous time: the sampled loop is
+/// (the printed (16) is wrong; docs/ERRATA.md item 4). Continuous time: the sampled loop is
 /// [`check_conditions_sampled`].
 ///
 /// The forward-motion condition (Assumption 7) differs per mode, as the two outer loops

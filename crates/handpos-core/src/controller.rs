@@ -233,7 +233,7 @@ impl<T: Real> Controller<T> {
 
     /// Follows `line` from now on (a mission's next leg), switching at time `t_s`, and keeps
     /// what the integral states know of the current: the NED current estimate is rotated into
-    /// the new line's frame (`int e_i = k_vi V_i / k_Ii` per axis, eq. 23 corrected, ERRATA
+    /// the new line's frame (`int e_i = k_vi V_i / k_Ii` per axis, eq. 23 corrected, docs/ERRATA.md
     /// item 5). In path following only the cross-line part is observed, so the estimate carried
     /// over is the old cross-line current projected on the new line's cross axis. The trapezoid
     /// restarts at the next update: the old line's error is not integrated into the new one.
@@ -426,7 +426,7 @@ impl<T: Real> Controller<T> {
         };
         let mu = Vector2::new(mu_along, mu_cross);
 
-        // eq. (5)/(8) in body axes (with `l r^2` in the surge row, ERRATA item 2):
+        // eq. (5)/(8) in body axes (with `l r^2` in the surge row, docs/ERRATA.md item 2):
         // d/dt xi_34 = R(psi) ([a1, a2] + [tau_u, l tau_r]).
         let a1 = k.f_ur_times_m11(u, v, r) * self.inv.m11 - v * r - l * r * r;
         let a2 = u * r + k.x_of(u) * r + k.y_of(u) * v + l * (k.f_r_times_det(u, v, r) * self.inv.det);
@@ -450,7 +450,7 @@ impl<T: Real> Controller<T> {
         }
     }
 
-    /// eq. (23), corrected (ERRATA item 5): at steady state `k_Ii int e_i = k_vi V_i` per axis
+    /// eq. (23), corrected (docs/ERRATA.md item 5): at steady state `k_Ii int e_i = k_vi V_i` per axis
     /// of the line frame; rotated to NED.
     #[inline(always)]
     fn current_from_integral(&self, integral_m_s: &Vector2<T>) -> Option<Vector2<T>> {

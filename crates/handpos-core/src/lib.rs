@@ -8,7 +8,7 @@
 //! `h = p + l (cos psi, sin psi)` at distance `l` ahead of the pivot point `p`. Input-output
 //! feedback linearization (eq. 9) makes `h` a double integrator; a PID outer loop (eq. 12, or
 //! eq. 34 for path following) makes it track a straight line in an unknown constant current,
-//! and the integral states estimate that current (eq. 23, corrected form in `ERRATA`).
+//! and the integral states estimate that current (eq. 23, corrected form in `docs/ERRATA.md`).
 //!
 //! Layout:
 //! - [`vessel`]: the 3-DOF model (eq. 1-3, Appendix I), moved to its pivot point (Assumption 5);

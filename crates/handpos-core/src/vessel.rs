@@ -71,7 +71,7 @@ impl<T: Real> VesselState<T> {
 /// The scalar coefficients of eq. (3) and Appendix I, at the pivot point.
 ///
 /// `det = m22 m33 - m23^2` in every denominator (the printed eq. 40-41 drop the square; see
-/// `ERRATA.md` item 1).
+/// `docs/ERRATA.md` item 1).
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[allow(missing_docs)] // the fields are the paper's symbols

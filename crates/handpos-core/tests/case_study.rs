@@ -8,7 +8,7 @@ use handpos_core::nalgebra::Vector2;
 use handpos_core::{check_conditions, Mode, Sampling, Simulator, Vessel};
 
 /// Steady state of Theorem 1 from its definition: phi = atan2(-V_y, u_d - V_x),
-/// U_d = |(u_d - V_x, V_y)| (ERRATA, "Steady state of Theorem 1").
+/// U_d = |(u_d - V_x, V_y)| (docs/ERRATA.md, "The steady state of Theorem 1").
 fn predicted(u_d: f64) -> (f64, f64) {
     let (vx, vy) = (CURRENT[0], CURRENT[1]);
     ((-vy).atan2(u_d - vx), ((u_d - vx).powi(2) + vy * vy).sqrt())
@@ -181,7 +181,7 @@ fn path_following_converges_to_the_path_at_the_desired_relative_speed() {
 
 #[test]
 fn condition_a_binds_at_l_equal_m33_over_m23_not_at_the_printed_m22_over_m23() {
-    // ERRATA item 4: a = (Y1 - (X1 - 1)/l) U_d = (m11 - m22)(m23 - m33/l) U_d / det, so with
+    // docs/ERRATA.md item 4: a = (Y1 - (X1 - 1)/l) U_d = (m11 - m22)(m23 - m33/l) U_d / det, so with
     // m11 > m22 and m23 > 0 at the pivot point, a > 0 exactly when l > m33/m23. The printed
     // (16) asks l > m22/m23 instead. A vessel with its rudder ahead of the centre has its
     // pivot point behind it (x_P < 0), hence m23 = -x_P m22 > 0 there.

@@ -193,7 +193,7 @@ fn set_line_in_path_following_carries_the_cross_current_over() {
 
 #[test]
 fn a_bumpless_start_from_a_known_current_stays_on_the_line() {
-    // The steady state of Theorem 1 (ERRATA): psi = phi = atan2(-V_y, u_d - V_x), u_r = U_d,
+    // The steady state of Theorem 1 (docs/ERRATA.md): psi = phi = atan2(-V_y, u_d - V_x), u_r = U_d,
     // v_r = r = 0, with h on the reference at t = 0.
     let (vx, vy) = (CURRENT[0], CURRENT[1]);
     let phi = (-vy).atan2(1.0 - vx);
