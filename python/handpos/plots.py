@@ -141,7 +141,7 @@ def states_figure(result: Result) -> Figure:
     psi_end = float(result["psi"][-1]) if len(result) else 0.0
     heading_deg = math.degrees(psi_end + math.remainder(predicted_rad - psi_end, math.tau))
     crab_deg = _float_or_nan(summary.get("crab_angle_deg"))
-    steady = summary.get("steady_state") or {}
+    steady = (summary.get("report") or {}).get("steady_state") or {}
     u_ss = _float_or_nan(steady.get("relative_speed_m_s"))
     figure = _new_figure(8.0, 9.0)
     axes = figure.subplots(4, 1, sharex=True)
@@ -203,7 +203,7 @@ def inputs_figure(result: Result) -> Figure:
     the run with the predicted steady state."""
     t = result["t"]
     summary = result.summary
-    steady = summary.get("steady_state") or {}
+    steady = (summary.get("report") or {}).get("steady_state") or {}
     split = _transient_end(t)
     figure = _new_figure(11.0, 10.0)
     axes = figure.subplots(4, 2, sharex="col")

@@ -155,12 +155,9 @@ class Result:
             "final_along_track_error_m": None,
             "final_time_s": None,
             "pivot_offset_m": float(pivot_offset_m),
-            # `ok`, then each condition by name: {"eq13_speed": {"value": ..., "holds": ...}}.
-            "conditions": {
-                "ok": bool(report["ok"]),
-                **{c["name"]: {k: v for k, v in c.items() if k != "name"} for c in report["conditions"]},
-            },
-            "steady_state": steady_state,
+            # The condition report exactly as Controller.check / Scenario.check return it
+            # (`ok`, the list `conditions`, `steady_state`, ...): one type everywhere.
+            "report": {**dict(report), "steady_state": steady_state},
             "converged": None,
             "convergence": None,
             "steps": max(len(result) - 1, 0),
@@ -226,6 +223,27 @@ class Result:
         """Why the run stopped early (divergence or Ctrl-C), else ``None``."""
         error = self._summary.get("error")
         return error if isinstance(error, str) else None
+
+    @property
+    def report(self) -> dict[str, Any]:
+        """The condition report of the run (``summary["report"]``): the same dict as
+        ``Controller.check`` and ``Scenario.check`` return."""
+        return deepcopy(self._summary.get("report", {}))
+
+    def to_pandas(self) -> Any:
+        """The recorded columns as a ``pandas.DataFrame`` indexed by ``t`` (s), every recorded
+        key a float64 column (the CSV columns first). pandas is an optional dependency:
+        ``pip install handpos[pandas]``."""
+        try:
+            import pandas as pd
+        except ImportError as err:
+            raise ImportError(
+                "Result.to_pandas needs pandas, an optional dependency: pip install 'handpos[pandas]'"
+            ) from err
+        frame = pd.DataFrame({key: np.asarray(values) for key, values in self._data.items()
+                              if key != "t"}, index=pd.Index(self._data["t"], name="t"))
+        frame.attrs["summary"] = self.summary
+        return frame
 
     @property
     def converged(self) -> bool | None:

@@ -111,15 +111,17 @@ def test_paper_run_summary(paper_run: tuple[Completed, Path]) -> None:
     assert s["true_current"] == [-0.05, 0.16]
     assert abs(s["final_cross_track_error_m"]) < 1e-3
     assert abs(s["final_along_track_error_m"]) < 1e-3
-    assert s["conditions"]["ok"] is False
-    conditions = {k: v for k, v in s["conditions"].items() if k != "ok"}
+    assert s["report"]["ok"] is False
+    # The same report as `handpos check` computes (one type everywhere).
+    assert s["report"] == handpos.result.to_json_safe(Scenario.paper().check())
+    conditions = {c["name"]: c for c in s["report"]["conditions"]}
     assert all({"equation", "value", "bound", "holds"} <= set(c) for c in conditions.values())
     assert [name for name, c in conditions.items() if not c["holds"]] == ["eq13_speed"]
     assert conditions["eq13_speed"]["value"] == pytest.approx(1.062, abs=1e-3)
     assert conditions["eq13_speed"]["bound"] == pytest.approx(0.82, abs=1e-3)
     assert (s["steps"], s["dt"], s["duration"], s["sampling"]) == (60_000, 0.01, 600.0, "hold")
     assert s["diverged"] is False and s["error"] is None
-    assert s["steady_state"]["crab_angle_rad"] == pytest.approx(math.radians(s["crab_angle_deg"]))
+    assert s["report"]["steady_state"]["crab_angle_rad"] == pytest.approx(math.radians(s["crab_angle_deg"]))
 
 
 def test_strict_refuses_the_paper_case(tmp_path: Path) -> None:

@@ -120,10 +120,10 @@ def test_summary_content() -> None:
     assert abs(summary["final_cross_track_error_m"]) < 1e-3
     assert abs(summary["final_along_track_error_m"]) < 1e-3
     assert summary["pivot_offset_m"] == 0.1544
-    assert summary["conditions"]["ok"] is False
-    assert list(summary["conditions"]) == ["ok", "(13)", "(15) x"]
-    assert set(summary["conditions"]["(13)"]) >= {"equation", "value", "bound", "holds"}
-    assert summary["steady_state"]["heading_rad"] == CRAB_RAD
+    assert summary["report"]["ok"] is False
+    assert [c["name"] for c in summary["report"]["conditions"]] == ["(13)", "(15) x"]
+    assert set(summary["report"]["conditions"][0]) >= {"equation", "value", "bound", "holds"}
+    assert summary["report"]["steady_state"]["heading_rad"] == CRAB_RAD
     assert (summary["steps"], summary["dt"], summary["duration"]) == (400, 0.5, 200.0)
     assert summary["sampling"] == "hold"
     assert summary["diverged"] is False and summary["error"] is None
