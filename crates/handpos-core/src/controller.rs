@@ -3,6 +3,7 @@
 
 use nalgebra::Vector2;
 
+use crate::actuators::Saturation;
 use crate::error::{finite, finite_time, no_overflow, positive, Error};
 use crate::line::Line;
 use crate::vessel::{Coefficients, Vessel, VesselState};
@@ -112,6 +113,8 @@ pub struct Controller<T: Real> {
     last: Option<(f64, Vector2<T>)>,
     /// Longest interval between updates that is integrated (s); see [`Controller::update`].
     max_gap_s: f64,
+    /// Which applied input was held at a limit over the last interval (anti-windup).
+    saturation: Saturation,
     /// Reciprocals taken once here, so that the law multiplies instead of dividing.
     inv: Reciprocals<T>,
 }
@@ -170,6 +173,7 @@ impl<T: Real> Controller<T> {
             integral_m_s: Vector2::zeros(),
             last: None,
             max_gap_s: DEFAULT_MAX_GAP_S,
+            saturation: Saturation::NONE,
         })
     }
 
@@ -213,6 +217,58 @@ impl<T: Real> Controller<T> {
     pub fn reset(&mut self) {
         self.integral_m_s = Vector2::zeros();
         self.last = None;
+    }
+
+    /// Anti-windup: tells the controller which applied input was held at which limit over the
+    /// interval since the last update (what [`crate::ActuatorLimits::apply`] returned for its
+    /// command); kept until set again. The next update integrates conditionally, as the
+    /// production autopilots do (ArduPilot `AC_PID` `limit`, PX4 `setSaturationStatus`): an
+    /// integral state's increment is dropped when it would push a saturated input further past
+    /// its limit. Its effect on the inputs follows from eq. (9): with `(c, s)` the cosine and
+    /// sine of the heading relative to the line,
+    /// `d tau_u = -(c k_Ix d int e_x + s k_Iy d int e_y)` and
+    /// `d tau_r = -(-s k_Ix d int e_x + c k_Iy d int e_y) / l`, times the thrust and rudder
+    /// per unit `tau`. Increments that move an input back inside its range, and every
+    /// increment while no input is saturated, are integrated as usual, so at a steady state
+    /// inside the limits the estimate is the same as without limits.
+    ///
+    /// Conditional integration rather than back-calculation: it needs no tracking gain, and a
+    /// frozen state cannot be driven by the difference between an unreachable command and the
+    /// limit, which here would mix the two axes of the line frame through `R(psi)`.
+    pub fn set_saturation(&mut self, saturation: Saturation) {
+        self.saturation = saturation;
+    }
+
+    /// The saturation last given with [`Controller::set_saturation`].
+    pub fn saturation(&self) -> Saturation {
+        self.saturation
+    }
+
+    /// The increment of the integral states with the parts that would wind up dropped
+    /// (see [`Controller::set_saturation`]).
+    #[inline(always)]
+    fn unwound(&self, increment: Vector2<T>, sin: T, cos: T) -> Vector2<T> {
+        let (thrust, rudder) = (self.saturation.thrust.sign(), self.saturation.rudder.sign());
+        if thrust == 0 && rudder == 0 {
+            return increment;
+        }
+        let ki = &self.gains.ki;
+        // d f / d int e per axis (eq. 9): thrust and rudder per unit increment of each state.
+        let d_thrust = [-cos * ki.x * self.inv.thrust_per_tau_u, -sin * ki.y * self.inv.thrust_per_tau_u];
+        let per_rudder = self.inv.rudder_per_tau_r * self.inv.hand_distance;
+        let d_rudder = [sin * ki.x * per_rudder, -cos * ki.y * per_rudder];
+        let winds = |side: i8, effect: T| match side {
+            1 => effect > T::zero(),
+            -1 => effect < T::zero(),
+            _ => false,
+        };
+        let mut out = increment;
+        for i in 0..2 {
+            if winds(thrust, d_thrust[i] * increment[i]) || winds(rudder, d_rudder[i] * increment[i]) {
+                out[i] = T::zero();
+            }
+        }
+        out
     }
 
     /// The longest interval between two updates that is integrated (s); default
@@ -326,7 +382,8 @@ impl<T: Real> Controller<T> {
             Some((t_last, _)) if t_s - t_last > self.max_gap_s => (self.integral_m_s, Some(t_s - t_last)),
             // The interval in f64, then in T: exact to T's precision whatever the clock reads.
             Some((t_last, rate_last)) => {
-                (self.integral_m_s + (rate_last + rate_now) * (c::<T>(t_s - t_last) * c(0.5)), None)
+                let increment = (rate_last + rate_now) * (c::<T>(t_s - t_last) * c(0.5));
+                (self.integral_m_s + self.unwound(increment, coords.sin, coords.cos), None)
             }
         };
         let mut out = self.law(&coords, state, &integral);

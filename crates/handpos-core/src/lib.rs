@@ -38,11 +38,16 @@ compile_error!("handpos-core needs a source of sin/cos: enable the `std` (defaul
 
 pub use nalgebra;
 
+pub mod actuators;
 pub mod conditions;
 pub mod controller;
+pub mod environment;
 pub mod error;
 pub mod line;
+pub mod plant;
+pub mod random;
 pub mod rk4;
+pub mod sensors;
 pub mod simulator;
 mod trig;
 pub mod verdict;
@@ -52,7 +57,12 @@ pub use conditions::{
     check_conditions, check_conditions_sampled, largest_stable_dt_s, sampled_spectral_radii, Condition,
     ConditionReport, Relation, SteadyState, SAMPLED_STEP_MARGIN,
 };
+pub use actuators::{ActuatorLimits, Actuators, Saturation, Side};
 pub use controller::{ControlOutput, Controller, Gains, Mode};
+pub use environment::{Current, GaussMarkovCurrent};
+pub use plant::{Plant, QuadraticDamping, RudderLift};
+pub use random::RandomStream;
+pub use sensors::{NavigationNoise, Sensors};
 pub use error::Error;
 pub use line::Line;
 pub use simulator::{Envelope, Sample, Sampling, Simulator};

@@ -305,6 +305,12 @@ impl<T: Real> Vessel<T> {
         Self::from_matrices(mass, damping, actuation, Frame::Centre)
     }
 
+    /// `M^-1` at the pivot point.
+    #[inline(always)]
+    pub(crate) fn mass_inv(&self) -> &Matrix3<T> {
+        &self.mass_inv
+    }
+
     /// Mass matrix at the pivot point (kg, kg m, kg m^2). The entries that eq. (2) makes zero
     /// are exactly zero, whatever tiny values (below 1e-12 of their neighbours) were given.
     pub fn mass(&self) -> &Matrix3<T> {
