@@ -284,6 +284,38 @@ impl<T: Real> Controller<T> {
         Ok(())
     }
 
+    /// The time (s) and the integral rate (line frame, m) of the previous
+    /// [`Controller::update`], from which the next one continues the trapezoid; `None` after
+    /// construction, [`Controller::reset`] or a `set_*` (the next update then integrates
+    /// nothing). With [`Controller::integral_m_s`] and [`Controller::max_gap_s`] this is the
+    /// whole state of the controller, for saving it ([`Controller::restore`]).
+    pub fn last_update(&self) -> Option<(f64, Vector2<T>)> {
+        self.last
+    }
+
+    /// Restores a saved state: the integral states and the previous update, as
+    /// [`Controller::integral_m_s`] and [`Controller::last_update`] returned them, so that the
+    /// next update equals the next update of the saved controller bit for bit. In path
+    /// following the along-track parts are set to 0, as they always are there. Fails, leaving
+    /// the controller unchanged, if a value is not finite.
+    pub fn restore(&mut self, integral_m_s: Vector2<T>, last_update: Option<(f64, Vector2<T>)>) -> Result<(), Error> {
+        finite("integral state along (m s)", integral_m_s.x)?;
+        finite("integral state across (m s)", integral_m_s.y)?;
+        if let Some((t_s, rate)) = last_update {
+            finite_time("time of the previous update (s)", t_s)?;
+            finite("integral rate along of the previous update (m)", rate.x)?;
+            finite("integral rate across of the previous update (m)", rate.y)?;
+        }
+        // Path following has no along-track integral (eq. 34a).
+        let observed = |v: Vector2<T>| match self.mode {
+            Mode::Tracking => v,
+            Mode::PathFollowing => Vector2::new(T::zero(), v.y),
+        };
+        self.integral_m_s = observed(integral_m_s);
+        self.last = last_update.map(|(t_s, rate)| (t_s, observed(rate)));
+        Ok(())
+    }
+
     /// The integral states whose current estimate is `current_ned` (NED, m/s).
     fn integral_for_current(&self, current_ned: &Vector2<T>) -> Vector2<T> {
         let integral = self.line.vector_to_line(current_ned).component_div(&self.inv.current_per_integral);

@@ -191,6 +191,84 @@ impl<T: Real> Simulator<T> {
         })
     }
 
+    /// A simulator in a saved state, for restoring one (pickling) so that it continues bit
+    /// for bit as the saved one would: the arguments are what [`Simulator::plant`],
+    /// [`Simulator::controller`], [`Simulator::current_m_s`], [`Simulator::dt_s`],
+    /// [`Simulator::sampling`], [`Simulator::t0_s`], [`Simulator::envelope`],
+    /// [`Simulator::sample`] (its step, time, state and output) and
+    /// [`Simulator::position_carry`] returned. Unlike
+    /// [`Simulator::new`] it neither updates the controller nor changes its largest gap: the
+    /// sample's output is the one the next step applies (in hold sampling) as it is.
+    ///
+    /// Validated as by [`Simulator::new`], and the sample must be consistent: its time exactly
+    /// `t0_s + dt_s * step` (as [`Simulator::step`] computes it), its state finite and inside
+    /// the envelope, its inputs `tau` and `f` finite, and the carry finite.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts(
+        plant: Vessel<T>,
+        controller: Controller<T>,
+        current_m_s: Vector2<T>,
+        dt_s: T,
+        sampling: Sampling,
+        t0_s: f64,
+        envelope: Envelope<T>,
+        (step, t_s, state, output): (u64, f64, VesselState<T>, ControlOutput<T>),
+        position_carry: Vector2<T>,
+    ) -> Result<Self, Error> {
+        let sample = Sample { step, t_s, state, output };
+        finite("current x (m/s)", current_m_s.x)?;
+        finite("current y (m/s)", current_m_s.y)?;
+        positive("dt (s)", dt_s)?;
+        finite_time("t0 (s)", t0_s)?;
+        Envelope::new(envelope.max_position_m, envelope.max_speed_m_s, envelope.max_yaw_rate_rad_s, envelope.max_heading_rad)?;
+        let dt_f64 = to_f64(dt_s);
+        if !(t0_s + dt_f64 > t0_s) {
+            return Err(Error::InvalidParameter {
+                name: "t0 (s)",
+                value: t0_s,
+                expected: "small enough that t0 + dt > t0 (else time cannot advance)",
+            });
+        }
+        if sample.t_s != t0_s + dt_f64 * (sample.step as f64) {
+            return Err(Error::InvalidParameter {
+                name: "sample time t (s)",
+                value: sample.t_s,
+                expected: "t0 + dt * step, as the simulator computes it",
+            });
+        }
+        sample.state.check_finite("sample state")?;
+        if let Some((what, value)) = envelope.violation(&sample.state) {
+            return Err(Error::InvalidParameter { name: what, value: to_f64(value), expected: "inside the envelope in the sample" });
+        }
+        let out = &sample.output;
+        for (what, x) in [
+            ("sample output tau_u", out.tau.x),
+            ("sample output tau_r", out.tau.y),
+            ("sample output thrust", out.f.x),
+            ("sample output rudder", out.f.y),
+            ("sample integral x (m s)", out.integral_m_s.x),
+            ("sample integral y (m s)", out.integral_m_s.y),
+            ("position carry x (m)", position_carry.x),
+            ("position carry y (m)", position_carry.y),
+        ] {
+            finite(what, x)?;
+        }
+        let compensate = c::<T>(1.0 + 1e-10) == T::one();
+        Ok(Self {
+            plant,
+            controller,
+            current_m_s,
+            dt_s,
+            dt_f64,
+            t0_s,
+            sampling,
+            envelope,
+            sample,
+            compensate,
+            position_carry,
+        })
+    }
+
     /// `y + increment` for the six plant states, the position with compensated summation when
     /// [`Simulator::new`] chose it; returns the new carry too.
     #[inline(always)]
@@ -236,6 +314,22 @@ impl<T: Real> Simulator<T> {
     /// The true current (NED, m/s).
     pub fn current_m_s(&self) -> Vector2<T> {
         self.current_m_s
+    }
+
+    /// The time of step 0 (s).
+    pub fn t0_s(&self) -> f64 {
+        self.t0_s
+    }
+
+    /// The envelope (see [`Envelope`]).
+    pub fn envelope(&self) -> &Envelope<T> {
+        &self.envelope
+    }
+
+    /// The rounding error of the compensated position sums so far (NED, m): always zero in
+    /// f64, which sums without compensation (see [`Simulator::new`]).
+    pub fn position_carry(&self) -> Vector2<T> {
+        self.position_carry
     }
 
     /// Replaces the envelope (see [`Envelope`]).

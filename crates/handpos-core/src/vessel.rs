@@ -257,6 +257,56 @@ impl<T: Real> Vessel<T> {
         for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
             actuation_p[(row, col)] = T::zero();
         }
+        Self::assemble(mass_p, damping_p, actuation_p, pivot_offset_m)
+    }
+
+    /// A vessel from the model at its pivot point exactly as [`Vessel::mass`],
+    /// [`Vessel::damping`] and [`Vessel::actuation`] return it, with the
+    /// [`Vessel::pivot_offset_m`] it was moved by: restores a saved vessel bit for bit (its
+    /// matrices, inverse mass and coefficients are computed from the same numbers by the same
+    /// code as when it was built). [`Vessel::from_matrices`] with [`Frame::Pivot`] would move
+    /// the model again by the rounding residual of its pivot point, and forget the offset.
+    ///
+    /// The matrices are validated as by [`Vessel::from_matrices`] with [`Frame::Pivot`]; the
+    /// zeros of eq. (2) are then made exact and `M` exactly symmetric, as there (a saved model
+    /// has them so already). The sign of D's diagonal is not checked: moving D to the pivot point
+    /// mixes d22, d23 and d32 into d33, which a valid vessel may have negative there. Fails if
+    /// `pivot_offset_m` is not finite.
+    pub fn from_pivot_model(
+        mass: Matrix3<T>,
+        damping: Matrix3<T>,
+        actuation: Matrix3x2<T>,
+        pivot_offset_m: T,
+    ) -> Result<Self, Error> {
+        finite("pivot offset (m)", pivot_offset_m)?;
+        // Validated as by `from_matrices`, but for the sign of D's diagonal (see above).
+        let mut unsigned = damping;
+        for i in 0..3 {
+            unsigned[(i, i)] = unsigned[(i, i)].abs();
+        }
+        Self::from_matrices(mass, unsigned, actuation, Frame::Pivot)?;
+        let (mut mass_p, mut damping_p, mut actuation_p) = (mass, damping, actuation);
+        let m23 = (mass_p[(1, 2)] + mass_p[(2, 1)]) * c(0.5);
+        mass_p[(1, 2)] = m23;
+        mass_p[(2, 1)] = m23;
+        for &(row, col) in &STRUCTURAL_ZEROS {
+            mass_p[(row, col)] = T::zero();
+            damping_p[(row, col)] = T::zero();
+        }
+        for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
+            actuation_p[(row, col)] = T::zero();
+        }
+        Self::assemble(mass_p, damping_p, actuation_p, pivot_offset_m)
+    }
+
+    /// The vessel of a model already at its pivot point, with exact zeros and symmetry: the
+    /// inverse mass, the coefficients and their checks.
+    fn assemble(
+        mass_p: Matrix3<T>,
+        damping_p: Matrix3<T>,
+        actuation_p: Matrix3x2<T>,
+        pivot_offset_m: T,
+    ) -> Result<Self, Error> {
         // (Its entries at the zeros of M are never read: the plant uses the blocks only.)
         let mass_inv = mass_p
             .try_inverse()
