@@ -7,7 +7,7 @@
 //! `numbers.Real` (numpy's float and int scalars); a bool, a complex, a string or `None` is not.
 
 use handpos_core::nalgebra::{Matrix3, Matrix3x2, Vector2};
-use handpos_core::{ControlOutput, VesselState};
+use handpos_core::{Coefficients, ControlOutput, Controller, Sample, Vessel, VesselState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyUntypedArray};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -187,6 +187,8 @@ macro_rules! arguments {
 
 arguments! {
     course_rad: f64 = number() as "course_rad";
+    course_deg: f64 = number() as "course_deg";
+    pivot_offset_m: f64 = number() as "pivot_offset_m";
     speed_m_s: f64 = number() as "speed_m_s";
     t_s: f64 = number() as "t_s";
     hand_distance_m: f64 = number() as "hand_distance_m";
@@ -239,4 +241,184 @@ pub fn output_dict<'py>(py: Python<'py>, o: &ControlOutput<f64>) -> PyResult<Bou
     d.set_item("cross_current_estimate_m_s", o.cross_current_estimate_m_s)?;
     d.set_item("gap_s", o.gap_s)?;
     Ok(d)
+}
+
+/// A 3xC matrix as rows of Python floats (for pickles: exact, and free of numpy).
+pub fn matrix_rows_of<const C: usize>(m: &handpos_core::nalgebra::SMatrix<f64, 3, C>) -> Vec<Vec<f64>> {
+    (0..3).map(|i| (0..C).map(|j| m[(i, j)]).collect()).collect()
+}
+
+/// The pivot-point vessel whose coefficients are `k`, the model a controller believes: the
+/// coefficients are the non-zero entries of its matrices (eq. 2), and a vessel rebuilt from
+/// them has the same coefficients bit for bit (they are computed from the same numbers).
+pub fn believed_vessel(k: &Coefficients<f64>) -> Result<Vessel<f64>, handpos_core::Error> {
+    let mass = Matrix3::new(k.m11, 0.0, 0.0, 0.0, k.m22, k.m23, 0.0, k.m23, k.m33);
+    let damping = Matrix3::new(k.d11, 0.0, 0.0, 0.0, k.d22, k.d23, 0.0, k.d32, k.d33);
+    let actuation = Matrix3x2::new(k.b11, 0.0, 0.0, k.b22, 0.0, k.b32);
+    Vessel::from_pivot_model(mass, damping, actuation, 0.0)
+}
+
+/// The value under `key` of a state dict named `name`, or a ConfigError naming both.
+fn entry<'py>(obj: &Bound<'py, PyAny>, key: &str, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    let Ok(dict) = obj.cast::<PyDict>() else {
+        return Err(config_error(format!("{name} must be a dict, got {}", describe(obj))));
+    };
+    match dict.get_item(key)? {
+        Some(v) => Ok(v),
+        None => Err(config_error(format!("{name} has no key {key:?}"))),
+    }
+}
+
+/// The state of a controller beyond its constructor's arguments, for `__setstate__`.
+pub fn controller_state<'py>(py: Python<'py>, c: &Controller<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let integral = c.integral_m_s();
+    d.set_item("max_gap_s", c.max_gap_s())?;
+    d.set_item("integral_m_s", (integral.x, integral.y))?;
+    d.set_item("last_update", c.last_update().map(|(t_s, rate)| (t_s, (rate.x, rate.y))))?;
+    Ok(d)
+}
+
+/// Restores what [`controller_state`] saved; a bad value is a ConfigError naming it.
+pub fn restore_controller_state(c: &mut Controller<f64>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+    let name = "Controller state";
+    let max_gap_s = number(&entry(state, "max_gap_s", name)?, "max_gap_s")?;
+    let integral = vector2(&entry(state, "integral_m_s", name)?, "integral_m_s")?;
+    let last = entry(state, "last_update", name)?;
+    let last = if last.is_none() {
+        None
+    } else {
+        let [t_s, rate] = match items(&last)?.map(<[Bound<'_, PyAny>; 2]>::try_from) {
+            Some(Ok(pair)) => pair,
+            _ => {
+                return Err(config_error(format!(
+                    "last_update must be None or (t_s, (rate_along, rate_cross)), got {}",
+                    describe(&last)
+                )));
+            }
+        };
+        Some((number(&t_s, "last_update t_s")?, vector2(&rate, "last_update rate")?))
+    };
+    let mut restored = c.clone();
+    restored.set_max_gap_s(max_gap_s).map_err(crate::errors::to_pyerr)?;
+    restored.restore(integral, last).map_err(crate::errors::to_pyerr)?;
+    *c = restored;
+    Ok(())
+}
+
+/// The initial state of a Simulator: `initial_state` (the pivot point's) or the hand position
+/// `hand_position_m` with `heading_rad` and `velocity`; any other combination is a ConfigError
+/// naming what was given.
+pub fn initial_state(
+    initial_state: Option<&Bound<'_, PyAny>>,
+    hand_position_m: Option<&Bound<'_, PyAny>>,
+    heading_rad: Option<&Bound<'_, PyAny>>,
+    velocity: Option<&Bound<'_, PyAny>>,
+    hand_distance_m: f64,
+) -> PyResult<VesselState<f64>> {
+    let hand_parts: Vec<&str> = [("heading_rad", heading_rad), ("velocity", velocity)]
+        .iter()
+        .filter(|(_, v)| v.is_some())
+        .map(|(n, _)| *n)
+        .collect();
+    match (initial_state, hand_position_m) {
+        (Some(_), Some(_)) => Err(config_error(
+            "give initial_state (the pivot point's state) or hand_position_m, not both".into(),
+        )),
+        (Some(s), None) if hand_parts.is_empty() => state(s, "initial_state"),
+        (Some(_), None) => Err(config_error(format!(
+            "{} can only go with hand_position_m: initial_state already holds the heading and velocity",
+            hand_parts.join(" and ")
+        ))),
+        (None, None) => Err(config_error(
+            "give initial_state ([x, y, psi, u_r, v_r, r] of the pivot point) or hand_position_m with heading_rad".into(),
+        )),
+        (None, Some(h)) => {
+            let Some(heading) = heading_rad else {
+                return Err(config_error("hand_position_m needs heading_rad (the initial heading, rad)".into()));
+            };
+            let [hx, hy] = finite_floats::<2>(h, "hand_position_m")?;
+            let psi = number(heading, "heading_rad")?;
+            if !psi.is_finite() {
+                return Err(config_error(format!("heading_rad must be finite, got {psi:?}")));
+            }
+            let [u, v, r] = match velocity {
+                Some(vel) => finite_floats::<3>(vel, "velocity")?,
+                None => [0.0; 3],
+            };
+            // h = p + l (cos psi, sin psi) (eq. 6), solved for the pivot point p.
+            let y = [hx - hand_distance_m * psi.cos(), hy - hand_distance_m * psi.sin(), psi, u, v, r];
+            Ok(VesselState::from_vector(&y.into()))
+        }
+    }
+}
+
+fn pair(v: &Vector2<f64>) -> (f64, f64) {
+    (v.x, v.y)
+}
+
+/// A simulator's sample, every field of its output included, for `Simulator._from_parts`.
+pub fn sample_state<'py>(py: Python<'py>, s: &Sample<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let o = &s.output;
+    let out = PyDict::new(py);
+    out.set_item("tau", pair(&o.tau))?;
+    out.set_item("f", pair(&o.f))?;
+    out.set_item("mu", pair(&o.mu))?;
+    out.set_item("hand_position_m", pair(&o.hand_position_m))?;
+    out.set_item("reference_m", pair(&o.reference_m))?;
+    out.set_item("error_m", pair(&o.error_m))?;
+    out.set_item("velocity_error_m_s", pair(&o.velocity_error_m_s))?;
+    out.set_item("integral_m_s", pair(&o.integral_m_s))?;
+    out.set_item("integral_rate_m", pair(&o.integral_rate_m))?;
+    out.set_item("current_estimate_m_s", o.current_estimate_m_s.as_ref().map(pair))?;
+    out.set_item("cross_current_estimate_m_s", o.cross_current_estimate_m_s)?;
+    out.set_item("gap_s", o.gap_s)?;
+    let d = PyDict::new(py);
+    d.set_item("step", s.step)?;
+    d.set_item("t_s", s.t_s)?;
+    d.set_item("state", s.state.to_vector().as_slice().to_vec())?;
+    d.set_item("output", out)?;
+    Ok(d)
+}
+
+/// The sample [`sample_state`] saved, as `Simulator::from_parts` takes it. The output is
+/// `controller`'s law at the sample, then every field overwritten with the saved value (a
+/// `ControlOutput` cannot be built field by field outside the core).
+pub fn sample_from_state(
+    controller: &Controller<f64>,
+    obj: &Bound<'_, PyAny>,
+) -> PyResult<(u64, f64, VesselState<f64>, ControlOutput<f64>)> {
+    let name = "Simulator sample";
+    let step = count_or_zero(&entry(obj, "step", name)?)?;
+    let t_s = number(&entry(obj, "t_s", name)?, "sample t_s")?;
+    let st = state(&entry(obj, "state", name)?, "sample state")?;
+    let o = entry(obj, "output", name)?;
+    let name = "Simulator sample output";
+    let v = |key: &str| -> PyResult<Vector2<f64>> { vector2(&entry(&o, key, name)?, key) };
+    let integral = v("integral_m_s")?;
+    let mut out = controller.evaluate(t_s, &st, &integral);
+    out.tau = v("tau")?;
+    out.f = v("f")?;
+    out.mu = v("mu")?;
+    out.hand_position_m = v("hand_position_m")?;
+    out.reference_m = v("reference_m")?;
+    out.error_m = v("error_m")?;
+    out.velocity_error_m_s = v("velocity_error_m_s")?;
+    out.integral_m_s = integral;
+    out.integral_rate_m = v("integral_rate_m")?;
+    let est = entry(&o, "current_estimate_m_s", name)?;
+    out.current_estimate_m_s = if est.is_none() { None } else { Some(vector2(&est, "current_estimate_m_s")?) };
+    out.cross_current_estimate_m_s = number(&entry(&o, "cross_current_estimate_m_s", name)?, "cross_current_estimate_m_s")?;
+    let gap = entry(&o, "gap_s", name)?;
+    out.gap_s = if gap.is_none() { None } else { Some(number(&gap, "gap_s")?) };
+    Ok((step, t_s, st, out))
+}
+
+/// A whole number >= 0 (a step count).
+fn count_or_zero(obj: &Bound<'_, PyAny>) -> PyResult<u64> {
+    let whole = !obj.is_instance_of::<PyBool>() && !obj.is_instance_of::<PyFloat>();
+    match obj.extract::<u64>() {
+        Ok(n) if whole => Ok(n),
+        _ => Err(config_error(format!("sample step must be a whole number >= 0, got {}", describe(obj)))),
+    }
 }

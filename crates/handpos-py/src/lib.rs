@@ -14,18 +14,24 @@ mod record;
 use handpos_core::nalgebra::Vector2;
 use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor};
 use handpos_core::{
-    check_conditions, check_conditions_sampled, ConditionReport, Controller, Frame, Gains, Line, Mode, Sampling,
-    Simulator, Vessel,
+    check_conditions, check_conditions_sampled, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
+    Sampling, Simulator, Vessel,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyTuple, PyType};
 
-use convert::{array2, describe, finite_floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, state, vector2};
-use errors::{config_error, to_pyerr, ConfigError, DivergenceError, HandposError, ModelError};
+use convert::{array2, describe, finite_floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, vector2};
+use errors::{config_error, to_pyerr, ConfigError, DivergenceError, HandposError, ModelError, SimulatorBusyError};
 use record::{Recorder, RUN_KEYS};
 
 /// 3-DOF surge-sway-yaw model (paper eq. 1-3), stored at its pivot point (Assumption 5).
+///
+/// ``Vessel(mass, damping, actuation, frame="centre")``: M (added mass included, kg, kg m,
+/// kg m^2), D (eq. 2, positive diagonal) and B (3x2, columns thrust [N] and rudder [rad]) about
+/// an origin on the centre line (``frame="centre"``, moved to the pivot point) or already at
+/// the pivot point (``frame="pivot"``). Immutable. Pickles and copies exactly (matrices,
+/// coefficients and pivot offset equal bit for bit).
 #[pyclass(name = "Vessel", module = "handpos._handpos", frozen)]
 #[derive(Clone)]
 struct PyVessel(Vessel<f64>);
@@ -51,12 +57,46 @@ impl PyVessel {
         Vessel::from_matrices(m, d, b, frame).map(Self).map_err(to_pyerr)
     }
 
-    /// The LAUV of the paper's case study, moved to its pivot point.
+    /// The LAUV of the paper's case study (Sec. VII), moved to its pivot point, 0.154 m ahead
+    /// of its centre.
     #[staticmethod]
     fn lauv() -> PyResult<Self> {
         Vessel::lauv().map(Self).map_err(to_pyerr)
     }
 
+    /// A vessel from its pivot-point matrices and pivot offset, as `__reduce__` saves them
+    /// (for unpickling: exact, where ``Vessel(..., frame="pivot")`` would move the model again
+    /// by the rounding residual of its pivot point and forget the offset).
+    #[classmethod]
+    fn _from_pivot_model(
+        _cls: &Bound<'_, PyType>,
+        mass: &Bound<'_, PyAny>,
+        damping: &Bound<'_, PyAny>,
+        actuation: &Bound<'_, PyAny>,
+        #[pyo3(from_py_with = convert::pivot_offset_m)] pivot_offset_m: f64,
+    ) -> PyResult<Self> {
+        let m = matrix3(mass, "mass")?;
+        let d = matrix3(damping, "damping")?;
+        let b = matrix3x2(actuation, "actuation")?;
+        Vessel::from_pivot_model(m, d, b, pivot_offset_m).map(Self).map_err(to_pyerr)
+    }
+
+    /// Pickling and ``copy.deepcopy``: the pivot-point matrices and the pivot offset, restored
+    /// bit for bit by ``Vessel._from_pivot_model``.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let restore = py.get_type::<Self>().getattr("_from_pivot_model")?;
+        let args = (
+            convert::matrix_rows_of(self.0.mass()),
+            convert::matrix_rows_of(self.0.damping()),
+            convert::matrix_rows_of(self.0.actuation()),
+            self.0.pivot_offset_m(),
+        )
+            .into_pyobject(py)?;
+        Ok((restore, args))
+    }
+
+    /// How far the pivot point lies ahead of the origin the matrices were given about (m):
+    /// the point of Assumption 5 where the rudder makes no sway acceleration.
     #[getter]
     fn pivot_offset_m(&self) -> f64 {
         self.0.pivot_offset_m()
@@ -81,6 +121,9 @@ impl PyVessel {
         matrix_to_numpy(py, self.0.actuation())
     }
 
+    /// The scalar coefficients of eq. (3) and Appendix I at the pivot point: the entries m_ij,
+    /// d_ij, b_ij, ``det = m22 m33 - m23^2`` (the printed eq. 40-41 drop the square), X1, X2
+    /// (eq. 40), Y1, Y2 (eq. 41), and ``tau_u_per_thrust``, ``tau_r_per_rudder``.
     #[getter]
     fn coefficients<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let k = self.0.coefficients();
@@ -111,15 +154,21 @@ impl PyVessel {
         Ok(d)
     }
 
+    /// The model inputs ``[tau_u, tau_r]`` of eq. (3) from physical inputs
+    /// ``f = [thrust N, rudder rad]``.
     fn tau_from_f<'py>(&self, py: Python<'py>, f: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         Ok(array2(py, &self.0.tau_from_f(&finite_floats::<2>(f, "f")?.into())))
     }
 
+    /// The physical inputs ``f = [thrust N, rudder rad]`` that make ``tau = [tau_u, tau_r]``
+    /// (eq. 3).
     fn f_from_tau<'py>(&self, py: Python<'py>, tau: &Bound<'_, PyAny>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         Ok(array2(py, &self.0.f_from_tau(&finite_floats::<2>(tau, "tau")?.into())))
     }
 
-    /// Right-hand side of eq. (1) for a state of length 6 and physical inputs f.
+    /// Right-hand side of eq. (1) for ``state = [x m, y m, psi rad, u_r m/s, v_r m/s, r rad/s]``
+    /// (pivot point, NED; velocities relative to the water), physical inputs
+    /// ``f = [thrust N, rudder rad]`` and a constant current ``current_m_s`` (NED, m/s).
     fn derivative<'py>(
         &self,
         py: Python<'py>,
@@ -134,6 +183,7 @@ impl PyVessel {
         Ok(d.as_slice().to_vec().into_pyarray(py))
     }
 
+    /// The pivot offset (m) and X1, X2, Y1, Y2 of eq. (40)-(41).
     fn __repr__(&self) -> String {
         let k = self.0.coefficients();
         format!(
@@ -148,6 +198,12 @@ impl PyVessel {
 }
 
 /// Straight reference: `start_m + speed_m_s * (t - t0_s) * (cos course, sin course)`.
+///
+/// ``Line(start_m=(0, 0), course_rad=0.0, speed_m_s=1.0, t0_s=0.0, *, course_deg=None)``:
+/// start (NED, m), course chi (rad from north, clockwise; or ``course_deg`` in degrees, as
+/// scenario files give it, but not both), speed u_d (m/s, > 0) and the time t0_s (s, the
+/// controller's clock) at which the reference point is at the start. Immutable; pickles and
+/// copies exactly.
 #[pyclass(name = "Line", module = "handpos._handpos", frozen)]
 #[derive(Clone)]
 struct PyLine(Line<f64>);
@@ -155,13 +211,27 @@ struct PyLine(Line<f64>);
 #[pymethods]
 impl PyLine {
     #[new]
-    #[pyo3(signature = (start_m = None, course_rad = 0.0, speed_m_s = 1.0, t0_s = 0.0))]
+    #[pyo3(signature = (start_m = None, course_rad = None, speed_m_s = 1.0, t0_s = 0.0, *, course_deg = None))]
     fn new(
         start_m: Option<&Bound<'_, PyAny>>,
-        #[pyo3(from_py_with = convert::course_rad)] course_rad: f64,
+        course_rad: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = convert::speed_m_s)] speed_m_s: f64,
         #[pyo3(from_py_with = convert::t0_s)] t0_s: f64,
+        course_deg: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let course_rad = match (course_rad, course_deg) {
+            (Some(rad), Some(deg)) => {
+                return Err(config_error(format!(
+                    "give course_rad or course_deg, not both: got course_rad = {} and course_deg = {}",
+                    describe(rad),
+                    describe(deg)
+                )));
+            }
+            (Some(rad), None) => convert::course_rad(rad)?,
+            // The same product as Python's math.radians.
+            (None, Some(deg)) => convert::course_deg(deg)?.to_radians(),
+            (None, None) => 0.0,
+        };
         let start = match start_m {
             Some(s) => vector2(s, "start_m")?,
             None => Vector2::zeros(),
@@ -175,21 +245,40 @@ impl PyLine {
         self.0.t0_s()
     }
 
+    /// The start point, where the reference point is at ``t0_s`` (NED, m).
     #[getter]
     fn start_m<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array2(py, &self.0.start_m())
     }
 
+    /// The course chi (rad, NED, clockwise from north).
     #[getter]
     fn course_rad(&self) -> f64 {
         self.0.course_rad()
     }
 
+    /// The course chi in degrees (``math.degrees(course_rad)``).
+    #[getter]
+    fn course_deg(&self) -> f64 {
+        self.0.course_rad().to_degrees()
+    }
+
+    /// The speed u_d of the reference point along the line (m/s; eq. 12: xi_3d = u_d).
     #[getter]
     fn speed_m_s(&self) -> f64 {
         self.0.speed_m_s()
     }
 
+    /// Pickling and ``copy.deepcopy``: the constructor's arguments, which rebuild the line
+    /// exactly.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let s = self.0.start_m();
+        let args = ((s.x, s.y), self.0.course_rad(), self.0.speed_m_s(), self.0.t0_s()).into_pyobject(py)?;
+        Ok((py.get_type::<Self>().into_any(), args))
+    }
+
+    /// The reference point p_d(t_s) = start_m + u_d (t_s - t0_s) (cos chi, sin chi) (NED, m;
+    /// t_s in s).
     fn point<'py>(&self, py: Python<'py>, #[pyo3(from_py_with = convert::t_s)] t_s: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
         if !t_s.is_finite() {
             return Err(config_error(format!("t_s must be finite, got {t_s:?}")));
@@ -197,6 +286,7 @@ impl PyLine {
         Ok(array2(py, &self.0.point(t_s)))
     }
 
+    /// The constructor call that makes this line.
     fn __repr__(&self) -> String {
         let s = self.0.start_m();
         format!(
@@ -227,6 +317,20 @@ fn mode_from_name(mode: &str) -> PyResult<Mode> {
 }
 
 /// Feedback linearization (eq. 9) with the PID outer loop of eq. 12 or eq. 34.
+///
+/// ``Controller(vessel, line, hand_distance_m, kp, kv, ki, mode="tracking")``: the hand
+/// distance l (m, > 0), gains per axis of the line frame ``[along, cross]`` (kp 1/s^2, kv 1/s,
+/// ki 1/s^3, each > 0) and ``mode`` "tracking" (eq. 12, Theorem 1) or "path_following"
+/// (eq. 34, Corollary 1).
+///
+/// What is copied: the controller keeps a copy of the vessel's coefficients (the model it
+/// believes; the vessel object itself is not kept) and of the line. ``Simulator(...)`` takes a
+/// copy of the controller, integral states included, and steps that copy: this object is not
+/// changed by a run (``Simulator.controller`` returns a copy of the simulator's one).
+///
+/// Its state is the integral states, the time and integral rate of the last ``update`` (the
+/// trapezoid continues from them) and ``max_gap_s``: pickling and ``copy.deepcopy`` keep all
+/// of it, so that the next ``update`` of a copy equals the original's bit for bit.
 #[pyclass(name = "Controller", module = "handpos._handpos")]
 #[derive(Clone)]
 struct PyController(Controller<f64>);
@@ -249,7 +353,13 @@ impl PyController {
         Controller::new(&vessel, line, hand_distance_m, gains, mode).map(Self).map_err(to_pyerr)
     }
 
-    /// One sample: integrates the error since the last call (trapezoid) and returns inputs.
+    /// One sample of the sampled controller at time ``t_s`` (s, the line's clock) and
+    /// ``state = [x m, y m, psi rad, u_r m/s, v_r m/s, r rad/s]``: integrates the position
+    /// error since the last call (trapezoid rule; an interval over ``max_gap_s`` is held, not
+    /// integrated, and reported as ``gap_s``), then evaluates eq. (6), the outer loop (12) or
+    /// (34) and the linearization (9). Returns the ``ControlOutput`` dict: ``tau``, ``f``
+    /// (thrust N, rudder rad), ``mu`` (m/s^2), errors (line frame), integral states (m s),
+    /// the current estimate (eq. 23 corrected, NED m/s).
     fn update<'py>(
         &mut self,
         py: Python<'py>,
@@ -267,11 +377,14 @@ impl PyController {
         output_dict(py, &out)
     }
 
+    /// Back to the state after construction: zero integral states, no previous update.
     fn reset(&mut self) {
         self.0.reset();
     }
 
-    /// Follows `line` from time `t_s` on, keeping the NED current estimate.
+    /// Follows ``line`` from time ``t_s`` (s) on, keeping the NED current estimate: the
+    /// integral states are rotated into the new line's frame (eq. 23 corrected; in path
+    /// following only the cross-line part carries over).
     fn set_line(
         &mut self,
         #[pyo3(from_py_with = line_arg)] line: Line<f64>,
@@ -280,17 +393,20 @@ impl PyController {
         self.0.set_line(line, t_s).map_err(to_pyerr)
     }
 
-    /// Sets the integral states (line frame, m s).
+    /// Sets the integral states ``int (h - p_d) dt`` (line frame ``[along, cross]``, m s); the
+    /// along-track one is 0 in path following (eq. 34a has no integral term).
     fn set_integral_m_s(&mut self, integral_m_s: &Bound<'_, PyAny>) -> PyResult<()> {
         self.0.set_integral_m_s(vector2(integral_m_s, "integral_m_s")?).map_err(to_pyerr)
     }
 
-    /// A bumpless start from a known current (NED, m/s).
+    /// A bumpless start from a known current (NED, m/s): sets the integral states to their
+    /// steady-state values in it, ``int e_i = k_vi V_i / k_Ii`` (eq. 23 corrected).
     fn set_current_estimate_m_s(&mut self, current_m_s: &Bound<'_, PyAny>) -> PyResult<()> {
         self.0.set_current_estimate_m_s(vector2(current_m_s, "current_m_s")?).map_err(to_pyerr)
     }
 
-    /// The longest interval between updates that is integrated (s).
+    /// The longest interval between updates that is integrated (s, > 0; default 1 s); a
+    /// longer one holds the integral states.
     #[getter]
     fn get_max_gap_s(&self) -> f64 {
         self.0.max_gap_s()
@@ -301,24 +417,102 @@ impl PyController {
         self.0.set_max_gap_s(max_gap_s).map_err(to_pyerr)
     }
 
+    /// The integral states ``int (h - p_d) dt``, line frame ``[along, cross]`` (m s); the
+    /// along-track one stays 0 in path following.
     #[getter]
     fn integral_m_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array2(py, &self.0.integral_m_s())
     }
 
+    /// The current estimate from the integral states, ``V_i = k_Ii int e_i / k_vi`` (eq. 23
+    /// corrected), NED (m/s); NaN in path following, which observes only the cross-line part.
     #[getter]
     fn current_estimate_m_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         array2(py, &self.0.current_estimate_m_s().unwrap_or(Vector2::new(f64::NAN, f64::NAN)))
     }
 
+    /// "tracking" (eq. 12) or "path_following" (eq. 34).
     #[getter]
     fn mode(&self) -> &'static str {
         mode_name(self.0.mode())
     }
 
+    /// The hand distance l (m): h = p + l (cos psi, sin psi) (eq. 6).
     #[getter]
     fn hand_distance_m(&self) -> f64 {
         self.0.hand_distance_m()
+    }
+
+    /// Position gains ``[k_px, k_py]`` of eq. (12)/(34), line frame (1/s^2); a new array.
+    #[getter]
+    fn kp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array2(py, &self.0.gains().kp)
+    }
+
+    /// Velocity gains ``[k_vx, k_vy]`` of eq. (12)/(34), line frame (1/s); a new array.
+    #[getter]
+    fn kv<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array2(py, &self.0.gains().kv)
+    }
+
+    /// Integral gains ``[k_Ix, k_Iy]`` of eq. (12)/(34), line frame (1/s^3); a new array.
+    #[getter]
+    fn ki<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        array2(py, &self.0.gains().ki)
+    }
+
+    /// The reference line (a copy; ``set_line`` changes it).
+    #[getter]
+    fn line(&self) -> PyLine {
+        PyLine(*self.0.line())
+    }
+
+    /// Pickling and ``copy.deepcopy``: the constructor's arguments (a vessel rebuilt exactly
+    /// from the controller's coefficients, which are all it keeps of its vessel) and the state
+    /// for ``__setstate__``: ``max_gap_s``, the integral states and the last update.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let c = &self.0;
+        let g = c.gains();
+        let vessel = Py::new(py, PyVessel(convert::believed_vessel(c.coefficients()).map_err(to_pyerr)?))?;
+        let args = (
+            vessel,
+            PyLine(*c.line()),
+            c.hand_distance_m(),
+            (g.kp.x, g.kp.y),
+            (g.kv.x, g.kv.y),
+            (g.ki.x, g.ki.y),
+            mode_name(c.mode()),
+        )
+            .into_pyobject(py)?;
+        Ok((py.get_type::<Self>().into_any(), args, convert::controller_state(py, c)?))
+    }
+
+    /// Restores the state ``__reduce__`` saved (``max_gap_s``, ``integral_m_s`` and
+    /// ``last_update``, the time and integral rate of the previous update or None).
+    fn __setstate__(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        convert::restore_controller_state(&mut self.0, state)
+    }
+
+    /// The mode, l (m), the gains and the line (not the vessel: only its coefficients are kept).
+    fn __repr__(&self) -> String {
+        let c = &self.0;
+        let g = c.gains();
+        let line = PyLine(*c.line()).__repr__();
+        format!(
+            "Controller(mode='{}', hand_distance_m={:?}, kp=[{:?}, {:?}], kv=[{:?}, {:?}], ki=[{:?}, {:?}], line={line})",
+            mode_name(c.mode()),
+            c.hand_distance_m(),
+            g.kp.x,
+            g.kp.y,
+            g.kv.x,
+            g.kv.y,
+            g.ki.x,
+            g.ki.y
+        )
     }
 
     /// The conditions of Theorem 1 / Corollary 1 in `current_m_s`; with `dt_s`, also those
@@ -442,29 +636,65 @@ fn judge_convergence<'py>(
 }
 
 /// Fixed-step RK4 plant plus controller.
+///
+/// ``Simulator(vessel, controller, current_m_s, initial_state, dt_s, sampling="hold",
+/// t0_s=0.0)``: the plant ``vessel`` (which may differ from the model the controller
+/// believes), a constant current (NED, m/s), the step dt_s (s) and ``sampling`` "hold" (the
+/// controller once a step, its output held: an autopilot) or "continuous" (inside every RK4
+/// stage: the closed loop of Theorem 1). The initial state is either ``initial_state =
+/// [x m, y m, psi rad, u_r m/s, v_r m/s, r rad/s]`` of the pivot point, or, instead, the hand
+/// position: ``hand_position_m=(x, y)`` (NED, m) with ``heading_rad`` and optionally
+/// ``velocity=(u_r, v_r, r)`` (default 0), from which the pivot point is
+/// ``h - l (cos psi, sin psi)`` with the controller's l (eq. 6).
+///
+/// What is copied: the simulator keeps copies of the vessel and of the controller (with its
+/// integral states) and steps its own copy; ``controller`` returns a copy of that one, so
+/// the object passed in never changes. Its controller's ``max_gap_s`` is raised to at least
+/// 1.5 dt_s. Pickling and ``copy.deepcopy`` keep the whole state (sample, controller, time,
+/// step count, envelope): a copy continues exactly as the original does.
+///
+/// Threads: ``run`` releases the GIL while it steps, so other threads run meanwhile, but the
+/// simulator is in use until ``run`` returns. Reading it then (``state``, ``output``,
+/// ``t_s``, ``steps``, ``dt_s``, ``controller``, pickling) raises ``SimulatorBusyError``
+/// rather than waiting, which could wait for the whole run or, from a callback inside the run,
+/// forever; ``step`` or ``run`` called meanwhile raises RuntimeError. Distinct simulators are
+/// independent: running several in threads at once is safe.
 #[pyclass(name = "Simulator", module = "handpos._handpos")]
 struct PySimulator(Simulator<f64>);
 
 #[pymethods]
 impl PySimulator {
     #[new]
-    #[pyo3(signature = (vessel, controller, current_m_s, initial_state, dt_s, sampling = "hold", t0_s = 0.0))]
+    #[pyo3(signature = (
+        vessel, controller, current_m_s, initial_state = None, dt_s = None, sampling = "hold", t0_s = 0.0,
+        *, hand_position_m = None, heading_rad = None, velocity = None
+    ))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         #[pyo3(from_py_with = vessel_arg)] vessel: Vessel<f64>,
         #[pyo3(from_py_with = controller_arg)] controller: Controller<f64>,
         current_m_s: &Bound<'_, PyAny>,
-        initial_state: &Bound<'_, PyAny>,
-        #[pyo3(from_py_with = convert::dt_s)] dt_s: f64,
+        initial_state: Option<&Bound<'_, PyAny>>,
+        dt_s: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = convert::sampling)] sampling: &str,
         #[pyo3(from_py_with = convert::t0_s)] t0_s: f64,
+        hand_position_m: Option<&Bound<'_, PyAny>>,
+        heading_rad: Option<&Bound<'_, PyAny>>,
+        velocity: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let sampling = match sampling {
-            "hold" => Sampling::Hold,
-            "continuous" => Sampling::Continuous,
-            other => return Err(config_error(format!("sampling must be 'hold' or 'continuous', got {other:?}"))),
+        let sampling = sampling_from_name(sampling)?;
+        let Some(dt_s) = dt_s else {
+            return Err(config_error("dt_s is required (the step, s)".into()));
         };
+        let dt_s = convert::dt_s(dt_s)?;
         let current = vector2(current_m_s, "current_m_s")?;
-        let initial = state(initial_state, "initial_state")?;
+        let initial = convert::initial_state(
+            initial_state,
+            hand_position_m,
+            heading_rad,
+            velocity,
+            controller.hand_distance_m(),
+        )?;
         Simulator::new(vessel, controller, current, initial, dt_s, sampling, t0_s).map(Self).map_err(|e| match e {
             // The first controller output overflowed: name the inputs it came from.
             handpos_core::Error::Overflow { .. } => config_error(format!(
@@ -488,29 +718,96 @@ impl PySimulator {
         }
     }
 
+    /// The time of the present sample (s): t0_s + steps dt_s.
     #[getter]
-    fn t_s(&self) -> f64 {
-        self.0.sample().t_s
+    fn t_s(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        Ok(not_running(slf)?.0.sample().t_s)
     }
 
+    /// The steps taken so far.
     #[getter]
-    fn steps(&self) -> u64 {
-        self.0.sample().step
+    fn steps(slf: &Bound<'_, Self>) -> PyResult<u64> {
+        Ok(not_running(slf)?.0.sample().step)
     }
 
+    /// The step (s).
     #[getter]
-    fn dt_s(&self) -> f64 {
-        self.0.dt_s()
+    fn dt_s(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        Ok(not_running(slf)?.0.dt_s())
     }
 
+    /// The present state ``[x m, y m, psi rad, u_r m/s, v_r m/s, r rad/s]``: the pivot point
+    /// in NED, the heading, the body velocities relative to the water (eq. 1); a new array.
     #[getter]
-    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.0.sample().state.to_vector().as_slice().to_vec().into_pyarray(py)
+    fn state<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(not_running(slf)?.0.sample().state.to_vector().as_slice().to_vec().into_pyarray(slf.py()))
     }
 
+    /// The controller output at the present state (the ``ControlOutput`` dict of
+    /// ``Controller.update``): in hold sampling, the inputs applied over the next step.
     #[getter]
-    fn output<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        output_dict(py, &self.0.sample().output)
+    fn output<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        output_dict(slf.py(), &not_running(slf)?.0.sample().output)
+    }
+
+    /// A copy of the simulator's controller with its present integral states and last update
+    /// (the simulator steps its own; changing the copy changes nothing here).
+    #[getter]
+    fn controller(slf: &Bound<'_, Self>) -> PyResult<PyController> {
+        Ok(PyController(not_running(slf)?.0.controller().clone()))
+    }
+
+    /// A simulator in a saved state, as ``__reduce__`` saves it (for unpickling).
+    #[classmethod]
+    #[allow(clippy::too_many_arguments)]
+    fn _from_parts(
+        _cls: &Bound<'_, PyType>,
+        #[pyo3(from_py_with = vessel_arg)] plant: Vessel<f64>,
+        #[pyo3(from_py_with = controller_arg)] controller: Controller<f64>,
+        current_m_s: &Bound<'_, PyAny>,
+        #[pyo3(from_py_with = convert::dt_s)] dt_s: f64,
+        #[pyo3(from_py_with = convert::sampling)] sampling: &str,
+        #[pyo3(from_py_with = convert::t0_s)] t0_s: f64,
+        envelope: &Bound<'_, PyAny>,
+        sample: &Bound<'_, PyAny>,
+        position_carry: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let sampling = sampling_from_name(sampling)?;
+        let current = vector2(current_m_s, "current_m_s")?;
+        let [max_position_m, max_speed_m_s, max_yaw_rate_rad_s, max_heading_rad] = convert::floats::<4>(envelope, "envelope")?;
+        let envelope = Envelope::new(max_position_m, max_speed_m_s, max_yaw_rate_rad_s, max_heading_rad).map_err(to_pyerr)?;
+        let sample = convert::sample_from_state(&controller, sample)?;
+        let carry = vector2(position_carry, "position_carry")?;
+        Simulator::from_parts(plant, controller, current, dt_s, sampling, t0_s, envelope, sample, carry)
+            .map(Self)
+            .map_err(to_pyerr)
+    }
+
+    /// Pickling and ``copy.deepcopy``: plant, controller (its whole state), current, step,
+    /// sampling, t0_s, envelope, the present sample (step, time, state and the output applied
+    /// next) and the position carry, rebuilt by ``Simulator._from_parts`` so that the copy
+    /// continues bit for bit as the original.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let py = slf.py();
+        let this = not_running(slf)?;
+        let sim = &this.0;
+        let e = sim.envelope();
+        let current = sim.current_m_s();
+        let carry = sim.position_carry();
+        let args = (
+            Py::new(py, PyVessel(sim.plant().clone()))?,
+            Py::new(py, PyController(sim.controller().clone()))?,
+            (current.x, current.y),
+            sim.dt_s(),
+            sampling_name(sim.sampling()),
+            sim.t0_s(),
+            (e.max_position_m, e.max_speed_m_s, e.max_yaw_rate_rad_s, e.max_heading_rad),
+            convert::sample_state(py, sim.sample())?,
+            (carry.x, carry.y),
+        )
+            .into_pyobject(py)?;
+        Ok((py.get_type::<Self>().getattr("_from_parts")?, args))
     }
 
     /// Steps for `duration_s` (whole steps) with the GIL released; returns the current sample
@@ -562,6 +859,32 @@ impl PySimulator {
             Ok(()) => rec.into_dict(py),
             Err(e) => Err(divergence_or(py, e, rec)?),
         }
+    }
+}
+
+/// The simulator, borrowed for reading, or a SimulatorBusyError while a run holds it.
+fn not_running<'py>(slf: &Bound<'py, PySimulator>) -> PyResult<PyRef<'py, PySimulator>> {
+    slf.try_borrow().map_err(|_| {
+        SimulatorBusyError::new_err(
+            "the Simulator is running (Simulator.run in another thread, or a callback inside its run): \
+             read or copy it after the run returns",
+        )
+    })
+}
+
+fn sampling_from_name(sampling: &str) -> PyResult<Sampling> {
+    match sampling {
+        "hold" => Ok(Sampling::Hold),
+        "continuous" => Ok(Sampling::Continuous),
+        other => Err(config_error(format!("sampling must be 'hold' or 'continuous', got {other:?}"))),
+    }
+}
+
+fn sampling_name(sampling: Sampling) -> &'static str {
+    match sampling {
+        Sampling::Hold => "hold",
+        Sampling::Continuous => "continuous",
+        _ => "unknown",
     }
 }
 
@@ -619,6 +942,7 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ModelError", py.get_type::<ModelError>())?;
     m.add("ConfigError", py.get_type::<ConfigError>())?;
     m.add("DivergenceError", py.get_type::<DivergenceError>())?;
+    m.add("SimulatorBusyError", py.get_type::<SimulatorBusyError>())?;
     m.add("RUN_KEYS", RUN_KEYS.to_vec())?;
     m.add_class::<PyVessel>()?;
     m.add_class::<PyLine>()?;
