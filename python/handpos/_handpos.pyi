@@ -15,6 +15,7 @@ __all__ = [
     "ModelError",
     "ConfigError",
     "DivergenceError",
+    "SimulatorBusyError",
     "Vessel",
     "Line",
     "Controller",
@@ -54,6 +55,10 @@ class DivergenceError(HandposError):
     step: int
     t_s: float
 
+class SimulatorBusyError(HandposError):
+    """The Simulator is in use by a run (``Simulator.run`` in another thread, or a callback
+    inside its run): read or copy it after the run returns."""
+
 class Coefficients(TypedDict):
     X1: float
     X2: float
@@ -77,7 +82,8 @@ class Coefficients(TypedDict):
 
 @final
 class Vessel:
-    """3-DOF surge-sway-yaw model (paper eq. 1-3), stored at its pivot point (Assumption 5)."""
+    """3-DOF surge-sway-yaw model (paper eq. 1-3), stored at its pivot point (Assumption 5).
+    Immutable; pickles and copies exactly (matrices, coefficients, pivot offset)."""
 
     def __new__(
         cls,
@@ -88,6 +94,7 @@ class Vessel:
     ) -> Vessel: ...
     @staticmethod
     def lauv() -> Vessel: ...
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     @property
     def pivot_offset_m(self) -> float: ...
     @property
@@ -113,16 +120,22 @@ class Line:
     def __new__(
         cls,
         start_m: ArrayLike2 | None = None,
-        course_rad: float = 0.0,
+        course_rad: float | None = None,
         speed_m_s: float = 1.0,
         t0_s: float = 0.0,
-    ) -> Line: ...
+        *,
+        course_deg: float | None = None,
+    ) -> Line:
+        """``course_rad`` or ``course_deg`` (not both; neither: 0)."""
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     @property
     def t0_s(self) -> float: ...
     @property
     def start_m(self) -> FloatArray: ...
     @property
     def course_rad(self) -> float: ...
+    @property
+    def course_deg(self) -> float: ...
     @property
     def speed_m_s(self) -> float: ...
     def point(self, t_s: float) -> FloatArray: ...
@@ -142,7 +155,9 @@ class ControlOutput(TypedDict):
 
 @final
 class Controller:
-    """Feedback linearization (eq. 9) with the PID outer loop of eq. 12 or eq. 34."""
+    """Feedback linearization (eq. 9) with the PID outer loop of eq. 12 or eq. 34. Keeps a copy
+    of the vessel's coefficients and of the line; a Simulator steps its own copy of it.
+    Pickles and copies with its whole state (integral states, last update, max_gap_s)."""
 
     def __new__(
         cls,
@@ -176,6 +191,16 @@ class Controller:
     def mode(self) -> str: ...
     @property
     def hand_distance_m(self) -> float: ...
+    @property
+    def kp(self) -> FloatArray: ...
+    @property
+    def kv(self) -> FloatArray: ...
+    @property
+    def ki(self) -> FloatArray: ...
+    @property
+    def line(self) -> Line: ...
+    def __reduce__(self) -> tuple[object, tuple[object, ...], dict[str, object]]: ...
+    def __setstate__(self, state: dict[str, object]) -> None: ...
     def check(self, current_m_s: ArrayLike2, dt_s: float | None = None) -> ConditionReport:
         """The conditions of Theorem 1 / Corollary 1 in `current_m_s`; with `dt_s`, also those
         of the hold-sampled outer loop at that step."""
@@ -254,18 +279,32 @@ RUN_KEYS: list[str]
 class Simulator:
     """Fixed-step RK4 plant plus controller. ``sampling='hold'`` samples the controller once per
     step (zero-order hold, as an embedded autopilot); ``'continuous'`` evaluates it in every RK4
-    stage (the closed loop of Theorem 1)."""
+    stage (the closed loop of Theorem 1).
+
+    The initial state is ``initial_state`` (the pivot point's) or ``hand_position_m`` with
+    ``heading_rad`` and ``velocity`` (default 0). The simulator steps its own copies of the
+    vessel and the controller; ``controller`` returns a copy. Pickles and copies with its whole
+    state. While ``run`` holds it (another thread), reading it raises SimulatorBusyError."""
 
     def __new__(
         cls,
         vessel: Vessel,
         controller: Controller,
         current_m_s: ArrayLike2,
-        initial_state: ArrayLike2,
-        dt_s: float,
+        initial_state: Sequence[float] | FloatArray | None = None,
+        dt_s: float | None = None,
         sampling: Literal["hold", "continuous"] = "hold",
         t0_s: float = 0.0,
-    ) -> Simulator: ...
+        *,
+        hand_position_m: ArrayLike2 | None = None,
+        heading_rad: float | None = None,
+        velocity: Sequence[float] | FloatArray | None = None,
+    ) -> Simulator:
+        """``dt_s`` is required; a None default only lets it follow the optional
+        ``initial_state``."""
+    @property
+    def controller(self) -> Controller: ...
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     def step(self) -> None: ...
     @property
     def t_s(self) -> float: ...

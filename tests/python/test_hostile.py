@@ -259,7 +259,8 @@ def test_line_with_one_hostile_argument(name: str, data: st.DataObject) -> None:
         assert_names(result, LINE_NEEDLES[name])
         return
     # What was made is what was asked for, and the line starts where it was told to.
-    assert result.course_rad == float(args["course_rad"])
+    given_course = 0.0 if args["course_rad"] is None else args["course_rad"]  # None: not given
+    assert result.course_rad == float(given_course)
     assert result.speed_m_s == float(args["speed_m_s"]) > 0
     start = np.asarray(result.start_m)
     given_start = (0.0, 0.0) if args["start_m"] is None else args["start_m"]  # the default
