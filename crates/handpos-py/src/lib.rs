@@ -730,7 +730,7 @@ impl PySimulator {
         Ok(not_running(slf)?.0.sample().step)
     }
 
-    /// The step (s).
+    /// The time step of the RK4 integration and of the hold-sampled controller (s).
     #[getter]
     fn dt_s(slf: &Bound<'_, Self>) -> PyResult<f64> {
         Ok(not_running(slf)?.0.dt_s())
