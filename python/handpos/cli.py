@@ -11,16 +11,20 @@
     of the sampled outer loop when the scenario samples with ``hold``.
 
 Exit codes: 0 success; 1 a condition fails (``check``, ``run --strict``), the run did not
-converge (``run --strict``) or the results cannot be written; 2 bad scenario file or command
-line; 3 the run diverged (partial data written); 130 interrupted (Ctrl-C).
+converge (``run --strict``) or the results cannot be written (checked before the run starts);
+2 bad scenario file or command line; 3 the run diverged (partial data written); 130
+interrupted (Ctrl-C); 141 stdout was closed early (``handpos check | head``): 128 + SIGPIPE,
+what a shell reports for a program that a closed pipe stops, printed without a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
+import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -37,21 +41,64 @@ EXIT_FAILED = 1
 EXIT_BAD_SCENARIO = 2
 EXIT_DIVERGED = 3
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE (13), as a shell reports a program stopped by a closed pipe
 
 PROGRESS_AFTER_S = 0.5  # show progress only for runs that take longer than this
 
 
+MAX_DIGITS = 12
+"""Significant digits kept of a float printed in full: enough for any value a user typed or a
+step count times dt, and 4 fewer than a float's 16-17, which only carry rounding noise."""
+_RELATIVE_NOISE = 1e-12  # two floats this close (relative) print the same
+
+
+def _float(value: float) -> str:
+    """``value`` with the fewest significant digits (at most MAX_DIGITS) that stay within 1e-12
+    of it, relative: ``1.2000000000000002`` prints as ``1.2``, ``1.0000001`` stays as it is,
+    ``600.0`` prints as ``600`` and ``50000.01`` as it is (``:.6g`` would print ``50000``)."""
+    if not math.isfinite(value) or value == 0.0:
+        return repr(value)
+    digits = next((d for d in range(1, MAX_DIGITS)
+                   if abs(float(format(value, f".{d}g")) - value) <= _RELATIVE_NOISE * abs(value)),
+                  MAX_DIGITS)
+    text = repr(float(format(value, f".{digits}g")))  # positional from 1e-4 to 1e16
+    return text[:-2] if text.endswith(".0") else text
+
+
+_LONG_FLOAT = re.compile(r"(?<![\w.])-?\d+\.\d+(?:[eE][+-]?\d+)?(?![\w.])")
+
+
+def _tidy(message: str) -> str:
+    """``message`` with every float written with more than MAX_DIGITS significant digits (the
+    native core prints ``{:?}``, e.g. ``t = 0.30000000000000004 s``) shortened by
+    :func:`_float`; shorter numbers, as a user typed them, are left alone."""
+
+    def shorten(match: re.Match[str]) -> str:
+        text = match.group(0)
+        mantissa = re.split(r"[eE]", text)[0].lstrip("-").replace(".", "").lstrip("0")
+        return _float(float(text)) if len(mantissa) > MAX_DIGITS else text
+
+    return _LONG_FLOAT.sub(shorten, message)
+
+
 def _error(message: str) -> None:
-    print(f"handpos: error: {message}", file=sys.stderr)
+    print(f"handpos: error: {_tidy(message)}", file=sys.stderr)
 
 
 def _warn(message: str) -> None:
-    print(f"handpos: warning: {message}", file=sys.stderr)
+    print(f"handpos: warning: {_tidy(message)}", file=sys.stderr)
 
 
 def _number(value: Any, spec: str = ".6g") -> str:
     if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
         return format(value, spec)
+    return "n/a"
+
+
+def _time(value: Any) -> str:
+    """A time (or a step) in seconds for printing, by :func:`_float`; ``n/a`` if not finite."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+        return _float(float(value))
     return "n/a"
 
 
@@ -72,6 +119,32 @@ def _safe_dir_name(name: str) -> str:
     """Scenario name turned into one safe path component."""
     cleaned = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")
     return cleaned or "scenario"
+
+
+class OutputError(Exception):
+    """The output folder of ``run`` is unusable; the message names it and why."""
+
+
+def _prepare_out_dir(out_dir: Path) -> None:
+    """Make sure the results can be written to ``out_dir`` before anything is simulated:
+    it must be a folder (it is created, with its parents, if missing) in which a file can be
+    created. Raises :class:`OutputError` otherwise."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputError(f"--out {out_dir}: exists and is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:  # a parent is a file, or a dangling symbolic link
+        raise OutputError(f"--out {out_dir}: cannot create the folder: a part of the path "
+                          "exists and is not a folder") from None
+    except OSError as err:
+        raise OutputError(f"--out {out_dir}: cannot create the folder: "
+                          f"{err.strerror or err}") from err
+    try:  # permissions, a read-only file system, ... : only a real file creation tells
+        with tempfile.TemporaryFile(dir=out_dir):
+            pass
+    except OSError as err:
+        raise OutputError(f"--out {out_dir}: cannot write in the folder: "
+                          f"{err.strerror or err}") from err
 
 
 def _load(path: str | None) -> Scenario:
@@ -172,8 +245,8 @@ def _print_run_table(scenario: Scenario, result: Result) -> None:
     true_current = summary["true_current"]
     sim = scenario.simulation
     print(
-        f"{scenario.name}: {summary['steps']} steps of {sim.dt_s:g} s "
-        f"(t = {_number(summary['final_time_s'], 'g')} s), sampling {sim.sampling}, "
+        f"{scenario.name}: {summary['steps']} steps of {_time(sim.dt_s)} s "
+        f"(t = {_time(summary['final_time_s'])} s), sampling {sim.sampling}, "
         f"{scenario.controller.mode}"
     )
     rows = [
@@ -205,6 +278,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out is not None else (
         Path("handpos-out") / _safe_dir_name(scenario.name)
     )
+    try:
+        _prepare_out_dir(out_dir)  # before the run, not after minutes of it
+    except OutputError as err:
+        _error(str(err))
+        return EXIT_FAILED
     progress = None if args.quiet else _Progress(f"handpos: running {scenario.name}", sys.stderr)
     try:
         result = scenario.run(progress=progress)
@@ -224,7 +302,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         where = summary.get("divergence") or {}
         # The native message already says where: "run diverged at step N (t = T s): ...".
         reason = result.error or (f"run diverged at step {where.get('step', '?')} "
-                                  f"(t = {_number(where.get('t_s'), 'g')} s)")
+                                  f"(t = {_time(where.get('t_s'))} s)")
         _error(f"{reason}; partial data written to {out_dir}")
         return EXIT_DIVERGED
     if result.interrupted:
@@ -303,11 +381,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _stdout_closed() -> int:
+    """stdout's reader went away (``handpos check | head -n 1``): send whatever Python still
+    holds for stdout to /dev/null, so that the flush at exit cannot raise again, and exit
+    with EXIT_BROKEN_PIPE, silently, as a program stopped by SIGPIPE does (the recipe of the
+    Python docs, "Note on SIGPIPE")."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (tests, embedding)
+        pass
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
     try:
         code: int = args.handler(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+    except BrokenPipeError:
+        return _stdout_closed()
     except KeyboardInterrupt:
         _error("interrupted")
         return EXIT_INTERRUPTED

@@ -300,3 +300,146 @@ def test_python_m_handpos_check() -> None:
                                capture_output=True, text=True, env=module_env(), check=False)
     assert completed.returncode == 1, completed.stderr
     assert "13" in completed.stdout
+
+
+# ------------------------------------------------------------------------------ --out checked first
+def refuse_to_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make any simulation fail the test: the refusals below must come before a run."""
+    def run(self: Scenario, *args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("a simulation ran although --out is unusable")
+
+    monkeypatch.setattr(Scenario, "run", run)
+
+
+def test_out_naming_a_file_fails_before_the_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    refuse_to_run(monkeypatch)
+    target = tmp_path / "results.txt"
+    target.write_text("keep me\n", encoding="utf-8")
+    completed = run_cli(["run", "--out", str(target), "--quiet"])
+    assert completed.code == 1
+    assert completed.err.splitlines()[-1] == (
+        f"handpos: error: --out {target}: exists and is not a folder")
+    assert target.read_text(encoding="utf-8") == "keep me\n"
+    assert_no_traceback(completed)
+
+
+def test_out_under_a_file_cannot_be_created_and_fails_before_the_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    refuse_to_run(monkeypatch)
+    (tmp_path / "file").write_text("", encoding="utf-8")
+    target = tmp_path / "file" / "sub"
+    completed = run_cli(["run", "--out", str(target), "--quiet"])
+    assert completed.code == 1
+    last = completed.err.splitlines()[-1]
+    assert last.startswith(f"handpos: error: --out {target}: cannot create the folder: "), last
+    assert_no_traceback(completed)
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
+                    reason="root writes into a read-only folder all the same")
+def test_out_in_a_read_only_folder_fails_before_the_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    refuse_to_run(monkeypatch)
+    folder = tmp_path / "ro"
+    folder.mkdir(mode=0o500)
+    try:
+        completed = run_cli(["run", "--out", str(folder), "--quiet"])
+    finally:
+        folder.chmod(0o700)
+    assert completed.code == 1
+    assert f"--out {folder}: cannot write in the folder" in completed.err
+
+
+def test_out_whose_write_probe_fails_is_refused_before_the_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The same path as a read-only folder, for a test user (root) whom permissions never stop:
+    the probe file cannot be created."""
+    refuse_to_run(monkeypatch)
+
+    def no_space(*args: Any, **kwargs: Any) -> Any:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli.tempfile, "TemporaryFile", no_space)
+    completed = run_cli(["run", "--out", str(tmp_path / "new"), "--quiet"])
+    assert completed.code == 1
+    assert completed.err.splitlines()[-1] == (
+        f"handpos: error: --out {tmp_path / 'new'}: cannot write in the folder: "
+        "No space left on device")
+
+
+def test_usable_out_folder_is_created_and_left_clean(tmp_path: Path) -> None:
+    out = tmp_path / "a" / "b"
+    cli._prepare_out_dir(out)
+    assert out.is_dir() and list(out.iterdir()) == []  # the probe file is gone
+
+
+# ------------------------------------------------------------------------------ closed stdout
+@pytest.mark.parametrize("argv", [["check"], ["run", "--out", "{tmp}"]])
+def test_closed_stdout_exits_141_without_a_traceback(tmp_path: Path, argv: list[str]) -> None:
+    """stdout is a pipe whose reader is gone before handpos writes (what ``| head -n 1``
+    becomes once head has its line): a real BrokenPipeError on the first flush, every time
+    (a shell pipeline into head only races for it, since the output fits the pipe buffer)."""
+    if argv[0] == "run":  # a short run: the table is printed after the files are written
+        path = write_scenario(tmp_path / "short.toml", simulation={"duration": 1.0})
+        argv = ["run", str(path), "--out", str(tmp_path / "out")]
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        completed = subprocess.run([sys.executable, "-m", "handpos", *argv], stdout=write_end,
+                                   stderr=subprocess.PIPE, text=True, env=module_env(),
+                                   check=False, timeout=600)
+    finally:
+        os.close(write_end)
+    assert completed.returncode == cli.EXIT_BROKEN_PIPE, completed.stderr
+    assert "Traceback" not in completed.stderr and "BrokenPipeError" not in completed.stderr
+    assert "Exception ignored" not in completed.stderr
+
+
+# ------------------------------------------------------------------------------ numbers printed
+@pytest.mark.parametrize(("value", "text"), [
+    (1.2000000000000002, "1.2"), (0.30000000000000004, "0.3"), (3 * 0.1, "0.3"),
+    (600.0, "600"), (0.01, "0.01"), (50000.01, "50000.01"), (1.0000001, "1.0000001"),
+    (1 / 3, "0.333333333333"), (-1743079862406.9932, "-1743079862410"), (1e-320, "1e-320"),
+    (2.5e300, "2.5e+300"), (0.0, "0.0"),
+])
+def test_float_drops_rounding_noise_only(value: float, text: str) -> None:
+    assert cli._float(value) == text
+    assert float(text) == pytest.approx(value, rel=5e-12)  # half a unit in the 12th digit
+
+
+def test_tidy_shortens_only_the_floats_with_noise() -> None:
+    native = ("run diverged at step 3 (t = 0.30000000000000004 s): u_r (m/s) = "
+              "-1743079862406.9932 left the envelope")
+    assert cli._tidy(native) == ("run diverged at step 3 (t = 0.3 s): u_r (m/s) = "
+                                 "-1743079862410 left the envelope")
+    typed = "kp must be > 0, got -0.5; dt 0.0125 > duration 0.01; 1e-320; version 1.2.3"
+    assert cli._tidy(typed) == typed
+
+
+def test_divergence_message_prints_the_time_without_noise(tmp_path: Path) -> None:
+    """kv = 100 at dt = 0.1 s diverges at step 3, t = 3 * 0.1 = 0.30000000000000004 s."""
+    path = write_scenario(tmp_path / "divergent.toml", "divergent",
+                          controller={"kv": [100.0, 100.0]},
+                          simulation={"dt": 0.1, "duration": 100.0})
+    assert 3 * 0.1 != 0.3  # the noise the message must not show
+    completed = run_cli(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"])
+    assert completed.code == 3
+    error = completed.err.splitlines()[-1]
+    assert "diverged at step 3 (t = 0.3 s)" in error, error
+    assert "0.30000000000000004" not in completed.err
+
+
+def test_run_table_prints_dt_and_final_time_without_noise(tmp_path: Path) -> None:
+    """dt = 0.1 s for 1.2 s: the last time is 12 * 0.1 = 1.2000000000000002 s."""
+    path = write_scenario(tmp_path / "short.toml", "short",
+                          simulation={"dt": 0.1, "duration": 1.2})
+    assert 12 * 0.1 != 1.2
+    completed = run_cli(["run", str(path), "--out", str(tmp_path / "out")])
+    assert completed.code == 0, completed.err
+    first = completed.out.splitlines()[0]
+    assert first.startswith("short: 12 steps of 0.1 s (t = 1.2 s),"), first
