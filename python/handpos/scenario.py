@@ -705,12 +705,7 @@ class Scenario:
             )
         except native.HandposError as err:
             self._fail("controller", err)
-        state = self.initial.state(c.hand_distance_m)
-        if not all(math.isfinite(v) for v in state):
-            raise ScenarioError(
-                f"{self.source}: [initial]: the pivot point h - l (cos psi, sin psi) is not "
-                f"finite: {state[:2]!r}", source=self.source, table="initial",
-            )
+        state = self._initial_state(c.hand_distance_m)
         try:
             simulator = native.Simulator(
                 vessel,
@@ -721,8 +716,65 @@ class Scenario:
                 sampling=self.simulation.sampling,
             )
         except native.HandposError as err:
-            self._fail("simulation", err)
+            self._fail_simulator(err)
         return vessel, controller, simulator
+
+    def _position_key(self) -> str:
+        return "hand_position" if self.initial.hand_position_m is not None else "position"
+
+    def _fail_initial(self, key: str, problem: str, err: Exception | None = None) -> NoReturn:
+        raise ScenarioError(f"{self.source}: [initial] {key}: {problem}", source=self.source,
+                            table="initial", key=key.split("[")[0]) from err
+
+    def _initial_state(self, hand_distance_m: float) -> tuple[float, ...]:
+        """The native initial state, after checking that every number of ``[initial]`` is
+        finite (a Scenario built from the dataclasses skips the loader's checks): each error
+        names its key, where ``cos(inf)`` would raise a bare ValueError."""
+        given: list[tuple[str, float]] = [("heading_deg", self.initial.heading_deg)]
+        position = self.initial.hand_position_m or self.initial.position_m or ()
+        given += [(f"{self._position_key()}[{i}]", v) for i, v in enumerate(position)]
+        given += [(f"velocity[{i}]", v) for i, v in enumerate(self.initial.velocity)]
+        for key, value in given:
+            if not math.isfinite(value):
+                self._fail_initial(key, f"must be finite, got {value!r}")
+        state = self.initial.state(hand_distance_m)
+        for i, axis in enumerate("xy"):
+            if not math.isfinite(state[i]):
+                self._fail_initial(
+                    f"{self._position_key()}[{i}]",
+                    f"the pivot point's {axis} = h - l (cos psi, sin psi) is not finite: "
+                    f"{state[i]!r}")
+        return state
+
+    # What the native Simulator calls each part of the initial state, and the key it is from.
+    _NATIVE_INITIAL = {
+        "x (m)": ("position", 0), "y (m)": ("position", 1), "psi (rad)": ("heading_deg", None),
+        "u_r (m/s)": ("velocity", 0), "v_r (m/s)": ("velocity", 1), "r (rad/s)": ("velocity", 2),
+    }
+
+    def _fail_simulator(self, err: Exception) -> NoReturn:
+        """A native Simulator error as a ScenarioError under the table it concerns: ``[initial]``
+        and the key for the initial state (the core names the part: "x (m) must be inside the
+        envelope in the initial state"), ``[current] velocity`` for the current, else
+        ``[simulation]``."""
+        message = str(err)
+        if "initial state" in message:
+            for name, (key, index) in self._NATIVE_INITIAL.items():
+                if not message.startswith(name + " "):
+                    continue
+                if key == "position":
+                    key = self._position_key()
+                    if key == "hand_position":  # the core checks the pivot point made from it
+                        message = "the pivot point's " + message
+                elif key == "heading_deg":
+                    message += f" (heading_deg = {self.initial.heading_deg!r})"
+                self._fail_initial(key + ("" if index is None else f"[{index}]"), message, err)
+            raise ScenarioError(f"{self.source}: [initial]: {message}", source=self.source,
+                                table="initial") from err
+        if message.startswith("current "):
+            raise ScenarioError(f"{self.source}: [current] velocity: {message}",
+                                source=self.source, table="current", key="velocity") from err
+        self._fail("simulation", err)
 
     def check(self) -> ConditionReport:
         """Conditions of Theorem 1 / Corollary 1 and the predicted steady state; with

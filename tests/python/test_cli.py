@@ -443,3 +443,21 @@ def test_run_table_prints_dt_and_final_time_without_noise(tmp_path: Path) -> Non
     assert completed.code == 0, completed.err
     first = completed.out.splitlines()[0]
     assert first.startswith("short: 12 steps of 0.1 s (t = 1.2 s),"), first
+
+
+# ------------------------------------------------------------------------------ [initial] errors
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_initial_position_outside_the_envelope_is_an_initial_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, command: str
+) -> None:
+    """|x| > 1e7 m: the native Simulator refuses it; the CLI names [initial] and the key."""
+    refuse_to_run(monkeypatch)
+    path = write_scenario(tmp_path / "far.toml", initial={"hand_position": [2e7, 50.0]})
+    extra = ["--out", str(tmp_path / "out")] if command == "run" else []
+    completed = run_cli([command, str(path), *extra])
+    assert completed.code == 2
+    assert completed.err.startswith(
+        f"handpos: error: {path}: [initial] hand_position[0]: the pivot point's x (m) must be "
+        "inside the envelope in the initial state"), completed.err
+    assert "[simulation]" not in completed.err
+    assert_no_traceback(completed)

@@ -18,6 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from handpos import ConfigError
 from handpos import scenario as scenario_module
 from handpos.scenario import (
     MAX_STEPS,
@@ -410,6 +411,86 @@ def test_hostile_dicts_give_a_scenario_or_a_scenario_error(data: Any) -> None:
         return
     assert isinstance(s, Scenario)
     assert Scenario.from_toml_str(s.to_toml_str()) == s
+
+
+# ------------------------------------------------------------------------------ [initial] at build
+ENVELOPE = "must be inside the envelope in the initial state"
+
+
+@pytest.mark.parametrize(("table_key", "value", "where", "part"), [
+    ("hand_position", [2e7, 0.0], "[initial] hand_position[0]", "the pivot point's x (m) "),
+    ("position", [0.0, -2e7], "[initial] position[1]", "y (m) "),
+    ("heading_deg", 1e300, "[initial] heading_deg", "psi (rad) "),
+    ("velocity", [0.0, 0.0, 1e4], "[initial] velocity[2]", "r (rad/s) "),
+    ("velocity", [2e3, 0.0, 0.0], "[initial] velocity[0]", "u_r (m/s) "),
+])
+def test_initial_state_outside_the_envelope_is_an_initial_error(
+    table_key: str, value: object, where: str, part: str
+) -> None:
+    """The loader accepts these finite numbers; the native Simulator refuses the state they
+    make (|x|, |y| <= 1e7 m, |psi| <= 1e6 rad, |r| <= 1e3 rad/s, |u_r| <= 1e3 m/s). The error
+    is reported under [initial] and the key, not under [simulation]."""
+    data = changed(("initial", table_key), value)
+    if table_key == "position":
+        del data["initial"]["hand_position"]
+    s = Scenario.from_dict(data, source="env.toml")  # the loader lets it through
+    with pytest.raises(ScenarioError) as info:
+        s.build()
+    message = str(info.value)
+    assert message.startswith(f"env.toml: {where}: {part}{ENVELOPE}"), message
+    assert "[simulation]" not in message
+    assert (info.value.table, info.value.key) == ("initial", where.split()[1].split("[")[0])
+    assert isinstance(info.value.__cause__, ConfigError)  # chained to the native error
+
+
+def test_initial_hand_position_far_away_names_the_pivot_point_it_makes() -> None:
+    """h = 1e7 m is inside the envelope, but at heading 0 the pivot point is l = 1 m further
+    out: the message says which point it checked, with its value."""
+    s = Scenario.from_dict(changed(("initial",), {"hand_position": [-1e7, 0.0],
+                                                  "heading_deg": 0.0}))
+    with pytest.raises(ScenarioError, match=r"\[initial\] hand_position\[0\]: the pivot "
+                                            r"point's x \(m\) .* got -10000001\.0"):
+        s.build()
+
+
+@pytest.mark.parametrize(("field", "value", "where"), [
+    ("heading_deg", math.inf, "[initial] heading_deg: must be finite, got inf"),
+    ("heading_deg", math.nan, "[initial] heading_deg: must be finite, got nan"),
+    ("velocity", (0.0, math.nan, 0.0), "[initial] velocity[1]: must be finite, got nan"),
+    ("hand_position_m", (1.0, -math.inf), "[initial] hand_position[1]: must be finite, got -inf"),
+])
+def test_non_finite_initial_values_that_skip_the_loader_name_their_key(
+    field: str, value: object, where: str
+) -> None:
+    """The loader refuses them (first assert); a Scenario built from the dataclasses skips it,
+    and build() used to raise a bare ValueError from cos(inf) or blame the pivot point."""
+    key = {"hand_position_m": "hand_position"}.get(field, field)
+    raw = value if not isinstance(value, tuple) else list(value)
+    with pytest.raises(ScenarioError, match=f"\\[initial\\] {key}"):
+        Scenario.from_dict(changed(("initial", key), raw))
+    paper = Scenario.paper()
+    s = dataclasses.replace(paper, initial=dataclasses.replace(paper.initial, **{field: value}))
+    with pytest.raises(ScenarioError) as info:
+        s.build()
+    assert str(info.value) == f"paper.toml: {where}"
+    assert info.value.table == "initial"
+
+
+def test_pivot_point_that_overflows_names_the_hand_position() -> None:
+    """h and l are finite, h - l (cos psi, sin psi) is not."""
+    s = Scenario.from_dict(changed(("initial",), {"hand_position": [-1.7e308, 0.0],
+                                                  "heading_deg": 0.0}))
+    s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, hand_distance_m=1e308))
+    with pytest.raises(ScenarioError, match=r"^<dict>: \[initial\] hand_position\[0\]: the "
+                                            r"pivot point's x = .* is not finite: -inf$"):
+        s.build()
+
+
+def test_non_finite_current_that_skips_the_loader_is_a_current_error() -> None:
+    paper = Scenario.paper()
+    s = dataclasses.replace(paper, current=CurrentConfig(velocity_m_s=(0.0, math.nan)))
+    with pytest.raises(ScenarioError, match=r"^paper.toml: \[current\] velocity: current y "):
+        s.build()
 
 
 # ------------------------------------------------------------------------------ chunked runs
