@@ -5,12 +5,16 @@
 * ``states.png`` - heading with the predicted crab angle, yaw rate, surge and sway velocities
   relative to the water (the paper's Fig. 3);
 * ``errors.png`` - along/cross-track errors and the current estimate against the true current
-  (Fig. 4);
+  (Fig. 4); in path following (eq. 34) the along-track position is free, so only the
+  cross-track error is drawn, and the estimate is that of the current across the line, the
+  only part path following estimates;
 * ``inputs.png`` - model inputs tau_u, tau_r of eq. (3d, 3f) and the physical inputs thrust and
   rudder (Fig. 5).
 
 Each ``*_figure`` function takes a :class:`~handpos.result.Result` and returns a Figure;
-:func:`write_figures` saves all four atomically.
+:func:`write_figures` saves all four atomically. A line never gets more than about
+:data:`MAX_POINTS` points: longer series are thinned by :func:`envelope_indices`, which keeps
+the smallest and largest sample of every bin, so that no spike is lost.
 """
 
 from __future__ import annotations
@@ -32,6 +36,9 @@ from handpos.result import Result
 
 __all__ = [
     "FIGURES",
+    "MAX_POINTS",
+    "decimate",
+    "envelope_indices",
     "errors_figure",
     "figure_png",
     "hull_outline",
@@ -42,11 +49,15 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
+IndexArray = npt.NDArray[np.intp]
 
 DPI = 150
 OUTLINES = 12  # hull outlines drawn along the path
 HULL_FRACTION = 0.04  # hull length drawn, as a fraction of the larger side of the plot
 TRANSIENT_S = 10.0  # inputs.png shows at most this much of the start separately
+MAX_POINTS = 4000
+"""Points per plotted line, at most (about): twice the pixel columns of the widest axes at DPI
+(12 in at 150 dpi is 1800 px), as a min/max pair per column."""
 
 # Torpedo-like hull in body axes (x forward, y starboard), length 1, centred on the origin.
 _HULL_X = np.array([0.50, 0.44, 0.30, -0.38, -0.50, -0.50, -0.38, 0.30, 0.44])
@@ -72,6 +83,63 @@ def _float_or_nan(value: object) -> float:
     return float(value) if isinstance(value, (int, float)) else math.nan
 
 
+def envelope_indices(*series: npt.ArrayLike, max_points: int = MAX_POINTS) -> IndexArray:
+    """Indices, increasing, of the samples to draw of one or more series of equal length (the
+    coordinates of one line) so that a line has about ``max_points`` points at most.
+
+    A series no longer than ``max_points`` is kept whole. A longer one is cut into equal bins
+    of consecutive samples, and each bin keeps, for every series, its smallest and its largest
+    value (a min/max envelope: a spike one sample wide survives, which plain striding would
+    drop) and its first NaN (so that a gap stays a gap); the first and the last sample are
+    always kept. The global minimum and maximum of every series are among the kept samples.
+    """
+    arrays = [np.asarray(values, dtype=np.float64) for values in series]
+    n = len(arrays[0])
+    if any(len(a) != n for a in arrays):
+        raise ValueError(f"series of different lengths: {[len(a) for a in arrays]}")
+    if n <= max_points:
+        return np.arange(n)
+    bins = max(1, max_points // (2 * len(arrays)))
+    size = -(-n // bins)  # samples per bin, rounded up
+    bins = -(-n // size)
+    pad = bins * size - n
+    start = np.arange(bins) * size
+    picks = [np.array([0, n - 1])]
+    for values in arrays:
+        block = np.concatenate([values, np.full(pad, np.nan)]).reshape(bins, size)
+        nan = np.isnan(block)
+        picks.append(start + np.where(nan, np.inf, block).argmin(axis=1))
+        picks.append(start + np.where(nan, -np.inf, block).argmax(axis=1))
+        if pad:
+            nan[-1, size - pad:] = False  # the padding is no gap
+        gaps = nan.any(axis=1)
+        picks.append((start + nan.argmax(axis=1))[gaps])
+    kept = np.unique(np.concatenate(picks))
+    return kept[kept < n]
+
+
+def decimate(
+    t: npt.ArrayLike, values: npt.ArrayLike, max_points: int = MAX_POINTS
+) -> tuple[FloatArray, FloatArray]:
+    """``(t, values)`` thinned for plotting by :func:`envelope_indices` on ``values``."""
+    t_array, v_array = np.asarray(t, dtype=np.float64), np.asarray(values, dtype=np.float64)
+    keep = envelope_indices(v_array, max_points=max_points)
+    return t_array[keep], v_array[keep]
+
+
+def _plot(ax: Axes, t: npt.ArrayLike, values: npt.ArrayLike, **style: object) -> None:
+    """``ax.plot(t, values)`` of at most about MAX_POINTS points."""
+    ax.plot(*decimate(t, values), **style)  # type: ignore[arg-type]
+
+
+def _course_rad(summary: dict[str, object]) -> float:
+    """The line's course: the predicted heading minus the crab angle relative to the line."""
+    steady = summary.get("steady_state")
+    if not isinstance(steady, dict):
+        return math.nan
+    return _float_or_nan(steady.get("heading_rad")) - _float_or_nan(steady.get("crab_angle_rad"))
+
+
 def hull_outline(
     north_m: float, east_m: float, heading_rad: float, length_m: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -91,10 +159,21 @@ def _draw_path(ax: Axes, result: Result, stop: int, title: str) -> None:
     """Paths up to sample ``stop`` (exclusive) on east/north axes with hull outlines."""
     x, y, psi = result["x"][:stop], result["y"][:stop], result["psi"][:stop]
     hx, hy = result["hx"][:stop], result["hy"][:stop]
-    ax.plot(result["ref_y"][:stop], result["ref_x"][:stop], color="0.45", linestyle="--",
-            linewidth=1.2, label="reference line")
-    ax.plot(y, x, color="tab:orange", linewidth=1.0, label="pivot point $(x, y)$")
-    ax.plot(hy, hx, color="tab:blue", linewidth=1.6, label="hand position $\\mathbf{h}$")
+    ref_x, ref_y = result["ref_x"][:stop], result["ref_y"][:stop]
+    keep = envelope_indices(ref_x, ref_y)
+    ax.plot(ref_y[keep], ref_x[keep], color="0.45", linestyle="--", linewidth=1.2,
+            label="reference line")
+    keep = envelope_indices(hx, hy)
+    ax.plot(hy[keep], hx[keep], color="tab:blue", linewidth=2.4, alpha=0.8, zorder=2,
+            label="hand position $\\mathbf{h}$")
+    # The pivot point is l behind h: at the scale of the run the two paths coincide, so the
+    # pivot's is drawn thin and dashed on top of h's, and the legend says how close it is.
+    distance = np.hypot(hx - x, hy - y)
+    distance = distance[np.isfinite(distance)]
+    within = f", within {float(distance.max()):.3g} m of $\\mathbf{{h}}$" if distance.size else ""
+    keep = envelope_indices(x, y)
+    ax.plot(y[keep], x[keep], color="tab:red", linestyle=(0, (4, 2)), linewidth=0.9, zorder=3,
+            label=f"pivot point $(x, y)${within}")
     if stop > 0:
         ax.plot(hy[:1], hx[:1], "o", color="tab:blue", label="start of $\\mathbf{h}$")
         finite = np.isfinite(x) & np.isfinite(y)
@@ -145,18 +224,20 @@ def states_figure(result: Result) -> Figure:
     u_ss = _float_or_nan(steady.get("relative_speed_m_s"))
     figure = _new_figure(8.0, 9.0)
     axes = figure.subplots(4, 1, sharex=True)
-    axes[0].plot(t, np.degrees(result["psi"]), label="heading $\\psi$")
+    _plot(axes[0], t, np.degrees(result["psi"]), label="heading $\\psi$")
+    # The label gives the value the line is drawn at (the crab angle is relative to the line).
     axes[0].axhline(heading_deg, color="black", linestyle="--", linewidth=1.0,
-                    label=f"predicted: course + crab angle {crab_deg:.3f} deg")
+                    label=f"predicted heading (course + crab angle {crab_deg:.3f} deg) "
+                          f"= {heading_deg:.3f} deg")
     _finish(axes[0], None, "$\\psi$ [deg]")
-    axes[1].plot(t, np.degrees(result["r"]), label="yaw rate $r$")
+    _plot(axes[1], t, np.degrees(result["r"]), label="yaw rate $r$")
     axes[1].axhline(0.0, color="black", linestyle="--", linewidth=1.0, label="steady state 0")
     _finish(axes[1], None, "$r$ [deg/s]")
-    axes[2].plot(t, result["u_r"], label="relative surge $u_r$")
+    _plot(axes[2], t, result["u_r"], label="relative surge $u_r$")
     axes[2].axhline(u_ss, color="black", linestyle="--", linewidth=1.0,
                     label=f"predicted $U_d$ = {u_ss:.4f} m/s")
     _finish(axes[2], None, "$u_r$ [m/s]")
-    axes[3].plot(t, result["v_r"], label="relative sway $v_r$")
+    _plot(axes[3], t, result["v_r"], label="relative sway $v_r$")
     axes[3].axhline(0.0, color="black", linestyle="--", linewidth=1.0, label="steady state 0")
     _finish(axes[3], "time t [s]", "$v_r$ [m/s]")
     figure.suptitle(f"{summary.get('name', '')}: heading and velocities relative to the water")
@@ -164,26 +245,53 @@ def states_figure(result: Result) -> Figure:
 
 
 def errors_figure(result: Result) -> Figure:
-    """Tracking errors of h in the line frame and the current estimate (the paper's Fig. 4)."""
+    """Tracking errors of h in the line frame and the current estimate (the paper's Fig. 4).
+
+    Tracking: the along- and cross-track errors, and the NED current estimate against the true
+    current. Path following (eq. 34) leaves the along-track position free (h runs at u_d
+    relative to the water, not behind a reference point), so only the cross-track error is an
+    error; and it estimates only the current across the line, ``current_cross_est`` =
+    ``k_Iy int e_y dt / k_vy`` (to starboard of the line), drawn against the true current's
+    part across the line, ``-V_x sin(course) + V_y cos(course)``."""
     t = result["t"]
     summary = result.summary
     true_current = summary.get("true_current") or [None, None]
+    path_following = summary.get("mode") == "path_following"
     figure = _new_figure(8.0, 6.5)
     axes = figure.subplots(2, 1, sharex=True)
-    axes[0].plot(t, result["along_track_error"], label="along-track error")
-    axes[0].plot(t, result["cross_track_error"], label="cross-track error")
+    if not path_following:
+        _plot(axes[0], t, result["along_track_error"], label="along-track error")
+    _plot(axes[0], t, result["cross_track_error"], color="tab:orange", label="cross-track error")
     axes[0].axhline(0.0, color="black", linewidth=0.8)
     _finish(axes[0], None, "error of $\\mathbf{h}$ [m]")
-    axes[0].set_title("hand position minus reference, line frame")
-    for column, value, color, axis in (
-        ("current_x_est", true_current[0], "tab:blue", "x"),
-        ("current_y_est", true_current[1], "tab:orange", "y"),
-    ):
-        axes[1].plot(t, result[column], color=color, label=f"estimate $\\hat V_{axis}$")
-        axes[1].axhline(_float_or_nan(value), color=color, linestyle="--", linewidth=1.0,
-                        label=f"true $V_{axis}$")
-    _finish(axes[1], "time t [s]", "current (NED) [m/s]")
-    axes[1].set_title("current estimate $k_I \\int e\\,dt / k_v$ versus the true current")
+    if path_following:
+        axes[0].set_title("cross-track error of $\\mathbf{h}$ (path following: the position "
+                          "along the line is free, eq. 34)")
+        true_x, true_y = _float_or_nan(true_current[0]), _float_or_nan(true_current[1])
+        course = _course_rad(summary)
+        true_cross = -true_x * math.sin(course) + true_y * math.cos(course)
+        if "current_cross_est" in result:
+            _plot(axes[1], t, result["current_cross_est"], color="tab:orange",
+                  label="estimate $\\hat V_{cross}$")
+        else:  # a Result with the CSV columns only: the estimate was not recorded
+            axes[1].text(0.5, 0.5, "estimate across the line not recorded",
+                         transform=axes[1].transAxes, ha="center", va="center")
+        axes[1].axhline(true_cross, color="tab:orange", linestyle="--", linewidth=1.0,
+                        label=f"true $V_{{cross}}$ = {true_cross:.4g} m/s")
+        _finish(axes[1], "time t [s]", "current across the line [m/s]")
+        axes[1].set_title("current across the line (to starboard) $k_{Iy} \\int e_y\\,dt / "
+                          "k_{vy}$ versus the true one")
+    else:
+        axes[0].set_title("hand position minus reference, line frame")
+        for column, value, color, axis in (
+            ("current_x_est", true_current[0], "tab:blue", "x"),
+            ("current_y_est", true_current[1], "tab:orange", "y"),
+        ):
+            _plot(axes[1], t, result[column], color=color, label=f"estimate $\\hat V_{axis}$")
+            axes[1].axhline(_float_or_nan(value), color=color, linestyle="--", linewidth=1.0,
+                            label=f"true $V_{axis}$")
+        _finish(axes[1], "time t [s]", "current (NED) [m/s]")
+        axes[1].set_title("current estimate $k_I \\int e\\,dt / k_v$ versus the true current")
     figure.suptitle(f"{summary.get('name', '')}: tracking errors and current estimate")
     return figure
 
@@ -218,7 +326,7 @@ def inputs_figure(result: Result) -> Figure:
         level = _float_or_nan(predicted) * scale
         for col, part in enumerate((slice(0, split), slice(max(split - 1, 0), len(t)))):
             ax = axes[row, col]
-            ax.plot(t[part], values[part], label=label)
+            _plot(ax, t[part], values[part], label=label)
             ax.axhline(level, color="black", linestyle="--", linewidth=1.0,
                        label="predicted steady state")
             _finish(ax, "time t [s]" if row == len(panels) - 1 else None, ylabel)

@@ -297,3 +297,169 @@ def test_states_figure_shows_the_predicted_crab_angle() -> None:
     ax = plots.states_figure(make_result()).get_axes()[0]
     dashed = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
     assert dashed and np.allclose(dashed[0].get_ydata(), math.degrees(CRAB_RAD))
+
+
+# ------------------------------------------------------------------------------ decimation
+def spiky_series(n: int = 60_001, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """A noisy decay with one-sample spikes up and down (a step of a hold-sampled input)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.01
+    y = np.exp(-t / 100.0) + 0.01 * rng.standard_normal(n)
+    y[12_345] = 7.0   # the global maximum, one sample wide
+    y[54_321] = -3.0  # the global minimum
+    return t, y
+
+
+def test_decimated_series_keeps_the_global_min_max_and_its_ends() -> None:
+    t, y = spiky_series()
+    td, yd = plots.decimate(t, y)
+    assert len(yd) <= plots.MAX_POINTS + 2 < len(y)
+    assert yd.max() == y.max() == 7.0 and yd.min() == y.min() == -3.0
+    assert (td[0], yd[0], td[-1], yd[-1]) == (t[0], y[0], t[-1], y[-1])
+    assert np.all(np.diff(td) > 0)  # still a function of time, in order
+    # Every kept point is a sample of the original (not an average).
+    index = np.rint(td / 0.01).astype(int)
+    np.testing.assert_array_equal(y[index], yd)
+    # Plain striding to the same number of points would have lost both spikes.
+    stride = len(y) // len(yd) + 1
+    assert y[::stride].max() < 7.0 and y[::stride].min() > -3.0
+
+
+def test_decimation_keeps_the_envelope_of_every_stretch() -> None:
+    """Over any stretch of 1 % of the run, the decimated line reaches (to the noise level) the
+    same extremes as the original: no stretch loses its spikes."""
+    t, y = spiky_series(seed=2)
+    td, yd = plots.decimate(t, y)
+    edges = np.linspace(t[0], t[-1], 101)
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        inside, kept = (t >= lo) & (t <= hi), (td >= lo) & (td <= hi)
+        # A kept bin may straddle the stretch's edge: allow the noise at the edges (4 sigma).
+        assert yd[kept].max() >= y[inside].max() - 0.04
+        assert yd[kept].min() <= y[inside].min() + 0.04
+
+
+def test_short_series_are_not_decimated_and_gaps_stay_gaps() -> None:
+    t, y = spiky_series()
+    td, yd = plots.decimate(t[:plots.MAX_POINTS], y[:plots.MAX_POINTS])
+    np.testing.assert_array_equal(yd, y[:plots.MAX_POINTS])
+    np.testing.assert_array_equal(td, t[:plots.MAX_POINTS])
+    t, y = spiky_series()
+    y[30_000:30_010] = math.nan  # e.g. a value that was not computed: a gap in the line
+    _, yd = plots.decimate(t, y)
+    assert np.isnan(yd).sum() >= 1 and np.nanmax(yd) == 7.0
+    with pytest.raises(ValueError, match="different lengths"):
+        plots.envelope_indices(t, y[:-1])
+
+
+def test_a_path_keeps_its_extremes_in_both_coordinates() -> None:
+    t, north = spiky_series(seed=3)
+    east = np.sin(t / 50.0)
+    east[40_000] = 9.0
+    keep = plots.envelope_indices(north, east)
+    assert len(keep) <= plots.MAX_POINTS + 4
+    assert {12_345, 54_321, 40_000, 0, len(t) - 1} <= set(keep.tolist())
+
+
+def long_result(**overrides: Any) -> Result:
+    """The synthetic run at the paper's 60,001 samples, with a one-sample spike in r."""
+    data = synthetic_data(n=60_001, t_end_s=600.0)
+    data["r"] = data["r"].copy()
+    data["r"][33_333] = 2.0  # rad/s
+    return make_result(data, **overrides)
+
+
+def test_every_line_of_every_figure_is_decimated() -> None:
+    result = long_result()
+    for name, draw in plots.FIGURES.items():
+        for ax in draw(result).get_axes():
+            for line in ax.get_lines():
+                assert len(line.get_xdata()) <= plots.MAX_POINTS + 4, (name, line.get_label())
+    rate = next(line for line in plots.states_figure(result).get_axes()[1].get_lines()
+                if line.get_label() == "yaw rate $r$")
+    assert np.max(rate.get_ydata()) == pytest.approx(math.degrees(2.0))  # the spike is drawn
+
+
+# ------------------------------------------------------------------------------ figure content
+COURSE_RAD = math.radians(30.0)
+
+
+def report_on_course(course_rad: float) -> dict[str, Any]:
+    """REPORT for a line at ``course_rad``: the heading is the course plus the crab angle."""
+    report = dict(REPORT)
+    report["steady_state"] = {**REPORT["steady_state"], "heading_rad": course_rad + CRAB_RAD}
+    return report
+
+
+def path_following_result(with_cross_estimate: bool = True) -> Result:
+    data = synthetic_data()
+    t = data["t"]
+    data["current_x_est"] = np.full_like(t, math.nan)  # not observable in path following
+    data["current_y_est"] = np.full_like(t, math.nan)
+    data["along_track_error"] = -10.0 - 0.05 * t  # free: drifts, is no error
+    if with_cross_estimate:
+        data["current_cross_est"] = 0.18 * (1.0 - np.exp(-t / 30.0)) + 0.1 * np.exp(-t / 5.0)
+    return make_result(data, mode="path_following", report=report_on_course(COURSE_RAD))
+
+
+def test_path_following_current_panel_shows_the_cross_current_estimate() -> None:
+    result = path_following_result()
+    ax = plots.errors_figure(result).get_axes()[1]
+    estimate = result["current_cross_est"]
+    drawn = [line for line in ax.get_lines() if len(line.get_xdata()) > 2]
+    assert len(drawn) == 1
+    np.testing.assert_array_equal(drawn[0].get_ydata(), estimate)  # 401 samples: all drawn
+    # The true current across a line at 30 deg, to starboard: (-sin 30, cos 30) . (-0.05, 0.16).
+    true_cross = 0.05 * 0.5 + 0.16 * math.sqrt(3.0) / 2.0
+    dashed = [line for line in ax.get_lines() if line.get_linestyle() == "--"]
+    assert len(dashed) == 1 and np.allclose(dashed[0].get_ydata(), true_cross)
+    assert f"{true_cross:.4g} m/s" in str(dashed[0].get_label())
+
+
+def test_path_following_does_not_plot_the_free_along_track_position_as_an_error() -> None:
+    result = path_following_result()
+    ax = plots.errors_figure(result).get_axes()[0]
+    labels = [str(line.get_label()) for line in ax.get_lines()]
+    assert not any("along" in label for label in labels)
+    for line in ax.get_lines():
+        assert not np.array_equal(line.get_ydata(), result["along_track_error"])
+    cross = [line for line in ax.get_lines() if line.get_label() == "cross-track error"]
+    assert len(cross) == 1
+    np.testing.assert_array_equal(cross[0].get_ydata(), result["cross_track_error"])
+    assert "free" in ax.get_title()
+    # Tracking keeps both errors.
+    tracking = plots.errors_figure(make_result()).get_axes()[0]
+    assert {"along-track error", "cross-track error"} <= {
+        str(line.get_label()) for line in tracking.get_lines()}
+
+
+def test_path_following_without_the_recorded_cross_estimate_still_draws() -> None:
+    ax = plots.errors_figure(path_following_result(with_cross_estimate=False)).get_axes()[1]
+    assert ax.get_legend() is not None
+    assert any("not recorded" in text.get_text() for text in ax.texts)
+
+
+def test_heading_legend_names_the_value_its_line_is_drawn_at() -> None:
+    """On a line at 30 deg the crab angle (-8.66 deg, relative to the line) and the heading
+    (21.34 deg) differ; the dashed line is at the heading, and its label says both."""
+    result = make_result(report=report_on_course(COURSE_RAD))
+    ax = plots.states_figure(result).get_axes()[0]
+    dashed = next(line for line in ax.get_lines() if line.get_linestyle() == "--")
+    level = float(np.asarray(dashed.get_ydata())[0])
+    label = str(dashed.get_label())
+    # The recorded psi ends near the crab angle, so the drawn branch is 2 pi away: only the
+    # wrapped value is the predicted heading.
+    assert math.remainder(level - math.degrees(COURSE_RAD + CRAB_RAD), 360.0) == pytest.approx(
+        0.0, abs=1e-9)
+    assert label == (f"predicted heading (course + crab angle {math.degrees(CRAB_RAD):.3f} deg) "
+                     f"= {level:.3f} deg")
+
+
+def test_pivot_point_is_drawn_over_h_and_the_legend_says_how_close() -> None:
+    ax = plots.path_figure(make_result()).get_axes()[0]
+    lines = {str(line.get_label()): line for line in ax.get_lines()}
+    hand = lines["hand position $\\mathbf{h}$"]
+    pivot = next(line for label, line in lines.items() if label.startswith("pivot point"))
+    assert pivot.get_zorder() > hand.get_zorder()
+    assert pivot.get_linestyle() != "-" and pivot.get_linewidth() < hand.get_linewidth()
+    # synthetic_data puts the pivot point l = 1 m behind h.
+    assert "within 1 m of" in str(pivot.get_label())
