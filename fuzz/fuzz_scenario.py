@@ -22,7 +22,7 @@ import sys
 from collections.abc import Callable
 
 SOURCE = "fuzz.toml"
-NATIVE_TABLES = ("vessel", "trajectory", "controller", "initial", "simulation")
+NATIVE_TABLES = ("vessel", "trajectory", "controller", "current", "initial", "simulation")
 
 # Set by main() under atheris, so that the parser is instrumented before it is imported.
 _scenario_module = None
@@ -57,7 +57,9 @@ def check_one(data: bytes) -> bool:
         scenario.build()
         report = scenario.check()
     except error_type as err:
-        if err.table not in NATIVE_TABLES or not str(err).startswith(f"{SOURCE}: [{err.table}]: "):
+        # "[table]: ..." or, where the native error concerns one key, "[table] key[i]: ...".
+        where = f"[{err.table}]" + (f" {err.key}" if err.key else "")
+        if err.table not in NATIVE_TABLES or not str(err).startswith(f"{SOURCE}: {where}"):
             raise AssertionError(f"native error not named by its table: {err!r}") from err
         return True
     # Theorem 1's 12 conditions, and the 2 of the sampled outer loop with hold sampling.
