@@ -53,6 +53,20 @@ pub enum Error {
         /// What it must be.
         expected: &'static str,
     },
+    /// An entry of a waypoint list ([`crate::Waypoints`]) or of its legs is outside its domain.
+    /// A variant of its own because [`Error::InvalidParameter`] has room for a value but not
+    /// for the index that says which of the waypoints or legs it is.
+    InvalidWaypoint {
+        /// The waypoint's index for a point, the leg's for a leg (leg `i` runs from waypoint `i`
+        /// to waypoint `i + 1`); 0-based.
+        index: usize,
+        /// What is wrong with it, with its unit (`"leg speed (m/s)"`, ...).
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        expected: &'static str,
+    },
     /// The mass matrix is not symmetric.
     MassNotSymmetric {
         /// Row of the offending entry (0-based).
@@ -147,6 +161,9 @@ impl fmt::Display for Error {
             }
             Error::InvalidParameter { name, value, expected } => {
                 write!(f, "{name} must be {expected}, got {value:?}")
+            }
+            Error::InvalidWaypoint { index, name, value, expected } => {
+                write!(f, "{name} at index {index} must be {expected}, got {value:?}")
             }
             Error::MassNotSymmetric { row, col, value, transposed } => write!(
                 f,

@@ -13,6 +13,8 @@
 //! Layout:
 //! - [`vessel`]: the 3-DOF model (eq. 1-3, Appendix I), moved to its pivot point (Assumption 5);
 //! - [`line`]: the straight reference line;
+//! - [`reference`]: a path of straight legs through waypoints, and a [`Mission`] that flies it
+//!   leg by leg with the controller;
 //! - [`controller`]: the control law, stateless ([`Controller::evaluate`]) or sampled
 //!   ([`Controller::update`]);
 //! - [`rk4`]: a classic fixed-step Runge-Kutta integrator, generic over the state dimension;
@@ -42,6 +44,7 @@ pub mod conditions;
 pub mod controller;
 pub mod error;
 pub mod line;
+pub mod reference;
 pub mod rk4;
 pub mod simulator;
 mod trig;
@@ -55,6 +58,7 @@ pub use conditions::{
 pub use controller::{ControlOutput, Controller, Gains, Mode};
 pub use error::Error;
 pub use line::Line;
+pub use reference::{LegSpeeds, Mission, Waypoints};
 pub use simulator::{Envelope, Sample, Sampling, Simulator};
 pub use vessel::{Coefficients, Frame, Vessel, VesselState};
 

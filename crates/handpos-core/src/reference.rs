@@ -1,0 +1,452 @@
+//! Piecewise-linear references through waypoints, and a controller that flies them leg by leg.
+//!
+//! The paper treats one straight line at constant speed (Section IV) and notes in its
+//! introduction that this is no real restriction, "since it is common for marine operations to
+//! define a desired trajectory as a piecewise linear trajectory, i.e., desired trajectories are
+//! generally defined by several waypoints and straight lines connecting these". [`Waypoints`]
+//! is such a trajectory, and [`Mission`] flies it with the paper's controller unchanged: each
+//! leg is a [`Line`] in whose frame the controller works (eq. 12 or 34), and at a leg change
+//! [`Controller::set_line`] moves the integral states into the new leg's frame, so that the
+//! current estimate of eq. (23) (corrected, `docs/ERRATA.md` item 5) carries over.
+//!
+//! Which leg is active:
+//! - **tracking** (eq. 12, Theorem 1): by time. The reference point moves along the legs at
+//!   their speeds from the time origin `t0_s`; the active leg is the one whose time interval
+//!   contains `t - t0_s` ([`Waypoints::leg_at_time`]).
+//! - **path following** (eq. 34, Corollary 1): by position, there being no clock along the
+//!   path. Leg `i` ends when the hand position `h` reaches its *finish line*: the line across the
+//!   leg at `switch_distance_m` before its end waypoint, i.e. when `h`'s along-track coordinate
+//!   in the leg's frame reaches `L_i - switch_distance_m` ([`Waypoints::along_track_m`]).
+//!
+//! After the last waypoint the reference goes on along the last leg at its speed, in both
+//! modes: a mission that ended in station keeping would break Assumption 7 (`u_d > V_x`), which
+//! needs the reference to move.
+//!
+//! Times are `f64` seconds on the controller's clock, whatever `T` (see [`Line`]).
+
+use nalgebra::Vector2;
+
+use crate::conditions::check_conditions;
+use crate::controller::{ControlOutput, Controller, Gains, Mode};
+use crate::error::{finite, finite_time, Error};
+use crate::line::Line;
+use crate::verdict::wrap_pi;
+use crate::vessel::{Vessel, VesselState};
+use crate::{to_f64, Real};
+
+/// The speeds of the legs of a [`Waypoints`] path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LegSpeeds<'a, T: Real> {
+    /// The same speed `u_d` on every leg (m/s, > 0).
+    Uniform(T),
+    /// One speed per leg (m/s, each > 0): `speeds[i]` on leg `i`, from waypoint `i` to `i + 1`.
+    PerLeg(&'a [T]),
+}
+
+/// A piecewise-linear path through waypoints (NED, m), each leg traversed at its own speed,
+/// over borrowed slices (no allocation).
+///
+/// Leg `i` runs from `points_m[i]` to `points_m[i + 1]`; the reference point is at
+/// `points_m[0]` at `t0_s`, and passes `points_m[i]` at [`Waypoints::leg_start_s`]`(i)`. Before
+/// `t0_s` the reference is on the first leg's extension behind the first waypoint, after the
+/// last waypoint on the last leg's extension beyond it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waypoints<'a, T: Real> {
+    points_m: &'a [Vector2<T>],
+    speeds: LegSpeeds<'a, T>,
+    t0_s: f64,
+}
+
+impl<'a, T: Real> Waypoints<'a, T> {
+    /// A path through `points_m` (NED, m; at least 2, all finite, consecutive points distinct)
+    /// with the leg speeds `speeds`, whose reference point is at `points_m[0]` at time `t0_s`
+    /// (s, the controller's clock).
+    ///
+    /// Fails with [`Error::InvalidParameter`] for fewer than 2 points, a speed slice whose
+    /// length is not the number of legs or a non-finite `t0_s`, and with
+    /// [`Error::InvalidWaypoint`], naming the index, for a non-finite point, a point equal to
+    /// the previous one, a speed that is not positive and finite, or a leg whose duration
+    /// (length / speed) is not finite.
+    pub fn new(points_m: &'a [Vector2<T>], speeds: LegSpeeds<'a, T>, t0_s: f64) -> Result<Self, Error> {
+        let t0_s = finite_time("waypoints time origin t0 (s)", t0_s)?;
+        if points_m.len() < 2 {
+            return Err(Error::InvalidParameter {
+                name: "number of waypoints",
+                value: points_m.len() as f64,
+                expected: ">= 2",
+            });
+        }
+        for (index, p) in points_m.iter().enumerate() {
+            for (name, x) in [("waypoint north x (m)", p.x), ("waypoint east y (m)", p.y)] {
+                if !x.is_finite() {
+                    return Err(Error::InvalidWaypoint { index, name, value: to_f64(x), expected: "finite" });
+                }
+            }
+        }
+        let legs = points_m.len() - 1;
+        match speeds {
+            LegSpeeds::Uniform(speed) => check_speed(0, speed)?,
+            LegSpeeds::PerLeg(s) if s.len() != legs => {
+                return Err(Error::InvalidParameter {
+                    name: "number of leg speeds",
+                    value: s.len() as f64,
+                    expected: "one per leg: the number of waypoints minus 1",
+                });
+            }
+            LegSpeeds::PerLeg(s) => {
+                for (index, speed) in s.iter().enumerate() {
+                    check_speed(index, *speed)?;
+                }
+            }
+        }
+        let path = Self { points_m, speeds, t0_s };
+        let mut t_s = t0_s;
+        for index in 0..legs {
+            let length = path.length(index);
+            if !(length > T::zero()) {
+                return Err(Error::InvalidWaypoint {
+                    index: index + 1,
+                    name: "distance from the previous waypoint (m)",
+                    value: to_f64(length),
+                    expected: "> 0 (consecutive waypoints distinct)",
+                });
+            }
+            if !length.is_finite() {
+                return Err(Error::InvalidWaypoint {
+                    index: index + 1,
+                    name: "distance from the previous waypoint (m)",
+                    value: to_f64(length),
+                    expected: "finite",
+                });
+            }
+            // The leg start times are sums of these in f64; all of them must be finite.
+            t_s += path.duration(index);
+            if !t_s.is_finite() {
+                return Err(Error::InvalidWaypoint {
+                    index,
+                    name: "time at the end of the leg (s)",
+                    value: t_s,
+                    expected: "finite (a leg too long for its speed)",
+                });
+            }
+        }
+        Ok(path)
+    }
+
+    /// [`Waypoints::new`] with one speed for all legs.
+    pub fn with_speed(points_m: &'a [Vector2<T>], speed_m_s: T, t0_s: f64) -> Result<Self, Error> {
+        Self::new(points_m, LegSpeeds::Uniform(speed_m_s), t0_s)
+    }
+
+    /// The waypoints (NED, m).
+    pub fn points_m(&self) -> &'a [Vector2<T>] {
+        self.points_m
+    }
+
+    /// The leg speeds.
+    pub fn speeds(&self) -> LegSpeeds<'a, T> {
+        self.speeds
+    }
+
+    /// The time at which the reference point is at the first waypoint (s).
+    pub fn t0_s(&self) -> f64 {
+        self.t0_s
+    }
+
+    /// Number of legs, one less than the number of waypoints (at least 1).
+    pub fn leg_count(&self) -> usize {
+        self.points_m.len() - 1
+    }
+
+    /// Index of the last leg.
+    pub fn last_leg(&self) -> usize {
+        self.points_m.len() - 2
+    }
+
+    /// Speed `u_d` of leg `leg` (m/s); `None` past the last leg.
+    pub fn leg_speed_m_s(&self, leg: usize) -> Option<T> {
+        (leg < self.leg_count()).then(|| self.speed(leg))
+    }
+
+    /// Length of leg `leg` (m); `None` past the last leg.
+    pub fn leg_length_m(&self, leg: usize) -> Option<T> {
+        (leg < self.leg_count()).then(|| self.length(leg))
+    }
+
+    /// Course `chi` of leg `leg` (rad, NED, clockwise from north), in `[-pi, pi]` (atan2 of the
+    /// leg's direction, so that a reverse leg is at `+-pi`, not at `chi + pi` of the previous
+    /// one); `None` past the last leg.
+    pub fn leg_course_rad(&self, leg: usize) -> Option<T> {
+        (leg < self.leg_count()).then(|| self.course(leg))
+    }
+
+    /// Time the reference point takes over leg `leg`, its length over its speed (s); `None`
+    /// past the last leg (which goes on for ever).
+    pub fn leg_duration_s(&self, leg: usize) -> Option<f64> {
+        (leg < self.leg_count()).then(|| self.duration(leg))
+    }
+
+    /// The time at which the reference point passes waypoint `leg`, the start of leg `leg` (s):
+    /// `t0_s` plus the durations of the legs before it, summed in that order in f64; `None`
+    /// past the last leg.
+    pub fn leg_start_s(&self, leg: usize) -> Option<f64> {
+        (leg < self.leg_count()).then(|| (0..leg).fold(self.t0_s, |t, i| t + self.duration(i)))
+    }
+
+    /// Leg `leg` as a [`Line`]: from waypoint `leg` along the leg's course at its speed, with
+    /// its time origin at [`Waypoints::leg_start_s`]`(leg)`, the time the reference passes that
+    /// waypoint. Fails with [`Error::InvalidParameter`] past the last leg.
+    pub fn leg_line(&self, leg: usize) -> Result<Line<T>, Error> {
+        match self.leg_start_s(leg) {
+            Some(start_s) => self.line(leg, start_s),
+            None => Err(Error::InvalidParameter {
+                name: "leg index",
+                value: leg as f64,
+                expected: "less than the number of legs",
+            }),
+        }
+    }
+
+    /// The active leg at time `t_s` (s) and its [`Line`] ([`Waypoints::leg_line`]): the leg whose
+    /// interval `[leg_start_s(i), leg_start_s(i + 1))` contains `t_s`; leg 0 before `t0_s`, the
+    /// last leg after the last waypoint. The line's reference point at `t_s` is the reference
+    /// of the whole path. Fails only for a non-finite `t_s`.
+    pub fn leg_at_time(&self, t_s: f64) -> Result<(usize, Line<T>), Error> {
+        let t_s = finite_time("waypoints time t (s)", t_s)?;
+        let (leg, start_s) = self.leg_after(0, self.t0_s, t_s);
+        Ok((leg, self.line(leg, start_s)?))
+    }
+
+    /// The reference point at time `t_s` (NED, m): [`Waypoints::leg_at_time`]'s line there.
+    pub fn reference_m(&self, t_s: f64) -> Result<Vector2<T>, Error> {
+        let (_, line) = self.leg_at_time(t_s)?;
+        Ok(line.point(t_s))
+    }
+
+    /// Along-track coordinate of `point_m` (NED, m) in the frame of leg `leg`: its distance
+    /// from waypoint `leg` along the leg (m; negative behind it, the leg's length at its end
+    /// waypoint); `None` past the last leg. [`Mission`] ends leg `leg` in path following when
+    /// the hand position reaches `L - switch_distance_m`.
+    pub fn along_track_m(&self, leg: usize, point_m: &Vector2<T>) -> Option<T> {
+        (leg < self.leg_count()).then(|| self.along(leg, point_m))
+    }
+
+    // Private accessors for `leg < leg_count()` (checked by callers); slices index out of
+    // bounds nowhere else.
+
+    fn vector(&self, leg: usize) -> Vector2<T> {
+        self.points_m[leg + 1] - self.points_m[leg]
+    }
+
+    fn length(&self, leg: usize) -> T {
+        self.vector(leg).norm()
+    }
+
+    fn course(&self, leg: usize) -> T {
+        let d = self.vector(leg);
+        d.y.atan2(d.x)
+    }
+
+    fn speed(&self, leg: usize) -> T {
+        match self.speeds {
+            LegSpeeds::Uniform(speed) => speed,
+            LegSpeeds::PerLeg(s) => s[leg],
+        }
+    }
+
+    fn duration(&self, leg: usize) -> f64 {
+        to_f64(self.length(leg)) / to_f64(self.speed(leg))
+    }
+
+    fn along(&self, leg: usize, point_m: &Vector2<T>) -> T {
+        let d = self.vector(leg);
+        (point_m - self.points_m[leg]).dot(&d) / d.norm()
+    }
+
+    fn line(&self, leg: usize, start_s: f64) -> Result<Line<T>, Error> {
+        Line::new(self.points_m[leg], self.course(leg), self.speed(leg))?.with_time_origin(start_s)
+    }
+
+    /// From leg `leg`, which starts at `start_s`, the leg active at `t_s` and its start time
+    /// (forward only: `leg` itself if `t_s` is before its end, whatever its start).
+    fn leg_after(&self, mut leg: usize, mut start_s: f64, t_s: f64) -> (usize, f64) {
+        while leg < self.last_leg() {
+            let end_s = start_s + self.duration(leg);
+            if t_s < end_s {
+                break;
+            }
+            leg += 1;
+            start_s = end_s;
+        }
+        (leg, start_s)
+    }
+}
+
+fn check_speed<T: Real>(index: usize, speed: T) -> Result<(), Error> {
+    if speed.is_finite() && speed > T::zero() {
+        Ok(())
+    } else {
+        Err(Error::InvalidWaypoint { index, name: "leg speed (m/s)", value: to_f64(speed), expected: "finite and > 0" })
+    }
+}
+
+/// The paper's controller flying a [`Waypoints`] path leg by leg: owns a [`Controller`] whose
+/// line is the active leg, and changes it with [`Controller::set_line`] (which keeps the NED
+/// current estimate) when the leg changes. No allocation.
+///
+/// The leg changes by time in [`Mode::Tracking`] ([`Waypoints::leg_at_time`]) and by the hand
+/// position's finish lines in [`Mode::PathFollowing`] (see the module documentation and
+/// [`Mission::update`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mission<'a, T: Real> {
+    controller: Controller<T>,
+    waypoints: Waypoints<'a, T>,
+    switch_distance_m: T,
+    leg: usize,
+    /// When the reference passes the active leg's first waypoint (s).
+    leg_start_s: f64,
+}
+
+impl<'a, T: Real> Mission<'a, T> {
+    /// The controller of [`Controller::new`] for `vessel`, hand distance `hand_distance_m`,
+    /// `gains` and `mode`, on leg 0 of `waypoints`.
+    ///
+    /// `switch_distance_m` (m, >= 0, shorter than every leg; used in path following only) is
+    /// how far before a leg's end waypoint its finish line lies: 0 is ArduPilot's finish line
+    /// through the waypoint, a positive one starts the turn early (MSS's along-track distance
+    /// to the waypoint below R), so that `h`, which lags a corner, overshoots it less.
+    pub fn new(
+        vessel: &Vessel<T>,
+        waypoints: Waypoints<'a, T>,
+        hand_distance_m: T,
+        gains: Gains<T>,
+        mode: Mode,
+        switch_distance_m: T,
+    ) -> Result<Self, Error> {
+        let switch_distance_m = finite("switch distance (m)", switch_distance_m)?;
+        if !(switch_distance_m >= T::zero()) {
+            return Err(Error::InvalidParameter {
+                name: "switch distance (m)",
+                value: to_f64(switch_distance_m),
+                expected: ">= 0",
+            });
+        }
+        for index in 0..waypoints.leg_count() {
+            // A leg no longer than the distance would end where it starts, and be skipped.
+            if !(switch_distance_m < waypoints.length(index)) {
+                return Err(Error::InvalidWaypoint {
+                    index,
+                    name: "leg length (m), not longer than the switch distance",
+                    value: to_f64(waypoints.length(index)),
+                    expected: "> switch distance",
+                });
+            }
+        }
+        let controller = Controller::new(vessel, waypoints.line(0, waypoints.t0_s)?, hand_distance_m, gains, mode)?;
+        Ok(Self { controller, waypoints, switch_distance_m, leg: 0, leg_start_s: waypoints.t0_s })
+    }
+
+    /// One sample of the autopilot at time `t_s` (s): moves to the leg that is active now, then
+    /// [`Controller::update`]. Returns the control output and the index of the active leg.
+    ///
+    /// The active leg:
+    /// - tracking: the one whose time interval contains `t_s` ([`Waypoints::leg_at_time`]);
+    /// - path following: from the active leg on, the first whose finish line the hand position
+    ///   `h = p + l (cos psi, sin psi)` (eq. 6c-d) has not reached, i.e. the first `i` with
+    ///   `along_i(h) < L_i - switch_distance_m` ([`Waypoints::along_track_m`]), or the last
+    ///   leg. `h` and not the pivot point `p`, because `h` is the output the controller puts on
+    ///   the line (eq. 9 makes it a double integrator; `p` trails it by `l` and swings out at a
+    ///   turn). A line across the leg, unlike a circle of acceptance round the waypoint, is
+    ///   crossed by a vessel that is still far from the path when it gets there (the LSTS DUNE
+    ///   issue 93 case), so the mission never stalls on a leg. Legs are only ever advanced: a
+    ///   vessel pushed back behind a finish line stays on the next leg.
+    ///
+    /// At a change of leg, [`Controller::set_line`] moves the integral states into the new
+    /// leg's frame, keeping the NED current estimate (tracking) or the part of the cross-track
+    /// current the new leg can see (path following).
+    ///
+    /// Fails, with the mission unchanged, for a non-finite `t_s` or state or a time earlier
+    /// than the previous update; fails after the leg change (which then stands, being a
+    /// function of the time or position alone) if the law overflows.
+    pub fn update(&mut self, t_s: f64, state: &VesselState<T>) -> Result<(ControlOutput<T>, usize), Error> {
+        let t_s = finite_time("mission time t (s)", t_s)?;
+        state.check_finite("mission state")?;
+        let (leg, start_s) = match self.controller.mode() {
+            Mode::PathFollowing => {
+                let (sin, cos) = state.heading_rad.sin_cos();
+                let h = state.position_m + Vector2::new(cos, sin) * self.controller.hand_distance_m();
+                let mut leg = self.leg;
+                let mut start_s = self.leg_start_s;
+                while leg < self.waypoints.last_leg()
+                    && self.waypoints.along(leg, &h) >= self.waypoints.length(leg) - self.switch_distance_m
+                {
+                    start_s += self.waypoints.duration(leg);
+                    leg += 1;
+                }
+                (leg, start_s)
+            }
+            Mode::Tracking => self.waypoints.leg_after(self.leg, self.leg_start_s, t_s),
+        };
+        if leg != self.leg {
+            // set_line checks the time and fails without changing the controller.
+            self.controller.set_line(self.waypoints.line(leg, start_s)?, t_s)?;
+            self.leg = leg;
+            self.leg_start_s = start_s;
+        }
+        let out = self.controller.update(t_s, state)?;
+        Ok((out, self.leg))
+    }
+
+    /// The index of the active leg.
+    pub fn leg(&self) -> usize {
+        self.leg
+    }
+
+    /// The controller, whose line is the active leg.
+    pub fn controller(&self) -> &Controller<T> {
+        &self.controller
+    }
+
+    /// The path.
+    pub fn waypoints(&self) -> &Waypoints<'a, T> {
+        &self.waypoints
+    }
+
+    /// The switch distance before each leg's end waypoint (m; path following).
+    pub fn switch_distance_m(&self) -> T {
+        self.switch_distance_m
+    }
+
+    /// The current estimate (NED, m/s; `None` in path following): [`Controller::current_estimate_m_s`].
+    pub fn current_estimate_m_s(&self) -> Option<Vector2<T>> {
+        self.controller.current_estimate_m_s()
+    }
+
+    /// A bumpless start from a known current: [`Controller::set_current_estimate_m_s`].
+    pub fn set_current_estimate_m_s(&mut self, current_m_s: Vector2<T>) -> Result<(), Error> {
+        self.controller.set_current_estimate_m_s(current_m_s)
+    }
+
+    /// [`Controller::set_max_gap_s`].
+    pub fn set_max_gap_s(&mut self, max_gap_s: f64) -> Result<(), Error> {
+        self.controller.set_max_gap_s(max_gap_s)
+    }
+
+    /// The heading relative to the active leg's course, `psi - chi` wrapped to `[-pi, pi]`
+    /// (rad): at steady state it is the crab angle. (The control law itself needs no wrapping:
+    /// it uses only `sin`, `cos` of `psi - chi`.) The vessel's `psi` is not wrapped and may
+    /// have wound up by whole turns; this is the same for any of them.
+    pub fn heading_error_rad(&self, heading_rad: T) -> T {
+        wrap_pi(heading_rad - self.controller.line().course_rad())
+    }
+
+    /// The heading the vessel settles to on the active leg in the current `current_m_s` (NED,
+    /// m/s): the leg's course plus the crab angle of the steady state of Theorem 1 /
+    /// Corollary 1 ([`check_conditions`]), wrapped to `[-pi, pi]` (rad). On a leg at course
+    /// `pi` (a reverse leg) the sum would otherwise exceed `pi`, and compared with a heading
+    /// near `-pi` would look like a whole turn off. Fails only for a non-finite current.
+    pub fn predicted_steady_heading_rad(&self, current_m_s: Vector2<T>) -> Result<T, Error> {
+        let steady = check_conditions(&self.controller, current_m_s)?.steady_state;
+        Ok(wrap_pi(self.controller.line().course_rad() + steady.crab_angle_rad))
+    }
+}
