@@ -1,0 +1,225 @@
+//! Waypoint paths and missions (the piecewise-linear trajectories of the paper's Sec. I/IV):
+//! the geometry of the time-parametrised reference computed again here, and closed-loop runs
+//! of a `Mission` against a plant integrated here (RK4 at 0.01 s, input held), LAUV, l = 1 m,
+//! kp 0.5, kv 10, kI 0.007, current (-0.05, 0.16) m/s.
+
+use handpos_core::nalgebra::{Vector2, Vector3, Vector6};
+use handpos_core::rk4::rk4_step;
+use handpos_core::verdict::wrap_pi;
+use handpos_core::{ControlOutput, Error, Gains, LegSpeeds, Mission, Mode, Vessel, VesselState, Waypoints};
+
+const DT_S: f64 = 0.01;
+const L_M: f64 = 1.0;
+const CURRENT: [f64; 2] = [-0.05, 0.16];
+
+fn current() -> Vector2<f64> {
+    Vector2::new(CURRENT[0], CURRENT[1])
+}
+
+/// A plant the mission does not own: `Vessel::derivative` by RK4 at `DT_S`, input held.
+struct Plant {
+    vessel: Vessel<f64>,
+    y: Vector6<f64>,
+}
+
+impl Plant {
+    fn new(state: VesselState<f64>) -> Self {
+        Self { vessel: Vessel::lauv().unwrap(), y: state.to_vector() }
+    }
+    fn state(&self) -> VesselState<f64> {
+        VesselState::from_vector(&self.y)
+    }
+    fn advance(&mut self, f: &Vector2<f64>) {
+        let (v, c) = (&self.vessel, current());
+        self.y = rk4_step(|_, y| v.derivative(y, f, &c), 0.0, &self.y, DT_S);
+    }
+}
+
+/// The vessel with its hand position at `hand_m`, heading `heading_rad`, surging at `u_m_s`.
+fn state_with_hand_at(hand_m: Vector2<f64>, heading_rad: f64, u_m_s: f64) -> VesselState<f64> {
+    let (s, c) = heading_rad.sin_cos();
+    VesselState { position_m: hand_m - Vector2::new(c, s) * L_M, heading_rad, velocity: Vector3::new(u_m_s, 0.0, 0.0) }
+}
+
+/// The hand position, computed here from the state (eq. 6c-d).
+fn hand(state: &VesselState<f64>) -> Vector2<f64> {
+    let (s, c) = state.heading_rad.sin_cos();
+    state.position_m + Vector2::new(c, s) * L_M
+}
+
+fn mission(waypoints: Waypoints<'_, f64>, mode: Mode, switch_distance_m: f64) -> Mission<'_, f64> {
+    let vessel = Vessel::<f64>::lauv().unwrap();
+    Mission::new(&vessel, waypoints, L_M, Gains::uniform(0.5, 10.0, 0.007), mode, switch_distance_m).unwrap()
+}
+
+/// One step of a run: the state the mission saw, its output and its leg.
+struct Record {
+    k: u64,
+    t_s: f64,
+    state: VesselState<f64>,
+    leg: usize,
+    out: ControlOutput<f64>,
+}
+
+/// Flies `mission` from `initial` at t = 0 for `steps` steps, handing each step to `observe`.
+fn fly(mission: &mut Mission<'_, f64>, initial: VesselState<f64>, steps: u64, mut observe: impl FnMut(&Record)) -> Plant {
+    let mut plant = Plant::new(initial);
+    for k in 0..steps {
+        let t_s = k as f64 * DT_S;
+        let state = plant.state();
+        let (out, leg) = mission.update(t_s, &state).unwrap();
+        observe(&Record { k, t_s, state, leg, out });
+        plant.advance(&out.f);
+    }
+    plant
+}
+
+/// Signed distance of `p` from the line through `a`, `b` (to starboard of a -> b, m).
+fn cross_track(a: Vector2<f64>, b: Vector2<f64>, p: Vector2<f64>) -> f64 {
+    let d = (b - a).normalize();
+    let q = p - a;
+    d.x * q.y - d.y * q.x
+}
+
+/// Along-track distance of `p` from `a` towards `b` (m).
+fn along_track(a: Vector2<f64>, b: Vector2<f64>, p: Vector2<f64>) -> f64 {
+    (p - a).dot(&(b - a).normalize())
+}
+
+/// A lawnmower: 4 legs of 200 m north/south joined by 3 of 40 m east, 90 deg turns.
+fn lawnmower() -> [Vector2<f64>; 8] {
+    [(0.0, 0.0), (200.0, 0.0), (200.0, 40.0), (0.0, 40.0), (0.0, 80.0), (200.0, 80.0), (200.0, 120.0), (0.0, 120.0)]
+        .map(|(x, y)| Vector2::new(x, y))
+}
+
+/// A deterministic pseudo-random number in [0, 1) (64-bit LCG, top bits).
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (*seed >> 11) as f64 / (1u64 << 53) as f64
+}
+
+// --- geometry -------------------------------------------------------------------------------
+
+#[test]
+fn leg_at_time_puts_the_reference_on_the_polyline_at_the_arc_length_flown() {
+    let mut seed = 11;
+    let mut points = [Vector2::zeros(); 12];
+    let mut speeds = [0.0; 11];
+    for i in 1..points.len() {
+        let (len, course) = (5.0 + 75.0 * lcg(&mut seed), -3.2 + 6.4 * lcg(&mut seed));
+        points[i] = points[i - 1] + Vector2::new(course.cos(), course.sin()) * len;
+        speeds[i - 1] = 0.3 + 2.2 * lcg(&mut seed);
+    }
+    let t0_s = 3600.0;
+    let path = Waypoints::new(&points, LegSpeeds::PerLeg(&speeds), t0_s).unwrap();
+    // Recomputed here: lengths, the time each waypoint is passed, the total.
+    let lengths: Vec<f64> = points.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+    let mut passes = vec![t0_s];
+    for i in 0..lengths.len() {
+        passes.push(passes[i] + lengths[i] / speeds[i]);
+    }
+    for (i, pass) in passes.iter().take(lengths.len()).enumerate() {
+        assert!((path.leg_start_s(i).unwrap() - pass).abs() < 1e-9, "leg {i}");
+    }
+    let end_s = passes[lengths.len()];
+    let (mut worst, mut n) = (0.0f64, 0);
+    for j in 0..=20_000 {
+        let t_s = t0_s - 20.0 + (end_s + 50.0 - (t0_s - 20.0)) * j as f64 / 20_000.0;
+        // Arc length flown: speed times the time spent on each leg (the first leg backwards
+        // before t0, the last one on for ever).
+        let last = lengths.len() - 1;
+        let arc: f64 = (0..=last)
+            .map(|i| {
+                let spent = t_s - passes[i];
+                let spent = if i == 0 { spent.min(lengths[0] / speeds[0]) } else { spent.max(0.0) };
+                speeds[i] * if i == last { spent } else { spent.min(lengths[i] / speeds[i]) }
+            })
+            .sum();
+        // The point at that arc length on the polyline (extended at both ends), and its leg.
+        let (mut leg, mut s) = (0, arc);
+        while leg < last && s >= lengths[leg] {
+            s -= lengths[leg];
+            leg += 1;
+        }
+        let expected = points[leg] + (points[leg + 1] - points[leg]) * (s / lengths[leg]);
+        let (got_leg, line) = path.leg_at_time(t_s).unwrap();
+        let got = line.point(t_s);
+        // Away from the waypoint instants (where rounding may pick either side) the legs agree.
+        if passes.iter().all(|p| (t_s - p).abs() > 1e-6) {
+            assert_eq!(got_leg, leg, "t = {t_s}");
+            n += 1;
+        }
+        worst = worst.max((got - expected).norm());
+        assert_eq!(path.reference_m(t_s).unwrap(), got);
+    }
+    eprintln!("worst distance from the polyline point at the arc length flown: {worst:e} m ({n} legs checked)");
+    assert!(worst < 1e-9, "{worst}");
+    // Continuity: just before and after each waypoint the reference is at the waypoint, and
+    // at the pass itself the new leg is active with its start there.
+    for i in 1..lengths.len() {
+        let t_i = path.leg_start_s(i).unwrap();
+        let (before, after) = (path.reference_m(t_i - 1e-6).unwrap(), path.reference_m(t_i + 1e-6).unwrap());
+        assert!((before - points[i]).norm() < 3e-6 && (after - points[i]).norm() < 3e-6, "waypoint {i}");
+        let (leg, line) = path.leg_at_time(t_i).unwrap();
+        assert_eq!(leg, i);
+        assert_eq!((line.start_m(), line.t0_s(), line.speed_m_s()), (points[i], t_i, speeds[i]));
+        let d = points[i + 1] - points[i];
+        assert!((line.course_rad() - d.y.atan2(d.x)).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn a_single_precision_path_has_the_same_schedule_and_points() {
+    let points64 = lawnmower();
+    let points32 = points64.map(|p| p.cast::<f32>());
+    let (p64, p32) = (Waypoints::with_speed(&points64, 1.0, 1e5).unwrap(), Waypoints::with_speed(&points32, 1.0f32, 1e5).unwrap());
+    for i in 0..p64.leg_count() {
+        assert_eq!(p64.leg_start_s(i), p32.leg_start_s(i), "leg {i}");
+    }
+    // At a clock of 1e5 s, 10 ms apart: f32 resolves the step (only t - t0 of a leg is in T).
+    let t_s = 1e5 + 777.01;
+    let (a, b) = (p64.reference_m(t_s).unwrap(), p32.reference_m(t_s).unwrap().cast::<f64>());
+    assert!((a - b).norm() < 1e-4, "{a:?} vs {b:?}");
+    let b2 = p32.reference_m(t_s + 0.01).unwrap().cast::<f64>();
+    assert!(((b2 - b).norm() - 0.01).abs() < 1e-4, "{}", (b2 - b).norm());
+}
+
+#[test]
+fn construction_names_the_offending_index() {
+    let p = lawnmower();
+    let index_of = |e: Error| match e {
+        Error::InvalidWaypoint { index, .. } => Some(index),
+        _ => None,
+    };
+    let mut dup = p;
+    dup[4] = dup[3];
+    assert_eq!(index_of(Waypoints::with_speed(&dup, 1.0, 0.0).unwrap_err()), Some(4));
+    let mut nan = p;
+    nan[5].y = f64::NAN;
+    assert_eq!(index_of(Waypoints::with_speed(&nan, 1.0, 0.0).unwrap_err()), Some(5));
+    let speeds = [1.0, 1.0, 0.5, -1.0, 1.0, 1.0, 1.0];
+    let e = Waypoints::new(&p, LegSpeeds::PerLeg(&speeds), 0.0).unwrap_err();
+    assert_eq!(index_of(e.clone()), Some(3));
+    assert!(e.to_string().contains("leg speed (m/s) at index 3"), "{e}");
+    let zero = [1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0];
+    assert_eq!(index_of(Waypoints::new(&p, LegSpeeds::PerLeg(&zero), 0.0).unwrap_err()), Some(2));
+    assert!(matches!(Waypoints::with_speed(&p, 0.0, 0.0), Err(Error::InvalidWaypoint { .. })));
+    assert!(matches!(
+        Waypoints::new(&p, LegSpeeds::PerLeg(&speeds[..5]), 0.0),
+        Err(Error::InvalidParameter { name: "number of leg speeds", .. })
+    ));
+    assert!(matches!(Waypoints::with_speed(&p[..1], 1.0, 0.0), Err(Error::InvalidParameter { name: "number of waypoints", .. })));
+    assert!(matches!(Waypoints::with_speed(&p, 1.0, f64::INFINITY), Err(Error::NonFinite { .. })));
+    // A leg too long for its speed to be scheduled.
+    let far = [Vector2::zeros(), Vector2::new(1e150, 0.0)];
+    assert!(matches!(Waypoints::with_speed(&far, 1e-200, 0.0), Err(Error::InvalidWaypoint { index: 0, .. })));
+    // The mission refuses a switch distance that would swallow a leg (leg 1 is 40 m).
+    let path = Waypoints::with_speed(&p, 1.0, 0.0).unwrap();
+    let vessel = Vessel::<f64>::lauv().unwrap();
+    let g = Gains::uniform(0.5, 10.0, 0.007);
+    let e = Mission::new(&vessel, path, 1.0, g, Mode::PathFollowing, 40.0).unwrap_err();
+    assert_eq!(index_of(e), Some(1));
+    assert!(Mission::new(&vessel, path, 1.0, g, Mode::PathFollowing, -1.0).is_err());
+    assert!(Mission::new(&vessel, path, 1.0, g, Mode::PathFollowing, 39.0).is_ok());
+    assert!(path.leg_line(7).is_err() && path.leg_line(6).is_ok());
+}
