@@ -223,3 +223,138 @@ fn construction_names_the_offending_index() {
     assert!(Mission::new(&vessel, path, 1.0, g, Mode::PathFollowing, 39.0).is_ok());
     assert!(path.leg_line(7).is_err() && path.leg_line(6).is_ok());
 }
+
+// --- closed loop ----------------------------------------------------------------------------
+
+/// Where a run changed legs: the step, the leg before and after, and the states of the step
+/// before and of the step itself.
+struct Switch {
+    k: u64,
+    t_s: f64,
+    from: usize,
+    to: usize,
+    before: VesselState<f64>,
+    at: VesselState<f64>,
+    estimate_before: Option<Vector2<f64>>,
+    estimate_at: Option<Vector2<f64>>,
+}
+
+/// What a lawnmower run showed, per leg and at the end.
+struct Run {
+    switches: Vec<Switch>,
+    /// Cross-track error of h from each leg at the last step it was active (computed here).
+    leg_end_cross_m: Vec<f64>,
+    /// The last time h was 0.05 m or more off the last leg.
+    last_off_s: f64,
+    /// The state at the end, and its cross-track error from the last leg (computed here).
+    end: VesselState<f64>,
+    end_cross_m: f64,
+    /// Largest |current estimate - current| from `converged_s` on (tracking).
+    worst_estimate_m_s: f64,
+}
+
+fn run(points: &[Vector2<f64>], mode: Mode, switch_distance_m: f64, initial: VesselState<f64>, duration_s: f64, converged_s: f64) -> Run {
+    let path = Waypoints::with_speed(points, 1.0, 0.0).unwrap();
+    let mut m = mission(path, mode, switch_distance_m);
+    let mut switches = Vec::new();
+    let mut leg_end_cross_m = vec![f64::NAN; points.len() - 1];
+    let mut last_off_s = f64::NAN;
+    let (mut prev, mut prev_leg, mut prev_estimate) = (initial, 0, None);
+    let mut worst_estimate_m_s = 0.0f64;
+    let plant = fly(&mut m, initial, (duration_s / DT_S).round() as u64, |r| {
+        if r.leg != prev_leg {
+            switches.push(Switch {
+                k: r.k,
+                t_s: r.t_s,
+                from: prev_leg,
+                to: r.leg,
+                before: prev,
+                at: r.state,
+                estimate_before: prev_estimate,
+                estimate_at: r.out.current_estimate_m_s,
+            });
+        }
+        let h = hand(&r.state);
+        let cross = cross_track(points[r.leg], points[r.leg + 1], h);
+        leg_end_cross_m[r.leg] = cross;
+        if r.leg == points.len() - 2 && cross.abs() >= 0.05 {
+            last_off_s = r.t_s;
+        }
+        // The controller's cross-track error is that of h from the active leg.
+        assert!((r.out.error_m.y - cross).abs() < 1e-9, "t = {}", r.t_s);
+        if let Some(e) = r.out.current_estimate_m_s
+            && r.t_s >= converged_s
+        {
+            worst_estimate_m_s = worst_estimate_m_s.max((e - current()).norm());
+        }
+        (prev, prev_leg, prev_estimate) = (r.state, r.leg, r.out.current_estimate_m_s);
+    });
+    let end = plant.state();
+    let n = points.len();
+    let end_cross_m = cross_track(points[n - 2], points[n - 1], hand(&end));
+    Run { switches, leg_end_cross_m, last_off_s, end, end_cross_m, worst_estimate_m_s }
+}
+
+/// The time the reference passes each waypoint at 1 m/s, computed here.
+fn passes_s(points: &[Vector2<f64>]) -> Vec<f64> {
+    let mut t = vec![0.0];
+    for w in points.windows(2) {
+        t.push(t[t.len() - 1] + (w[1] - w[0]).norm());
+    }
+    t
+}
+
+#[test]
+fn lawnmower_tracking_reaches_every_leg_at_its_time_and_settles_on_the_last() {
+    let p = lawnmower();
+    let passes = passes_s(&p);
+    // Until the reference reaches the last waypoint, at 920 s.
+    let r = run(&p, Mode::Tracking, 0.0, state_with_hand_at(p[0], 0.0, 1.0), passes[7], 200.0);
+    let legs: Vec<(usize, usize)> = r.switches.iter().map(|s| (s.from, s.to)).collect();
+    assert_eq!(legs, (0..6).map(|i| (i, i + 1)).collect::<Vec<_>>());
+    // Each switch at the first step at or after the time the reference passes the waypoint.
+    for s in &r.switches {
+        assert!(s.t_s >= passes[s.to] - 1e-9 && s.t_s - DT_S < passes[s.to] - 1e-9, "leg {} at {} s", s.to, s.t_s);
+    }
+    eprintln!(
+        "tracking: cross-track at the end of each leg {:?} m, at the last waypoint {:e} m, last 0.05 m off at {} s",
+        r.leg_end_cross_m, r.end_cross_m, r.last_off_s
+    );
+    // Every leg reached: h on it by the time it ends (the first leg starts with no estimate of
+    // the current, the others with the carried one).
+    for (i, d) in r.leg_end_cross_m.iter().enumerate() {
+        assert!(d.abs() < if i == 0 { 0.2 } else { 0.02 }, "leg {i}: {d}");
+    }
+    assert!(r.end_cross_m.abs() < 0.05, "{}", r.end_cross_m);
+}
+
+#[test]
+fn lawnmower_path_following_switches_at_the_finish_lines_and_settles_on_the_last() {
+    let p = lawnmower();
+    let switch_distance_m = 5.0;
+    // Path following's cross-track integral relearns the current across each new leg (set_line
+    // keeps only the part of the old cross current the new leg sees: none after a 90 deg
+    // turn), so the run goes on 300 s past the last waypoint's schedule.
+    let r = run(&p, Mode::PathFollowing, switch_distance_m, state_with_hand_at(p[0], 0.0, 1.0), passes_s(&p)[7] + 300.0, 0.0);
+    let legs: Vec<(usize, usize)> = r.switches.iter().map(|s| (s.from, s.to)).collect();
+    assert_eq!(legs, (0..6).map(|i| (i, i + 1)).collect::<Vec<_>>());
+    // The rule, from the states the mission saw: h's along-track distance on the old leg
+    // reached L - R at the switching step and not at the step before.
+    for s in &r.switches {
+        let (a, b) = (p[s.from], p[s.from + 1]);
+        let finish = (b - a).norm() - switch_distance_m;
+        let (at, before) = (along_track(a, b, hand(&s.at)), along_track(a, b, hand(&s.before)));
+        eprintln!("switch {} -> {} at step {} (t = {:.2} s): along {before:.4} -> {at:.4} m, finish line at {finish} m", s.from, s.to, s.k, s.t_s);
+        assert!(at >= finish && before < finish, "{before} -> {at} vs {finish}");
+    }
+    eprintln!(
+        "path following: cross-track at the end of each leg {:?} m, at the end {:e} m, last 0.05 m off at {} s",
+        r.leg_end_cross_m, r.end_cross_m, r.last_off_s
+    );
+    // The long legs are reached; the 40 m legs, left 5 m before their end while h is still
+    // coming round the corner, to within a metre and a half.
+    for (i, d) in r.leg_end_cross_m.iter().enumerate() {
+        assert!(d.abs() < if i % 2 == 0 { 0.5 } else { 1.5 }, "leg {i}: {d}");
+    }
+    assert!(r.end_cross_m.abs() < 0.05, "{}", r.end_cross_m);
+}
