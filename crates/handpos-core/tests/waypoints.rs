@@ -358,3 +358,108 @@ fn lawnmower_path_following_switches_at_the_finish_lines_and_settles_on_the_last
     }
     assert!(r.end_cross_m.abs() < 0.05, "{}", r.end_cross_m);
 }
+
+#[test]
+fn a_vessel_far_off_a_short_first_leg_still_switches_where_a_circle_of_acceptance_never_fires() {
+    // LSTS DUNE issue 93: a 20 m first leg, the vessel 100 m to its side. h gets past the
+    // leg's end long before it gets near the path; with R = 0 the finish line is the line
+    // across the leg through its end waypoint (ArduPilot's).
+    let p = [(0.0, 0.0), (20.0, 0.0), (150.0, -60.0), (350.0, -60.0)].map(|(x, y)| Vector2::new(x, y));
+    let r = run(&p, Mode::PathFollowing, 0.0, state_with_hand_at(Vector2::new(0.0, 100.0), 0.0, 1.0), 800.0, 0.0);
+    let legs: Vec<(usize, usize)> = r.switches.iter().map(|s| (s.from, s.to)).collect();
+    assert_eq!(legs, vec![(0, 1), (1, 2)]);
+    let first = &r.switches[0];
+    let (at, before) = (along_track(p[0], p[1], hand(&first.at)), along_track(p[0], p[1], hand(&first.before)));
+    let off = cross_track(p[0], p[1], hand(&first.at));
+    eprintln!("switch 0 -> 1 at t = {:.2} s: along {before:.4} -> {at:.4} m, {off:.2} m off the leg", first.t_s);
+    assert!(at >= 20.0 && before < 20.0);
+    assert!(off.abs() > 25.0, "{off}");
+    // A mission waiting for h to enter a circle of acceptance of 10 m round the first leg's
+    // end would follow the first leg on (the path of that leg alone) and never enter it.
+    let path = Waypoints::with_speed(&p[..2], 1.0, 0.0).unwrap();
+    let mut m = mission(path, Mode::PathFollowing, 0.0);
+    let mut nearest = f64::INFINITY;
+    fly(&mut m, state_with_hand_at(Vector2::new(0.0, 100.0), 0.0, 1.0), 80_000, |rec| {
+        nearest = nearest.min((hand(&rec.state) - p[1]).norm());
+    });
+    eprintln!("nearest approach of h to waypoint 1 on the first leg alone: {nearest:.2} m; cross-track at the end {:e} m", r.end_cross_m);
+    assert!(nearest > 10.0, "{nearest}");
+    assert!(r.end_cross_m.abs() < 0.05, "{}", r.end_cross_m);
+}
+
+/// The reverse leg: out 200 m north, back 300 m south (a 180 deg turn at waypoint 1).
+fn reverse() -> [Vector2<f64>; 3] {
+    [Vector2::new(0.0, 0.0), Vector2::new(200.0, 0.0), Vector2::new(-100.0, 0.0)]
+}
+
+#[test]
+fn a_reverse_leg_settles_to_the_wrapped_heading_without_a_spin() {
+    let p = reverse();
+    for mode in [Mode::Tracking, Mode::PathFollowing] {
+        let path = Waypoints::with_speed(&p, 1.0, 0.0).unwrap();
+        assert_eq!(path.leg_course_rad(1), Some(core::f64::consts::PI));
+        let mut m = mission(path, mode, 0.0);
+        let (mut switch, mut total_turn, mut prev_psi) = (None, 0.0f64, 0.0);
+        let plant = fly(&mut m, state_with_hand_at(p[0], 0.0, 1.0), 60_000, |r| {
+            if r.leg == 1 {
+                let psi = r.state.heading_rad;
+                match switch {
+                    None => switch = Some(psi),
+                    Some(_) => total_turn += (psi - prev_psi).abs(),
+                }
+                prev_psi = psi;
+            }
+        });
+        let end = plant.state();
+        let psi_switch = switch.unwrap();
+        // Independently: at steady state v_r = r = 0, so the vessel heads along its velocity
+        // through the water. Tracking: h moves at u_d over ground; path following: at u_d
+        // through the water along the leg, and still across it over ground.
+        let (along, cross) = (Vector2::new(-1.0, 0.0), Vector2::new(0.0, -1.0));
+        let water = match mode {
+            Mode::Tracking => along * 1.0 - current(),
+            _ => along * 1.0 - cross * cross.dot(&current()),
+        };
+        let expected = water.y.atan2(water.x);
+        let predicted = m.predicted_steady_heading_rad(current()).unwrap();
+        let unwrapped = path.leg_course_rad(1).unwrap() + m.heading_error_rad(expected);
+        eprintln!(
+            "{mode:?}: heading at the switch {psi_switch:.4}, at the end {:.4} rad (r = {:e}); expected {expected:.4}, predicted {predicted:.4}; total turn {total_turn:.4} rad",
+            end.heading_rad, end.velocity.z
+        );
+        // The prediction is wrapped: course pi plus a positive crab angle would be beyond pi.
+        assert!(unwrapped > core::f64::consts::PI, "{unwrapped}");
+        assert!((predicted - expected).abs() < 1e-9, "{predicted} vs {expected}");
+        assert!(wrap_pi(end.heading_rad - expected).abs() < 1e-3, "{} vs {expected}", end.heading_rad);
+        // The heading error of the mission is the crab angle, small, not a turn off.
+        assert!((m.heading_error_rad(end.heading_rad) - m.heading_error_rad(expected)).abs() < 1e-3);
+        // No spin: one half turn, not more, and no back and forth.
+        assert!((end.heading_rad - psi_switch).abs() < core::f64::consts::PI + 0.5, "{}", end.heading_rad - psi_switch);
+        assert!(total_turn < core::f64::consts::PI + 1.0, "{total_turn}");
+        assert!(end.velocity.z.abs() < 1e-4);
+    }
+}
+
+#[test]
+fn the_current_estimate_survives_the_leg_changes() {
+    let p = lawnmower();
+    let r = run(&p, Mode::Tracking, 0.0, state_with_hand_at(p[0], 0.0, 1.0), passes_s(&p)[7], 200.0);
+    assert_eq!(r.switches.len(), 6);
+    for s in &r.switches {
+        let (before, at) = (s.estimate_before.unwrap(), s.estimate_at.unwrap());
+        // What the switch kept, against the integral states left as they were in the old
+        // leg's frame (read in the new one): that would turn the estimate with the leg.
+        let (chi_old, chi_new) = [s.from, s.to].map(|i| (p[i + 1] - p[i]).y.atan2((p[i + 1] - p[i]).x)).into();
+        let rot = |a: f64, v: Vector2<f64>| Vector2::new(a.cos() * v.x - a.sin() * v.y, a.sin() * v.x + a.cos() * v.y);
+        let unkept = rot(chi_new - chi_old, before);
+        eprintln!(
+            "switch {} -> {} at {:.2} s: estimate {before:.5?} -> {at:.5?} m/s (off by {:.2e}); unrotated it would be off by {:.3}",
+            s.from, s.to, s.t_s, (at - current()).norm(), (unkept - current()).norm()
+        );
+        assert!((at - before).norm() < 1e-12);
+        assert!((before - current()).norm() < 0.01 && (at - current()).norm() < 0.01);
+        assert!((unkept - current()).norm() > 0.1);
+    }
+    eprintln!("worst |estimate - current| from 200 s on: {:.2e} m/s", r.worst_estimate_m_s);
+    assert!(r.worst_estimate_m_s < 0.01, "{}", r.worst_estimate_m_s);
+}
