@@ -13,7 +13,7 @@
 //! Layout:
 //! - [`vessel`]: the 3-DOF model (eq. 1-3, Appendix I), moved to its pivot point (Assumption 5);
 //! - [`line`]: the straight reference line;
-//! - [`reference`]: a path of straight legs through waypoints, and a [`Mission`] that flies it
+//! - [`reference`](mod@reference): a path of straight legs through waypoints, and a [`Mission`] that flies it
 //!   leg by leg with the controller;
 //! - [`controller`]: the control law, stateless ([`Controller::evaluate`]) or sampled
 //!   ([`Controller::update`]);

@@ -8,6 +8,31 @@ use handpos_core::rk4::rk4_step;
 use handpos_core::verdict::wrap_pi;
 use handpos_core::{ControlOutput, Error, Gains, LegSpeeds, Mission, Mode, Vessel, VesselState, Waypoints};
 
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Counts the allocations of the thread that is measuring (as tests/no_alloc.rs does: the
+/// harness's other threads allocate when they like).
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static MEASURING: Cell<bool> = const { Cell::new(false) };
+}
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if MEASURING.with(Cell::get) {
+            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
 const DT_S: f64 = 0.01;
 const L_M: f64 = 1.0;
 const CURRENT: [f64; 2] = [-0.05, 0.16];
@@ -246,8 +271,7 @@ struct Run {
     leg_end_cross_m: Vec<f64>,
     /// The last time h was 0.05 m or more off the last leg.
     last_off_s: f64,
-    /// The state at the end, and its cross-track error from the last leg (computed here).
-    end: VesselState<f64>,
+    /// The cross-track error of h from the last leg at the end (computed here).
     end_cross_m: f64,
     /// Largest |current estimate - current| from `converged_s` on (tracking).
     worst_estimate_m_s: f64,
@@ -289,10 +313,9 @@ fn run(points: &[Vector2<f64>], mode: Mode, switch_distance_m: f64, initial: Ves
         }
         (prev, prev_leg, prev_estimate) = (r.state, r.leg, r.out.current_estimate_m_s);
     });
-    let end = plant.state();
     let n = points.len();
-    let end_cross_m = cross_track(points[n - 2], points[n - 1], hand(&end));
-    Run { switches, leg_end_cross_m, last_off_s, end, end_cross_m, worst_estimate_m_s }
+    let end_cross_m = cross_track(points[n - 2], points[n - 1], hand(&plant.state()));
+    Run { switches, leg_end_cross_m, last_off_s, end_cross_m, worst_estimate_m_s }
 }
 
 /// The time the reference passes each waypoint at 1 m/s, computed here.
@@ -462,4 +485,27 @@ fn the_current_estimate_survives_the_leg_changes() {
     }
     eprintln!("worst |estimate - current| from 200 s on: {:.2e} m/s", r.worst_estimate_m_s);
     assert!(r.worst_estimate_m_s < 0.01, "{}", r.worst_estimate_m_s);
+}
+
+#[test]
+fn flying_a_mission_allocates_nothing() {
+    let p = lawnmower();
+    for mode in [Mode::Tracking, Mode::PathFollowing] {
+        let path = Waypoints::with_speed(&p, 1.0, 0.0).unwrap();
+        let mut m = mission(path, mode, 5.0);
+        // From just before the first corner, so that the measured steps change legs.
+        let mut plant = Plant::new(state_with_hand_at(Vector2::new(190.0, 0.0), 0.0, 1.0));
+        m.update(189.0, &plant.state()).unwrap();
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        MEASURING.with(|c| c.set(true));
+        for k in 0..6_000 {
+            let (out, _) = m.update(190.0 + k as f64 * DT_S, &plant.state()).unwrap();
+            plant.advance(&out.f);
+        }
+        let _ = m.predicted_steady_heading_rad(current()).unwrap();
+        let _ = path.leg_at_time(500.0).unwrap();
+        MEASURING.with(|c| c.set(false));
+        assert!(m.leg() >= 1, "{mode:?}: no switch in the measured steps");
+        assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{mode:?}");
+    }
 }
