@@ -13,6 +13,8 @@
 //! Layout:
 //! - [`vessel`]: the 3-DOF model (eq. 1-3, Appendix I), moved to its pivot point (Assumption 5);
 //! - [`line`]: the straight reference line;
+//! - [`reference`](mod@reference): a path of straight legs through waypoints, and a [`Mission`] that flies it
+//!   leg by leg with the controller;
 //! - [`controller`]: the control law, stateless ([`Controller::evaluate`]) or sampled
 //!   ([`Controller::update`]);
 //! - [`rk4`]: a classic fixed-step Runge-Kutta integrator, generic over the state dimension;
@@ -46,6 +48,7 @@ pub mod error;
 pub mod line;
 pub mod plant;
 pub mod random;
+pub mod reference;
 pub mod rk4;
 pub mod sensors;
 pub mod simulator;
@@ -65,6 +68,7 @@ pub use random::RandomStream;
 pub use sensors::{NavigationNoise, Sensors};
 pub use error::Error;
 pub use line::Line;
+pub use reference::{LegSpeeds, Mission, Waypoints};
 pub use simulator::{Envelope, Sample, Sampling, Simulator};
 pub use vessel::{Coefficients, Frame, Vessel, VesselState};
 
