@@ -8,6 +8,7 @@
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod convert;
+mod csv;
 mod errors;
 mod record;
 
@@ -20,6 +21,7 @@ use handpos_core::{
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use std::time::{Duration, Instant};
 
 use convert::{array2, describe, finite_floats, matrix3, matrix3x2, matrix_to_numpy, output_dict, state, vector2};
 use errors::{config_error, to_pyerr, ConfigError, DivergenceError, HandposError, ModelError};
@@ -513,66 +515,122 @@ impl PySimulator {
         output_dict(py, &self.0.sample().output)
     }
 
-    /// Steps for `duration_s` (whole steps) with the GIL released; returns the current sample
-    /// and every `record_every`-th one after it (and always the last), keyed by RUN_KEYS. On
-    /// divergence raises DivergenceError carrying the data recorded up to the last good step.
-    #[pyo3(signature = (duration_s, record_every = 1))]
+    /// Steps for `duration_s` (whole steps) with the GIL released, and returns the samples
+    /// this call produced, keyed by RUN_KEYS: every `record_every`-th step (counted from the
+    /// simulator's step 0) and always the last one. The starting sample (step 0) comes only
+    /// from a run that starts there, so the results of consecutive runs concatenate into the
+    /// one run of their total duration, with no time repeated.
+    ///
+    /// `progress(fraction_done)` is called from this thread, with the GIL, about every 0.1 s
+    /// and at least every SIGNAL_CHECK_STEPS steps, and with 1.0 at the end. An exception
+    /// from it, or a Ctrl-C, stops the run: it propagates carrying `partial` (the data
+    /// recorded so far, ending on the last step taken). On divergence raises DivergenceError
+    /// carrying the data recorded up to the last good step.
+    #[pyo3(signature = (duration_s, record_every = 1, progress = None))]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
         #[pyo3(from_py_with = convert::duration_s)] duration_s: f64,
         #[pyo3(from_py_with = convert::record_every)] record_every: u64,
+        progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let steps = self.0.steps_for(duration_s).map_err(to_pyerr)?;
-        let rows = steps / record_every + 2;
-        if rows > record::MAX_ROWS {
+        let progress = progress.filter(|p| !p.is_none());
+        if let Some(p) = &progress
+            && !p.is_callable()
+        {
+            return Err(config_error(format!("progress must be a callable or None, got {}", describe(p))));
+        }
+        let start = self.0.sample().step;
+        let include_start = start == 0;
+        // Samples at the steps after `start` that are multiples of record_every, the last one,
+        // and the start: an exact upper bound, reserved once.
+        let end = start.saturating_add(steps);
+        let rows = (end / record_every - start / record_every) + 1 + u64::from(include_start);
+        let (max_rows, why) = record::max_rows();
+        if rows > max_rows {
             return Err(config_error(format!(
-                "run({duration_s:?} s) would record {rows} samples ({:.1} GiB), more than {}: \
-                 raise record_every or run in shorter pieces",
-                (rows as f64) * record::BYTES_PER_ROW / (1u64 << 30) as f64,
-                record::MAX_ROWS
+                "run({duration_s:?} s) would record {rows} samples ({}), more than the {max_rows} \
+                 that fit in {why}: raise record_every or run in shorter pieces",
+                record::gib(rows.saturating_mul(record::BYTES_PER_ROW)),
             )));
         }
+        let mut rec = Recorder::try_with_capacity(rows)?;
         let sim = &mut self.0;
-        let mut rec = Recorder::with_capacity(rows);
-        rec.push(sim.sample());
+        if include_start {
+            rec.push(sim.sample());
+        } else {
+            rec.skip(start);
+        }
         let mut left = steps;
-        let mut result = Ok(());
-        while left > 0 && result.is_ok() {
-            // The GIL is released for a chunk of some 10-50 ms, then taken back for a moment to
-            // let Python handle a pending signal: Ctrl-C stops a long run at the next chunk.
+        while left > 0 {
+            // The GIL is released for at most SIGNAL_CHECK_STEPS steps or about 0.1 s, then
+            // taken back to let Python handle a pending signal and to report progress.
             let chunk = left.min(SIGNAL_CHECK_STEPS);
-            result = py.detach(|| {
-                sim.run(chunk, |s| {
-                    if s.step % record_every == 0 {
-                        rec.push(s);
+            let stepped = py.detach(|| {
+                let began = Instant::now();
+                let mut done = 0;
+                while done < chunk {
+                    let n = (chunk - done).min(TIME_CHECK_STEPS);
+                    sim.run(n, |s| {
+                        if s.step % record_every == 0 {
+                            rec.push(s);
+                        }
+                    })?;
+                    done += n;
+                    if began.elapsed() >= PROGRESS_EVERY {
+                        break;
                     }
-                })
+                }
+                Ok(done)
             });
-            left -= chunk;
-            if let (Ok(()), Err(interrupt)) = (&result, py.check_signals()) {
-                finish(&mut rec, sim);
-                // KeyboardInterrupt keeps what was recorded, as DivergenceError does.
-                interrupt.value(py).setattr("partial", rec.into_dict(py)?)?;
-                return Err(interrupt);
+            match stepped {
+                Ok(done) => left -= done,
+                Err(e) => {
+                    finish(&mut rec, sim);
+                    return Err(divergence_or(py, e, rec)?);
+                }
+            }
+            // KeyboardInterrupt, or an exception of the callback, keeps what was recorded,
+            // as DivergenceError does.
+            if let Err(stop) = py.check_signals() {
+                return Err(stopped(py, stop, rec, sim));
+            }
+            if let Some(p) = &progress
+                && let Err(stop) = p.call1(((steps - left) as f64 / steps as f64,))
+            {
+                return Err(stopped(py, stop, rec, sim));
             }
         }
         finish(&mut rec, sim);
-        match result {
-            Ok(()) => rec.into_dict(py),
-            Err(e) => Err(divergence_or(py, e, rec)?),
-        }
+        rec.into_dict(py)
     }
 }
 
-/// Steps between two looks at pending Python signals in `Simulator.run`.
+/// Steps between two looks at pending Python signals (and calls of `progress`) in `Simulator.run`.
 const SIGNAL_CHECK_STEPS: u64 = 100_000;
+
+/// Steps between two looks at the clock inside a stretch of `Simulator.run` without the GIL.
+const TIME_CHECK_STEPS: u64 = 4_096;
+
+/// Wall time after which `Simulator.run` takes the GIL back to look for signals and report progress.
+const PROGRESS_EVERY: Duration = Duration::from_millis(100);
 
 /// Ends a recording on the last good sample, recorded or not.
 fn finish(rec: &mut Recorder, sim: &Simulator<f64>) {
     if rec.last_step() != Some(sim.sample().step) {
         rec.push(sim.sample());
     }
+}
+
+/// `stop` (a KeyboardInterrupt or the progress callback's exception) carrying `partial`, the
+/// data recorded so far. Should the exception refuse the attribute, it propagates without it.
+fn stopped(py: Python<'_>, stop: PyErr, mut rec: Recorder, sim: &Simulator<f64>) -> PyErr {
+    finish(&mut rec, sim);
+    if let Ok(partial) = rec.into_dict(py) {
+        let _ = stop.value(py).setattr("partial", partial);
+    }
+    stop
 }
 
 /// The Python exception for an error of a run: a DivergenceError carries `partial` (the
@@ -626,5 +684,6 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySimulator>()?;
     m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
     m.add_function(wrap_pyfunction!(judge_convergence, m)?)?;
+    m.add_function(wrap_pyfunction!(csv::write_csv, m)?)?;
     Ok(())
 }

@@ -2,6 +2,7 @@
 
 use handpos_core::Sample;
 use numpy::IntoPyArray;
+use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -34,10 +35,63 @@ pub const RUN_KEYS: [&str; 24] = [
 ];
 
 /// Bytes one recorded sample takes (one f64 per column).
-pub const BYTES_PER_ROW: f64 = (RUN_KEYS.len() * 8) as f64;
+pub const BYTES_PER_ROW: u64 = (RUN_KEYS.len() * 8) as u64;
 
-/// The most samples one `run` records: 4 GiB of arrays, a sixth of this kind of machine's memory.
-pub const MAX_ROWS: u64 = (4u64 << 30) / (RUN_KEYS.len() as u64 * 8);
+/// The memory budget of one `run` where the machine's cannot be read (not Linux): 4 GiB.
+const FALLBACK_BUDGET_BYTES: u64 = 4 << 30;
+
+/// The most bytes of arrays one `run` may ask for: half of what the machine can still give,
+/// the smaller of `MemAvailable` (`/proc/meminfo`) and, when an address-space limit
+/// (`RLIMIT_AS`, `/proc/self/limits`) is set, that limit less the address space in use
+/// (`VmSize`, `/proc/self/status`). The other half is left to Python, numpy and what the
+/// caller does with the arrays. 4 GiB where none of these can be read.
+pub fn memory_budget() -> (u64, String) {
+    let available = read_kib("/proc/meminfo", "MemAvailable:").map(|kib| kib.saturating_mul(1024));
+    let limit = address_space_limit();
+    let in_use = read_kib("/proc/self/status", "VmSize:").map(|kib| kib.saturating_mul(1024));
+    let headroom = limit.map(|l| l.saturating_sub(in_use.unwrap_or(0)));
+    match (available, headroom) {
+        (Some(a), Some(h)) if h < a => {
+            (h / 2, format!("half of the {} left under the address-space limit (RLIMIT_AS)", gib(h)))
+        }
+        (Some(a), _) => (a / 2, format!("half of the {} of memory available (MemAvailable)", gib(a))),
+        (None, Some(h)) => {
+            (h / 2, format!("half of the {} left under the address-space limit (RLIMIT_AS)", gib(h)))
+        }
+        (None, None) => (FALLBACK_BUDGET_BYTES, "the default of 4 GiB".to_owned()),
+    }
+}
+
+/// The most samples one `run` may record, and where that cap comes from (see `memory_budget`).
+pub fn max_rows() -> (u64, String) {
+    let (bytes, why) = memory_budget();
+    (bytes / BYTES_PER_ROW, why)
+}
+
+/// `bytes` as "1.5 GiB" (or MiB below 1 GiB).
+pub fn gib(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= (1u64 << 30) as f64 {
+        format!("{:.1} GiB", b / (1u64 << 30) as f64)
+    } else {
+        format!("{:.1} MiB", b / (1u64 << 20) as f64)
+    }
+}
+
+/// The value in kB of the line `key` of a `/proc` file such as `/proc/meminfo`.
+fn read_kib(path: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    line[key.len()..].split_whitespace().next()?.parse().ok()
+}
+
+/// The soft `RLIMIT_AS` in bytes, `None` when unlimited or unreadable.
+fn address_space_limit() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/limits").ok()?;
+    let line = text.lines().find(|l| l.starts_with("Max address space"))?;
+    // "Max address space   <soft>   <hard>   bytes"
+    line["Max address space".len()..].split_whitespace().next()?.parse().ok()
+}
 
 pub struct Recorder {
     columns: [Vec<f64>; RUN_KEYS.len()],
@@ -45,9 +99,36 @@ pub struct Recorder {
 }
 
 impl Recorder {
+    /// An empty recording for up to `rows` samples (more grow the columns as needed).
     pub fn with_capacity(rows: u64) -> Self {
         let rows = usize::try_from(rows).unwrap_or(usize::MAX).min(1 << 26);
         Self { columns: core::array::from_fn(|_| Vec::with_capacity(rows)), last_step: None }
+    }
+
+    /// An empty recording with room for exactly `rows` samples, reserved up front with a
+    /// fallible allocation: a `MemoryError` naming the rows and bytes when the memory is not
+    /// there (instead of the abort of an infallible allocation).
+    pub fn try_with_capacity(rows: u64) -> PyResult<Self> {
+        let fail = || {
+            PyMemoryError::new_err(format!(
+                "cannot reserve memory to record {rows} samples ({} bytes, {}): raise record_every \
+                 or run in shorter pieces",
+                rows.saturating_mul(BYTES_PER_ROW),
+                gib(rows.saturating_mul(BYTES_PER_ROW))
+            ))
+        };
+        let n = usize::try_from(rows).map_err(|_| fail())?;
+        let mut columns: [Vec<f64>; RUN_KEYS.len()] = core::array::from_fn(|_| Vec::new());
+        for col in columns.iter_mut() {
+            // The columns reserved so far are freed when `columns` is dropped.
+            col.try_reserve_exact(n).map_err(|_| fail())?;
+        }
+        Ok(Self { columns, last_step: None })
+    }
+
+    /// Marks `step` as recorded without recording it: a later `finish` will not add it.
+    pub fn skip(&mut self, step: u64) {
+        self.last_step = Some(step);
     }
 
     pub fn last_step(&self) -> Option<u64> {
@@ -91,7 +172,11 @@ impl Recorder {
 
     pub fn into_dict(self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
         let d = PyDict::new(py);
-        for (key, col) in RUN_KEYS.iter().zip(self.columns) {
+        for (key, mut col) in RUN_KEYS.iter().zip(self.columns) {
+            // A run stopped early gives back the memory reserved for the rest.
+            if col.len() < col.capacity() / 2 {
+                col.shrink_to_fit();
+            }
             d.set_item(*key, col.into_pyarray(py))?;
         }
         Ok(d)
