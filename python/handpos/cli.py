@@ -1,6 +1,6 @@
 """The ``handpos`` command (also ``python -m handpos``).
 
-``handpos run [SCENARIO.toml] [--out DIR] [--strict] [--quiet]``
+``handpos run [SCENARIO.toml] [--out DIR] [--strict] [--quiet] [--record-every N]``
     Simulate a scenario (default: the paper's case study), write ``trajectory.csv``,
     ``summary.json`` and the figures to DIR (default ``./handpos-out/<name>``) and print the
     predicted steady state next to the reached one, and the verdict of the convergence
@@ -74,8 +74,21 @@ def _safe_dir_name(name: str) -> str:
     return cleaned or "scenario"
 
 
-def _load(path: str | None) -> Scenario:
-    return Scenario.paper() if path is None else Scenario.from_toml(path)
+def _load(path: str | None, record_every: int | None = None) -> Scenario:
+    if path is None:
+        return Scenario.paper(record_every=record_every)
+    return Scenario.from_toml(path, record_every=record_every)
+
+
+def _whole_number(text: str) -> int:
+    """``--record-every``'s value: a whole number >= 1, else an error naming it."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return value
 
 
 def _theorem(scenario: Scenario) -> str:
@@ -194,7 +207,7 @@ def _print_run_table(scenario: Scenario, result: Result) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    scenario = _load(args.scenario)
+    scenario = _load(args.scenario, args.record_every)
     report = scenario.check()
     failed = _failed_conditions(report)
     for condition in failed:
@@ -211,6 +224,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     finally:
         if progress is not None:
             progress.close()
+    if result.interrupted:
+        # Said before the write, which a second Ctrl-C stops (the previous files then stay).
+        _error(f"{result.error}: writing the {len(result)} samples recorded so far to {out_dir} "
+               "(Ctrl-C again leaves the files there as they were)")
     try:
         written = result.write(out_dir)
     except OSError as err:
@@ -293,6 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "following) fails, and exit 1 when the run does not converge")
     run.add_argument("--quiet", action="store_true",
                      help="print only warnings and errors")
+    run.add_argument("--record-every", type=_whole_number, metavar="N",
+                     help="record every N-th step and the last (overrides [simulation] "
+                     "record_every; default 1), for long runs")
     run.set_defaults(handler=_cmd_run)
 
     check = commands.add_parser("check", help="print the conditions of Theorem 1 (Corollary 1 for "

@@ -4,7 +4,7 @@
 Files written by :meth:`Result.write`:
 
 * ``trajectory.csv`` - one row per recorded sample, the columns of :data:`CSV_COLUMNS`, every
-  float in full precision (``repr``, which round-trips exactly);
+  float as ``repr`` writes it (which round-trips exactly), formatted natively;
 * ``summary.json`` - :attr:`Result.summary`, with ``null`` wherever a value is not finite;
 * ``path.png``, ``states.png``, ``errors.png``, ``inputs.png`` - see :mod:`handpos.plots`.
 
@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from handpos._atomic import atomic_open, atomic_write_text, remove_stale_temps
+from handpos._atomic import _atomic_file, atomic_write_text, remove_stale_temps
 from handpos._handpos import RUN_KEYS
 
 __all__ = ["CSV_COLUMNS", "Result", "to_json_safe"]
@@ -125,6 +125,7 @@ class Result:
         divergence_step: int | None = None,
         divergence_t_s: float | None = None,
         verdict: Mapping[str, Any] | None = None,
+        steps: int | None = None,
         copy: bool = True,
     ) -> Result:
         """Build a Result and its summary from recorded data and the condition report.
@@ -134,7 +135,8 @@ class Result:
         (``phi = atan2(-V_y, u_d - V_x)`` in the line frame, plus the line's course).
         ``verdict`` is ``handpos._handpos.judge_convergence``'s dict; the summary's
         ``converged`` is its verdict (``False`` for a diverged or interrupted run, ``None``
-        when no verdict was given).
+        when no verdict was given). ``steps`` is the steps simulated (default: the samples
+        less one, right only when every step was recorded).
         """
         result = cls(data, {}, copy=copy)
         steady_state = dict(report["steady_state"])
@@ -163,7 +165,7 @@ class Result:
             "steady_state": steady_state,
             "converged": None,
             "convergence": None,
-            "steps": max(len(result) - 1, 0),
+            "steps": max(len(result) - 1, 0) if steps is None else int(steps),
             "dt": float(dt_s),
             "duration": float(duration_s),
             "sampling": sampling,
@@ -244,14 +246,17 @@ class Result:
 
     # ----------------------------------------------------------------------------- output
     def write_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``trajectory.csv`` (header = :data:`CSV_COLUMNS`, floats via ``repr``)."""
+        """Write ``trajectory.csv`` atomically: the header :data:`CSV_COLUMNS`, then one row per
+        sample, every float as ``repr`` writes it (the shortest decimal that reads back to
+        the same float64; ``nan``, ``inf``, ``-inf``). The rows are formatted natively and
+        streamed to the temporary file in blocks of 1 MiB; Ctrl-C stops the write between
+        two blocks and leaves the previous file in place."""
+        from handpos._handpos import write_csv
+
         target = Path(path)
-        table = np.column_stack([self._data[c] for c in CSV_COLUMNS]) if len(self) else None
-        with atomic_open(target) as handle:
-            handle.write(",".join(CSV_COLUMNS) + "\n")
-            if table is not None:
-                for row in table.tolist():
-                    handle.write(",".join(map(repr, row)) + "\n")
+        columns = [self._data[c] for c in CSV_COLUMNS]
+        with _atomic_file(target, text=False) as handle:
+            write_csv(handle, columns, list(CSV_COLUMNS))
         return target
 
     def write_summary(self, path: str | os.PathLike[str]) -> Path:

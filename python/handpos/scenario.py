@@ -20,6 +20,7 @@ Schema (SI units; only keys ending in ``_deg`` are in degrees, so the yaw rate `
     [initial]     hand_position = [x, y]  OR  position = [x, y] (pivot point) [m, NED]
                   heading_deg; velocity = [u_r, v_r, r] (default [0, 0, 0]) [m/s, m/s, rad/s]
     [simulation]  dt = 0.01 [s]; duration = 600.0 [s]; sampling = "hold" (default) | "continuous"
+                  record_every = 1 (default): record every N-th step (and always the last)
 
 Loading (:meth:`Scenario.from_toml`, :meth:`Scenario.from_dict`) is pure Python; only
 :meth:`Scenario.build` and :meth:`Scenario.run` touch the native module. Every problem is a
@@ -79,8 +80,6 @@ SAMPLINGS: tuple[Sampling, ...] = ("hold", "continuous")
 KINDS: tuple[str, ...] = ("line",)
 MAX_STEPS = 5_000_000
 """Refuse runs longer than this many steps: every step is recorded (about 0.2 kB each)."""
-DEFAULT_CHUNKS = 20
-
 _PAPER_RESOURCE = ("scenarios", "paper.toml")
 
 
@@ -178,6 +177,8 @@ class SimulationConfig:
     dt_s: float
     duration_s: float
     sampling: Sampling = "hold"
+    record_every: int = 1
+    """Record every ``record_every``-th step (counted from step 0) and always the last one."""
 
     @property
     def steps(self) -> int:
@@ -197,7 +198,7 @@ _TABLE_KEYS: dict[str, tuple[str, ...]] = {
     "trajectory": ("kind", "start", "course_deg", "speed"),
     "current": ("velocity",),
     "initial": ("hand_position", "position", "heading_deg", "velocity"),
-    "simulation": ("dt", "duration", "sampling"),
+    "simulation": ("dt", "duration", "sampling", "record_every"),
 }
 
 
@@ -264,6 +265,15 @@ class _Table:
         if not math.isfinite(number):
             self.fail(key, f"must be finite, got {value!r}", index)
         return number
+
+    def count(self, key: str, default: Any = _MISSING) -> int:
+        """A whole number >= 1 (an integer, not a bool or a float such as 2.0)."""
+        value = self._get(key, default)
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            self.fail(key, f"expected a whole number >= 1, got {_describe(value)}")
+        if value < 1:
+            self.fail(key, f"must be a whole number >= 1, got {value!r}")
+        return int(value)
 
     def number(self, key: str, default: Any = _MISSING, *, positive: bool = False) -> float:
         number = self._to_float(key, self._get(key, default))
@@ -387,12 +397,17 @@ def _parse_simulation(table: _Table) -> SimulationConfig:
     duration = table.number("duration", positive=True)
     if dt > duration:
         table.fail("dt", f"must not exceed duration ({dt!r} > {duration!r})")
+    record_every = table.count("record_every", 1)
     steps = duration / dt
-    if steps > MAX_STEPS:
+    if record_every == 1 and steps > MAX_STEPS:
         table.fail("duration", f"duration / dt = {steps:.4g} steps exceeds the limit of "
-                               f"{MAX_STEPS:,}")
+                               f"{MAX_STEPS:,} recorded samples (raise record_every)")
+    if steps / record_every > MAX_STEPS:
+        table.fail("record_every", f"duration / dt / record_every = {steps / record_every:.4g} "
+                                   f"recorded samples exceeds the limit of {MAX_STEPS:,}")
     sampling = cast(Sampling, table.choice("sampling", SAMPLINGS, "hold"))
-    return SimulationConfig(dt_s=dt, duration_s=duration, sampling=sampling)
+    return SimulationConfig(dt_s=dt, duration_s=duration, sampling=sampling,
+                            record_every=record_every)
 
 
 def _parse_name(source: str, data: Mapping[str, object]) -> str:
@@ -446,7 +461,8 @@ def _toml_value(value: object) -> str:
 
 # ------------------------------------------------------------------------------ running
 class _Runnable(Protocol):
-    def run(self, duration_s: float, record_every: int = 1) -> dict[str, FloatArray]: ...
+    def run(self, duration_s: float, record_every: int = 1,
+            progress: Callable[[float], object] | None = None) -> dict[str, FloatArray]: ...
 
 
 @dataclass
@@ -459,66 +475,36 @@ class _Outcome:
     divergence_t_s: float | None = None
 
 
-def _concatenate(parts: list[dict[str, FloatArray]]) -> dict[str, FloatArray]:
-    if not parts:
-        return {}
-    return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
-
-
-def _without_first(part: Mapping[str, FloatArray]) -> dict[str, FloatArray]:
-    return {key: np.asarray(values)[1:] for key, values in part.items()}
-
-
-def run_in_chunks(
+def run_recorded(
     simulator: _Runnable,
-    steps: int,
-    dt_s: float,
+    duration_s: float,
     *,
-    chunks: int = DEFAULT_CHUNKS,
-    progress: Callable[[float], None] | None = None,
+    record_every: int = 1,
+    progress: Callable[[float], object] | None = None,
     divergence_error: type[Exception] | None = None,
 ) -> _Outcome:
-    """Advance ``simulator`` by ``steps`` steps in up to ``chunks`` calls of ``run``.
-
-    ``run`` returns the current sample first, so every chunk after the first loses its first
-    row (it repeats the last row of the previous chunk). ``progress(fraction)`` is called after
-    each chunk. Ctrl-C between chunks (or inside one, or in ``progress``) stops the run and
-    keeps every whole chunk recorded so far. A ``divergence_error`` keeps its ``partial`` data.
+    """Advance ``simulator`` by ``duration_s`` in one call of its ``run``, which records
+    straight into the arrays returned (no chunks to join). ``progress(fraction)`` is called
+    by the native loop about every 0.1 s. Ctrl-C (in the run or in ``progress``) stops the
+    run and keeps what was recorded (the ``partial`` of its KeyboardInterrupt). A
+    ``divergence_error`` keeps its ``partial`` data too; any other exception propagates.
     """
-    chunks = max(1, min(chunks, steps))
-    bounds = [round(i * steps / chunks) for i in range(chunks + 1)]
-    parts: list[dict[str, FloatArray]] = []
     outcome = _Outcome(data={})
     try:
-        for i in range(chunks):
-            n = bounds[i + 1] - bounds[i]
-            try:
-                part = simulator.run(n * dt_s)
-            except Exception as err:
-                if divergence_error is None or not isinstance(err, divergence_error):
-                    raise
-                partial: Mapping[str, FloatArray] = getattr(err, "partial", {}) or {}
-                if partial:
-                    parts.append(_without_first(partial) if parts else dict(partial))
-                outcome.diverged = True
-                outcome.error = str(err)
-                step = getattr(err, "step", None)
-                t = getattr(err, "t_s", None)
-                outcome.divergence_step = int(step) if isinstance(step, int) else None
-                outcome.divergence_t_s = float(t) if isinstance(t, (int, float)) else None
-                break
-            parts.append(_without_first(part) if parts else dict(part))
-            if progress is not None:
-                progress(bounds[i + 1] / steps)
-    except KeyboardInterrupt:
+        outcome.data = dict(simulator.run(duration_s, record_every, progress))
+    except KeyboardInterrupt as err:
         outcome.interrupted = True
-    try:
-        outcome.data = _concatenate(parts)
-    except KeyboardInterrupt:
-        # Ctrl-C while joining the chunks (the native run is fast, so this is where it often
-        # lands): keep what was recorded; a second Ctrl-C aborts.
-        outcome.interrupted = True
-        outcome.data = _concatenate(parts)
+        outcome.data = dict(getattr(err, "partial", None) or {})
+    except Exception as err:
+        if divergence_error is None or not isinstance(err, divergence_error):
+            raise
+        outcome.data = dict(getattr(err, "partial", None) or {})
+        outcome.diverged = True
+        outcome.error = str(err)
+        step = getattr(err, "step", None)
+        t = getattr(err, "t_s", None)
+        outcome.divergence_step = int(step) if isinstance(step, int) else None
+        outcome.divergence_t_s = float(t) if isinstance(t, (int, float)) else None
     if outcome.interrupted:
         times = outcome.data.get("t")
         reached = f"t = {float(times[-1]):.6g} s" if times is not None and len(times) else "start"
@@ -585,16 +571,24 @@ class Scenario:
         )
 
     @classmethod
-    def from_toml_str(cls, text: str, source: str = "<string>") -> Scenario:
-        """Parse and validate TOML text."""
+    def from_toml_str(
+        cls, text: str, source: str = "<string>", *, record_every: int | None = None
+    ) -> Scenario:
+        """Parse and validate TOML text; ``record_every`` (as ``handpos run --record-every``)
+        replaces ``[simulation] record_every`` before the file is validated."""
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise ScenarioError(f"{source}: invalid TOML: {err}", source=source) from err
+        simulation = data.get("simulation")
+        if record_every is not None and isinstance(simulation, dict):
+            simulation["record_every"] = record_every
         return cls.from_dict(data, source=source)
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike[str]) -> Scenario:
+    def from_toml(
+        cls, path: str | os.PathLike[str], *, record_every: int | None = None
+    ) -> Scenario:
         """Read, parse and validate a scenario file; messages name ``path`` as given."""
         source = os.fspath(path)
         try:
@@ -607,15 +601,16 @@ class Scenario:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as err:
             raise ScenarioError(f"{source}: not UTF-8 text: {err}", source=source) from err
-        return cls.from_toml_str(text, source=source)
+        return cls.from_toml_str(text, source=source, record_every=record_every)
 
     @classmethod
-    def paper(cls) -> Scenario:
+    def paper(cls, *, record_every: int | None = None) -> Scenario:
         """The case study of the paper's Sec. VII, packaged as ``handpos/scenarios/paper.toml``."""
         resource = resources.files("handpos")
         for part in _PAPER_RESOURCE:
             resource = resource.joinpath(part)
-        return cls.from_toml_str(resource.read_text(encoding="utf-8"), source="paper.toml")
+        return cls.from_toml_str(resource.read_text(encoding="utf-8"), source="paper.toml",
+                                 record_every=record_every)
 
     # ------------------------------------------------------------------ output
     def to_dict(self) -> dict[str, Any]:
@@ -659,6 +654,8 @@ class Scenario:
                 "dt": self.simulation.dt_s,
                 "duration": self.simulation.duration_s,
                 "sampling": self.simulation.sampling,
+                **({"record_every": self.simulation.record_every}
+                   if self.simulation.record_every != 1 else {}),
             },
         }
 
@@ -736,26 +733,22 @@ class Scenario:
         dt_s = self.simulation.dt_s if self.simulation.sampling == "hold" else None
         return native.check_conditions(controller, self.current.velocity_m_s, dt_s=dt_s)
 
-    def run(
-        self,
-        progress: Callable[[float], None] | None = None,
-        *,
-        chunks: int = DEFAULT_CHUNKS,
-    ) -> Result:
-        """Simulate ``[simulation] duration`` and return the recorded Result.
+    def run(self, progress: Callable[[float], object] | None = None) -> Result:
+        """Simulate ``[simulation] duration`` and return the recorded Result (every
+        ``record_every``-th step and the last).
 
-        Runs in ``chunks`` native calls; ``progress(fraction)`` after each. Ctrl-C stops
-        cleanly (``result.interrupted``); a DivergenceError keeps its partial data
-        (``result.diverged``, ``result.error``). Other errors propagate."""
+        One native call records straight into the Result's arrays; ``progress(fraction)`` is
+        called about every 0.1 s. Ctrl-C stops cleanly (``result.interrupted``, the data so
+        far kept); a DivergenceError keeps its partial data (``result.diverged``,
+        ``result.error``). Other errors, and exceptions of ``progress``, propagate."""
         from handpos import _handpos as native
 
         vessel, controller, simulator = self.build()
         report = self._check(controller)
-        outcome = run_in_chunks(
+        outcome = run_recorded(
             simulator,
-            self.simulation.steps,
-            self.simulation.dt_s,
-            chunks=chunks,
+            self.simulation.duration_s,
+            record_every=self.simulation.record_every,
             progress=progress,
             divergence_error=native.DivergenceError,
         )
@@ -786,5 +779,11 @@ class Scenario:
             divergence_step=outcome.divergence_step,
             divergence_t_s=outcome.divergence_t_s,
             verdict=cast(Mapping[str, Any], verdict),
-            copy=False,  # the concatenated arrays belong to nobody else
+            steps=self._steps_reached(columns["t"]),
+            copy=False,  # the native run's arrays belong to nobody else
         )
+
+    def _steps_reached(self, t: FloatArray) -> int:
+        """Steps of the run up to its last recorded sample (t0 = 0): the summary's ``steps``,
+        which the row count gives only when every step is recorded."""
+        return round(float(t[-1]) / self.simulation.dt_s) if len(t) else 0

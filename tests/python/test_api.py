@@ -254,13 +254,13 @@ def test_step_loop_agrees_with_run(sampling: str) -> None:
                                    err_msg=column)
 
 
-def test_chunked_run_equals_one_run() -> None:
+def test_scenario_run_equals_one_native_run() -> None:
     s = short_paper(7.77)
     whole = s.build()[2].run(7.77)
-    chunked = s.run(chunks=7)
-    assert len(chunked) == len(whole["t"]) == 778
+    result = s.run()
+    assert len(result) == len(whole["t"]) == 778
     for key in handpos.RUN_KEYS:
-        np.testing.assert_allclose(chunked[key], whole[key], rtol=0, atol=1e-12, err_msg=key)
+        np.testing.assert_array_equal(result[key], whole[key], err_msg=key)
 
 
 def test_record_every() -> None:
@@ -387,32 +387,24 @@ def test_scenario_run_keeps_the_partial_data() -> None:
 
 
 # ------------------------------------------------------------------------------ Ctrl-C
-class InterruptingSimulator:
-    """Wraps a native Simulator; Ctrl-C arrives during the n-th call of run()."""
+def test_ctrl_c_in_progress_keeps_what_was_recorded() -> None:
+    # Ctrl-C landing in the progress callback (Python code, where it often lands) stops the
+    # native run, which hands its data over in the KeyboardInterrupt's `partial`.
+    calls: list[float] = []
 
-    def __init__(self, simulator: Any, interrupt_on_call: int) -> None:
-        self.simulator, self.calls, self.interrupt_on_call = simulator, 0, interrupt_on_call
-
-    def run(self, duration_s: float, record_every: int = 1) -> dict[str, np.ndarray]:
-        self.calls += 1
-        if self.calls == self.interrupt_on_call:
+    def progress(fraction: float) -> None:
+        calls.append(fraction)
+        if len(calls) == 2:
             raise KeyboardInterrupt
-        data: dict[str, np.ndarray] = self.simulator.run(duration_s, record_every)
-        return data
 
-
-def test_ctrl_c_between_chunks_keeps_what_was_recorded(monkeypatch: pytest.MonkeyPatch) -> None:
-    original = Scenario.build
-
-    def build(self: Scenario) -> Any:
-        vessel, controller, simulator = original(self)
-        return vessel, controller, InterruptingSimulator(simulator, 3)
-
-    monkeypatch.setattr(Scenario, "build", build)
-    result = short_paper(10.0).run(chunks=10)
+    s = short_paper(3000.0)  # 300,000 steps: several stretches of at most 100,000
+    result = s.run(progress=progress)
     assert result.interrupted and not result.diverged
-    assert len(result) == 201  # two chunks of 100 steps, boundary sample once
-    assert result.error == "interrupted by the user at t = 2 s"
+    assert 0 < calls[0] < calls[1] < 1
+    steps = round(calls[1] * s.simulation.steps)
+    assert len(result) == steps + 1 and result.summary["steps"] == steps
+    np.testing.assert_array_equal(result["t"], np.arange(steps + 1) * 0.01)
+    assert result.error == f"interrupted by the user at t = {steps * 0.01:.6g} s"
 
 
 def test_a_run_too_long_to_record_is_refused_before_it_starts() -> None:

@@ -243,20 +243,24 @@ def test_ctrl_c_exits_130(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> No
     assert completed.err.splitlines()[-1] == "handpos: error: interrupted"
 
 
-def test_ctrl_c_between_chunks_writes_what_was_recorded(
+def test_ctrl_c_during_the_run_writes_what_was_recorded(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     original = Scenario.build
 
     class Interrupting:
+        """Ctrl-C lands in the native run's progress callback at its third call."""
+
         def __init__(self, simulator: Any) -> None:
             self.simulator, self.calls = simulator, 0
 
-        def run(self, duration_s: float, record_every: int = 1) -> Any:
-            self.calls += 1
-            if self.calls == 3:
-                raise KeyboardInterrupt
-            return self.simulator.run(duration_s, record_every)
+        def run(self, duration_s: float, record_every: int = 1, progress: Any = None) -> Any:
+            def interrupting(fraction: float) -> None:
+                self.calls += 1
+                if self.calls == 3:
+                    raise KeyboardInterrupt
+
+            return self.simulator.run(duration_s, record_every, interrupting)
 
     def build(self: Scenario) -> Any:
         vessel, controller, simulator = original(self)
@@ -267,10 +271,13 @@ def test_ctrl_c_between_chunks_writes_what_was_recorded(
     completed = run_cli(["run", "--out", str(out), "--quiet"])
     assert completed.code == 130
     assert "interrupted by the user" in completed.err and str(out) in completed.err
+    assert "samples recorded so far" in completed.err  # said before the write
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["interrupted"] is True
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert table.shape == (6_001, 19)  # 2 of 20 chunks of 3000 steps
+    assert 1 < table.shape[0] < 60_001 and table.shape[1] == 19
+    assert summary["steps"] == table.shape[0] - 1
+    np.testing.assert_array_equal(table[:, 0], np.arange(table.shape[0]) * 0.01)
 
 
 def test_safe_dir_name() -> None:

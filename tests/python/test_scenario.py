@@ -29,7 +29,7 @@ from handpos.scenario import (
     SimulationConfig,
     TrajectoryConfig,
     VesselConfig,
-    run_in_chunks,
+    run_recorded,
 )
 
 PAPER_FILE = Path(scenario_module.__file__).parent / "scenarios" / "paper.toml"
@@ -148,7 +148,7 @@ BAD_CASES: list[tuple[str, Callable[[], Any], str]] = [
     ("unknown table", lambda: changed(("controler",), {}),
      "paper.toml: controler: unknown top-level key (did you mean 'controller'?)"),
     ("unknown key, no close match", lambda: changed(("simulation", "zzz"), 1),
-     "paper.toml: [simulation] zzz: unknown key (known: dt, duration, sampling)"),
+     "paper.toml: [simulation] zzz: unknown key (known: dt, duration, sampling, record_every)"),
     # missing keys and tables
     ("missing key", lambda: changed(("controller", "kp"), DELETE),
      "paper.toml: [controller] kp: missing required key"),
@@ -232,6 +232,16 @@ BAD_CASES: list[tuple[str, Callable[[], Any], str]] = [
      "paper.toml: [simulation] dt: must not exceed duration (700.0 > 600.0)"),
     ("too many steps", lambda: changed(("simulation", "dt"), 600.0 / (MAX_STEPS + 10)),
      "paper.toml: [simulation] duration: duration / dt ="),
+    ("record_every zero", lambda: changed(("simulation", "record_every"), 0),
+     "paper.toml: [simulation] record_every: must be a whole number >= 1, got 0"),
+    ("record_every float", lambda: changed(("simulation", "record_every"), 2.0),
+     "paper.toml: [simulation] record_every: expected a whole number >= 1, got number 2.0"),
+    ("record_every bool", lambda: changed(("simulation", "record_every"), True),
+     "paper.toml: [simulation] record_every: expected a whole number >= 1, got bool"),
+    ("too many recorded samples", lambda: changed(
+        ("simulation", "dt"), 600.0 / (7 * MAX_STEPS + 70),
+        changed(("simulation", "record_every"), 7)),
+     "paper.toml: [simulation] record_every: duration / dt / record_every ="),
     # enumerations
     ("bad mode", lambda: changed(("controller", "mode"), "trackin"),
      "paper.toml: [controller] mode: expected one of 'tracking', 'path_following', got 'trackin' "
@@ -412,10 +422,7 @@ def test_hostile_dicts_give_a_scenario_or_a_scenario_error(data: Any) -> None:
     assert Scenario.from_toml_str(s.to_toml_str()) == s
 
 
-# ------------------------------------------------------------------------------ chunked runs
-KEYS = ("t", "x")
-
-
+# ------------------------------------------------------------------------------ run_recorded
 class FakeDivergence(Exception):
     def __init__(self, message: str, partial: dict[str, np.ndarray], step: int, t: float):
         super().__init__(message)
@@ -423,109 +430,78 @@ class FakeDivergence(Exception):
 
 
 class CountingSimulator:
-    """Stand-in with the ``run`` contract: returns the current sample first, then each step."""
+    """Stand-in with the native ``run`` contract: the start sample (on the first call only),
+    each step, ``progress`` every 10 steps; Ctrl-C and divergence carry ``partial``."""
 
     def __init__(self, dt_s: float, diverge_at: int | None = None,
-                 interrupt_on_call: int | None = None) -> None:
-        self.dt_s, self.n, self.calls = dt_s, 0, 0
-        self.diverge_at, self.interrupt_on_call = diverge_at, interrupt_on_call
+                 interrupt_at: int | None = None) -> None:
+        self.dt_s, self.n = dt_s, 0
+        self.diverge_at, self.interrupt_at = diverge_at, interrupt_at
+        self.record_every: int | None = None
 
     def _sample(self, steps: range) -> dict[str, np.ndarray]:
         t = np.array([k * self.dt_s for k in steps])
         return {"t": t, "x": np.sin(t)}
 
-    def run(self, duration_s: float, record_every: int = 1) -> dict[str, np.ndarray]:
-        self.calls += 1
-        if self.calls == self.interrupt_on_call:
-            self.n += round(duration_s / self.dt_s)  # the work happened, the data is lost
-            raise KeyboardInterrupt
-        start, n = self.n, round(duration_s / self.dt_s)
-        if self.diverge_at is not None and start + n >= self.diverge_at:
-            self.n = self.diverge_at
-            raise FakeDivergence("diverged", self._sample(range(start, self.diverge_at)),
-                                 self.diverge_at, self.diverge_at * self.dt_s)
-        self.n += n
-        return self._sample(range(start, start + n + 1))
+    def run(self, duration_s: float, record_every: int = 1,
+            progress: Any = None) -> dict[str, np.ndarray]:
+        self.record_every = record_every
+        first = 0 if self.n == 0 else self.n + 1
+        for _ in range(round(duration_s / self.dt_s)):
+            if self.diverge_at is not None and self.n + 1 == self.diverge_at:
+                raise FakeDivergence("diverged", self._sample(range(first, self.n + 1)),
+                                     self.diverge_at, self.diverge_at * self.dt_s)
+            if self.interrupt_at is not None and self.n == self.interrupt_at:
+                err = KeyboardInterrupt()
+                err.partial = self._sample(range(first, self.n + 1))  # type: ignore[attr-defined]
+                raise err
+            self.n += 1
+            if progress is not None and self.n % 10 == 0:
+                progress(self.n / round(duration_s / self.dt_s))
+        return self._sample(range(first, self.n + 1))
 
 
-def test_chunks_do_not_duplicate_boundary_samples() -> None:
+def test_run_recorded_passes_record_every_and_progress() -> None:
     fractions: list[float] = []
-    outcome = run_in_chunks(CountingSimulator(0.01), 1003, 0.01, chunks=20,
-                            progress=fractions.append)
+    sim = CountingSimulator(0.01)
+    outcome = run_recorded(sim, 10.03, record_every=7, progress=fractions.append)
     assert not outcome.interrupted and not outcome.diverged and outcome.error is None
-    assert len(outcome.data["t"]) == 1004
+    assert sim.record_every == 7
     np.testing.assert_array_equal(outcome.data["t"], np.arange(1004) * 0.01)
-    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(fractions) == 20
+    assert fractions == sorted(fractions) and len(fractions) == 100
 
 
-def test_fewer_steps_than_chunks() -> None:
-    outcome = run_in_chunks(CountingSimulator(0.5), 3, 0.5, chunks=20)
-    np.testing.assert_array_equal(outcome.data["t"], [0.0, 0.5, 1.0, 1.5])
-
-
-def test_ctrl_c_in_progress_keeps_what_was_recorded() -> None:
-    calls = []
-
-    def progress(fraction: float) -> None:
-        calls.append(fraction)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-
-    outcome = run_in_chunks(CountingSimulator(1.0), 100, 1.0, chunks=10, progress=progress)
+def test_ctrl_c_keeps_the_partial_data() -> None:
+    outcome = run_recorded(CountingSimulator(1.0, interrupt_at=30), 100.0)
     assert outcome.interrupted and not outcome.diverged
     np.testing.assert_array_equal(outcome.data["t"], np.arange(31.0))
     assert outcome.error == "interrupted by the user at t = 30 s"
 
 
-def test_ctrl_c_inside_a_chunk_keeps_the_whole_chunks() -> None:
-    outcome = run_in_chunks(CountingSimulator(1.0, interrupt_on_call=4), 100, 1.0, chunks=10)
-    assert outcome.interrupted
-    np.testing.assert_array_equal(outcome.data["t"], np.arange(31.0))
+def test_ctrl_c_in_progress_propagates_as_an_interrupt() -> None:
+    def progress(fraction: float) -> None:
+        raise KeyboardInterrupt  # no partial: nothing to keep, and no crash
 
-
-def test_ctrl_c_before_anything_was_recorded() -> None:
-    outcome = run_in_chunks(CountingSimulator(1.0, interrupt_on_call=1), 10, 1.0, chunks=2)
+    outcome = run_recorded(CountingSimulator(1.0), 100.0, progress=progress)
     assert outcome.interrupted and outcome.data == {}
     assert outcome.error == "interrupted by the user at start"
 
 
 def test_divergence_keeps_partial_data() -> None:
     sim = CountingSimulator(1.0, diverge_at=57)
-    outcome = run_in_chunks(sim, 100, 1.0, chunks=10, divergence_error=FakeDivergence)
+    outcome = run_recorded(sim, 100.0, divergence_error=FakeDivergence)
     assert outcome.diverged and not outcome.interrupted
     assert outcome.error == "diverged"
     assert (outcome.divergence_step, outcome.divergence_t_s) == (57, 57.0)
     np.testing.assert_array_equal(outcome.data["t"], np.arange(57.0))  # up to the last good one
 
 
-def test_divergence_in_the_first_chunk() -> None:
-    outcome = run_in_chunks(CountingSimulator(1.0, diverge_at=3), 100, 1.0, chunks=10,
-                            divergence_error=FakeDivergence)
-    np.testing.assert_array_equal(outcome.data["t"], [0.0, 1.0, 2.0])
-
-
 def test_other_errors_propagate() -> None:
     with pytest.raises(FakeDivergence):
-        run_in_chunks(CountingSimulator(1.0, diverge_at=3), 100, 1.0, chunks=10)
+        run_recorded(CountingSimulator(1.0, diverge_at=3), 100.0)
 
 
 def test_dataclasses_are_frozen() -> None:
     s = Scenario.paper()
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.name = "other"  # type: ignore[misc]
-
-
-def test_ctrl_c_while_joining_chunks_keeps_the_data(monkeypatch: pytest.MonkeyPatch) -> None:
-    original = scenario_module._concatenate
-    calls = []
-
-    def interrupted_once(parts: Any) -> Any:
-        calls.append(1)
-        if len(calls) == 1:
-            raise KeyboardInterrupt
-        return original(parts)
-
-    monkeypatch.setattr(scenario_module, "_concatenate", interrupted_once)
-    outcome = run_in_chunks(CountingSimulator(1.0), 10, 1.0, chunks=5)
-    assert outcome.interrupted
-    np.testing.assert_array_equal(outcome.data["t"], np.arange(11.0))
