@@ -5,7 +5,7 @@ A vessel state is a length-6 array ``[x_m, y_m, psi_rad, u_r_m_s, v_r_m_s, r_rad
 the pivot point in NED, heading, and the velocities relative to the water in the body frame.
 """
 
-from typing import Literal, Sequence, TypedDict, final
+from typing import Callable, Literal, Protocol, Sequence, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -21,6 +21,7 @@ __all__ = [
     "Simulator",
     "check_conditions",
     "judge_convergence",
+    "write_csv",
     "RUN_KEYS",
     "__version__",
 ]
@@ -247,6 +248,15 @@ def judge_convergence(
     """Judges recorded samples by the convergence criterion of `handpos_core::verdict` (the last
     `window_fraction` of the run from `t_start_s` to `t_end_s`); arrays of equal length."""
 
+class _BinaryWriter(Protocol):
+    def write(self, data: bytes, /) -> int | None: ...
+
+def write_csv(file: _BinaryWriter, columns: Sequence[FloatArray], header: Sequence[str]) -> int:
+    """Writes ``header`` joined by commas, then one line per row of ``columns`` (1-D float64
+    arrays of one length), each float as ``repr`` writes it, to the binary file object
+    ``file`` in blocks of 1 MiB; returns the bytes written. Neither flushes nor closes
+    ``file``. Ctrl-C stops it between two blocks (KeyboardInterrupt)."""
+
 RUN_KEYS: list[str]
 """Keys of the dict returned by ``Simulator.run``; the first 19 are the CSV columns."""
 
@@ -277,6 +287,17 @@ class Simulator:
     def output(self) -> ControlOutput: ...
     @property
     def dt_s(self) -> float: ...
-    def run(self, duration_s: float, record_every: int = 1) -> dict[str, FloatArray]:
-        """Steps for ``duration_s`` (rounded to whole steps) with the GIL released; returns
-        the current sample and every ``record_every``-th one after it, keyed by RUN_KEYS."""
+    def run(
+        self,
+        duration_s: float,
+        record_every: int = 1,
+        progress: Callable[[float], object] | None = None,
+    ) -> dict[str, FloatArray]:
+        """Steps for ``duration_s`` (rounded to whole steps) with the GIL released; returns the
+        samples this call produced, keyed by RUN_KEYS: every ``record_every``-th step (counted
+        from step 0) and always the last. The start sample (step 0) comes only from a run that
+        starts there, so consecutive runs concatenate with no time repeated.
+        ``progress(fraction_done)`` is called about every 0.1 s and with 1.0 at the end; its
+        exceptions, and Ctrl-C, stop the run and propagate carrying ``partial`` (the data so
+        far). Raises ``MemoryError`` when the recording cannot be reserved, ``ConfigError``
+        when it would exceed half of the memory the machine has."""

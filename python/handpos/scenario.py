@@ -454,6 +454,8 @@ def _toml_value(value: object) -> str:
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, bool):  # never produced by to_dict, kept for completeness
         return "true" if value else "false"
+    if isinstance(value, numbers.Integral):  # record_every
+        return str(int(value))
     if isinstance(value, numbers.Real):
         return repr(float(value))  # shortest exact decimal; valid TOML for finite floats
     raise TypeError(f"cannot write {type(value).__name__} to TOML")
