@@ -249,7 +249,7 @@ def test_ctrl_c_during_the_run_writes_what_was_recorded(
     original = Scenario.build
 
     class Interrupting:
-        """Ctrl-C lands in the native run's progress callback at its third call."""
+        """Ctrl-C lands in the native run's progress callback at its first call."""
 
         def __init__(self, simulator: Any) -> None:
             self.simulator, self.calls = simulator, 0
@@ -257,8 +257,7 @@ def test_ctrl_c_during_the_run_writes_what_was_recorded(
         def run(self, duration_s: float, record_every: int = 1, progress: Any = None) -> Any:
             def interrupting(fraction: float) -> None:
                 self.calls += 1
-                if self.calls == 3:
-                    raise KeyboardInterrupt
+                raise KeyboardInterrupt
 
             return self.simulator.run(duration_s, record_every, interrupting)
 
@@ -268,14 +267,16 @@ def test_ctrl_c_during_the_run_writes_what_was_recorded(
 
     monkeypatch.setattr(Scenario, "build", build)
     out = tmp_path / "out"
-    completed = run_cli(["run", "--out", str(out), "--quiet"])
+    # 300,000 steps: the first call of progress comes after at most 100,000 of them.
+    scenario = write_scenario(tmp_path / "long.toml", simulation={"duration": 3000.0})
+    completed = run_cli(["run", str(scenario), "--out", str(out), "--quiet"])
     assert completed.code == 130
     assert "interrupted by the user" in completed.err and str(out) in completed.err
     assert "samples recorded so far" in completed.err  # said before the write
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["interrupted"] is True
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert 1 < table.shape[0] < 60_001 and table.shape[1] == 19
+    assert 1 < table.shape[0] <= 100_001 and table.shape[1] == 19
     assert summary["steps"] == table.shape[0] - 1
     np.testing.assert_array_equal(table[:, 0], np.arange(table.shape[0]) * 0.01)
 
