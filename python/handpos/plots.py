@@ -22,8 +22,9 @@ from __future__ import annotations
 import io
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -132,10 +133,18 @@ def _plot(ax: Axes, t: npt.ArrayLike, values: npt.ArrayLike, **style: object) ->
     ax.plot(*decimate(t, values), **style)  # type: ignore[arg-type]
 
 
+def _steady_state(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The predicted steady state of the run's condition report (``summary["report"]``), or
+    an empty dict for a summary without one."""
+    report = summary.get("report")
+    steady = report.get("steady_state") if isinstance(report, Mapping) else None
+    return dict(steady) if isinstance(steady, Mapping) else {}
+
+
 def _course_rad(summary: dict[str, object]) -> float:
     """The line's course: the predicted heading minus the crab angle relative to the line."""
-    steady = summary.get("steady_state")
-    if not isinstance(steady, dict):
+    steady = _steady_state(summary)
+    if not steady:
         return math.nan
     return _float_or_nan(steady.get("heading_rad")) - _float_or_nan(steady.get("crab_angle_rad"))
 
@@ -220,7 +229,7 @@ def states_figure(result: Result) -> Figure:
     psi_end = float(result["psi"][-1]) if len(result) else 0.0
     heading_deg = math.degrees(psi_end + math.remainder(predicted_rad - psi_end, math.tau))
     crab_deg = _float_or_nan(summary.get("crab_angle_deg"))
-    steady = (summary.get("report") or {}).get("steady_state") or {}
+    steady = _steady_state(summary)
     u_ss = _float_or_nan(steady.get("relative_speed_m_s"))
     figure = _new_figure(8.0, 9.0)
     axes = figure.subplots(4, 1, sharex=True)
@@ -311,7 +320,7 @@ def inputs_figure(result: Result) -> Figure:
     the run with the predicted steady state."""
     t = result["t"]
     summary = result.summary
-    steady = (summary.get("report") or {}).get("steady_state") or {}
+    steady = _steady_state(summary)
     split = _transient_end(t)
     figure = _new_figure(11.0, 10.0)
     axes = figure.subplots(4, 2, sharex="col")
