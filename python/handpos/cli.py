@@ -31,7 +31,12 @@ from pathlib import Path
 from typing import IO, Any
 
 import handpos
-from handpos.result import Result
+from handpos._format import run_table
+from handpos._format import number as _number
+from handpos._format import table as _table
+from handpos._format import tidy as _tidy
+from handpos._format import time_text as _time
+from handpos._format import verdict_line as _verdict_line
 from handpos.scenario import Scenario, ScenarioError
 
 __all__ = ["main"]
@@ -46,73 +51,12 @@ EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE (13), as a shell reports a program stopp
 PROGRESS_AFTER_S = 0.5  # show progress only for runs that take longer than this
 
 
-MAX_DIGITS = 12
-"""Significant digits kept of a float printed in full: enough for any value a user typed or a
-step count times dt, and 4 fewer than a float's 16-17, which only carry rounding noise."""
-_RELATIVE_NOISE = 1e-12  # two floats this close (relative) print the same
-
-
-def _float(value: float) -> str:
-    """``value`` with the fewest significant digits (at most MAX_DIGITS) that stay within 1e-12
-    of it, relative: ``1.2000000000000002`` prints as ``1.2``, ``1.0000001`` stays as it is,
-    ``600.0`` prints as ``600`` and ``50000.01`` as it is (``:.6g`` would print ``50000``)."""
-    if not math.isfinite(value) or value == 0.0:
-        return repr(value)
-    digits = next((d for d in range(1, MAX_DIGITS)
-                   if abs(float(format(value, f".{d}g")) - value) <= _RELATIVE_NOISE * abs(value)),
-                  MAX_DIGITS)
-    text = repr(float(format(value, f".{digits}g")))  # positional from 1e-4 to 1e16
-    return text[:-2] if text.endswith(".0") else text
-
-
-_LONG_FLOAT = re.compile(r"(?<![\w.])-?\d+\.\d+(?:[eE][+-]?\d+)?(?![\w.])")
-
-
-def _tidy(message: str) -> str:
-    """``message`` with every float written with more than MAX_DIGITS significant digits (the
-    native core prints ``{:?}``, e.g. ``t = 0.30000000000000004 s``) shortened by
-    :func:`_float`; shorter numbers, as a user typed them, are left alone."""
-
-    def shorten(match: re.Match[str]) -> str:
-        text = match.group(0)
-        mantissa = re.split(r"[eE]", text)[0].lstrip("-").replace(".", "").lstrip("0")
-        return _float(float(text)) if len(mantissa) > MAX_DIGITS else text
-
-    return _LONG_FLOAT.sub(shorten, message)
-
-
 def _error(message: str) -> None:
     print(f"handpos: error: {_tidy(message)}", file=sys.stderr)
 
 
 def _warn(message: str) -> None:
     print(f"handpos: warning: {_tidy(message)}", file=sys.stderr)
-
-
-def _number(value: Any, spec: str = ".6g") -> str:
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-        return format(value, spec)
-    return "n/a"
-
-
-def _time(value: Any) -> str:
-    """A time (or a step) in seconds for printing, by :func:`_float`; ``n/a`` if not finite."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-        return _float(float(value))
-    return "n/a"
-
-
-def _table(rows: Sequence[Sequence[str]], right: Sequence[bool]) -> list[str]:
-    """Align ``rows`` (the first is the header) in columns; ``right`` per column."""
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = []
-    for row in rows:
-        cells = [
-            cell.rjust(width) if align else cell.ljust(width)
-            for cell, width, align in zip(row, widths, right)
-        ]
-        lines.append("  ".join(cells).rstrip())
-    return lines
 
 
 def _safe_dir_name(name: str) -> str:
@@ -204,29 +148,6 @@ def _describe_failure(condition: Mapping[str, Any], report: Any) -> str:
     )
 
 
-def _verdict_line(summary: Mapping[str, Any]) -> str:
-    """One line: the verdict of the convergence criterion and what it rests on."""
-    verdict = summary.get("convergence")
-    if not isinstance(verdict, Mapping):
-        return "verdict: none"
-    crit = verdict["criterion"]
-    tolerances = (f"|e| <= {_number(crit['position_tolerance_m'], 'g')} m, heading within "
-                  f"{_number(math.degrees(crit['heading_tolerance_rad']), 'g')} deg of the "
-                  f"prediction, |r| <= {_number(math.degrees(crit['yaw_rate_tolerance_rad_s']), 'g')} deg/s")
-    window = f"over the last {_number(float(summary['duration']) - float(verdict['window_start_s']), 'g')} s"
-    if summary.get("converged"):
-        return f"verdict: converged ({tolerances} {window})"
-    failed = verdict.get("failed")
-    worst = {
-        "position": f"worst |e| {_number(verdict['worst_position_error_m'], '.3g')} m",
-        "heading": f"worst heading error {_number(math.degrees(verdict['worst_heading_error_rad']), '.3g')} deg",
-        "yaw_rate": f"worst |r| {_number(math.degrees(verdict['worst_yaw_rate_rad_s']), '.3g')} deg/s",
-        "no_samples_in_window": "the run ended before the window",
-        "non_finite": "a value became non-finite",
-    }.get(str(failed), str(failed))
-    return f"verdict: NOT converged: {worst} (needs {tolerances} {window})"
-
-
 class _Progress:
     """``progress(fraction)`` callback: a self-erasing percentage on a terminal's stderr,
     shown only once the run has taken longer than PROGRESS_AFTER_S."""
@@ -250,33 +171,6 @@ class _Progress:
         if self._width:
             self._stream.write("\r" + " " * self._width + "\r")
             self._stream.flush()
-
-
-def _print_run_table(scenario: Scenario, result: Result) -> None:
-    summary = result.summary
-    estimate = summary["current_estimate"]
-    true_current = summary["true_current"]
-    sim = scenario.simulation
-    print(
-        f"{scenario.name}: {summary['steps']} steps of {_time(sim.dt_s)} s "
-        f"(t = {_time(summary['final_time_s'])} s), sampling {sim.sampling}, "
-        f"{scenario.controller.mode}"
-    )
-    rows = [
-        ["", "predicted", "reached"],
-        [f"heading (course + crab angle {_number(summary['crab_angle_deg'])}) [deg]",
-         _number(summary["predicted_heading_deg"]), _number(summary["final_heading_deg"])],
-        ["current V_x [m/s]", _number(true_current[0]), _number(estimate[0])],
-        ["current V_y [m/s]", _number(true_current[1]), _number(estimate[1])],
-        # Path following (eq. 34) leaves the along-track position free.
-        ["along-track error [m]", "0" if scenario.controller.mode == "tracking" else "free",
-         _number(summary["final_along_track_error_m"])],
-        ["cross-track error [m]", "0", _number(summary["final_cross_track_error_m"])],
-    ]
-    for line in _table(rows, [False, True, True]):
-        print("  " + line)
-    print("  (predicted current = the true current, which the estimate should reach)")
-    print("  " + _verdict_line(summary))
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -312,7 +206,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _error(f"cannot write the results to {out_dir}: {err}")
         return EXIT_FAILED
     if not args.quiet:
-        _print_run_table(scenario, result)
+        print("\n".join(run_table(result.summary)))
         print(f"wrote {', '.join(p.name for p in written)} to {out_dir}")
     if result.diverged:
         summary = result.summary

@@ -232,6 +232,13 @@ class Result:
         ``Controller.check`` and ``Scenario.check`` return."""
         return deepcopy(self._summary.get("report", {}))
 
+    def table(self) -> str:
+        """The table ``handpos run`` prints for this run: the predicted steady state next to
+        the reached one, and the verdict (``print(result.table())``)."""
+        from handpos._format import run_table
+
+        return "\n".join(run_table(self._summary))
+
     def to_pandas(self) -> Any:
         """The recorded columns as a ``pandas.DataFrame`` indexed by ``t`` (s), every recorded
         key a float64 column (the CSV columns first). pandas is an optional dependency:

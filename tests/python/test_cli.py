@@ -19,6 +19,7 @@ import pytest
 
 import handpos
 from handpos import Scenario, cli
+from handpos._format import float_text, tidy
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = ("path.png", "states.png", "errors.png", "inputs.png")
@@ -418,17 +419,17 @@ def test_closed_stdout_exits_141_without_a_traceback(tmp_path: Path, argv: list[
     (2.5e300, "2.5e+300"), (0.0, "0.0"),
 ])
 def test_float_drops_rounding_noise_only(value: float, text: str) -> None:
-    assert cli._float(value) == text
+    assert float_text(value) == text
     assert float(text) == pytest.approx(value, rel=5e-12)  # half a unit in the 12th digit
 
 
 def test_tidy_shortens_only_the_floats_with_noise() -> None:
     native = ("run diverged at step 3 (t = 0.30000000000000004 s): u_r (m/s) = "
               "-1743079862406.9932 left the envelope")
-    assert cli._tidy(native) == ("run diverged at step 3 (t = 0.3 s): u_r (m/s) = "
+    assert tidy(native) == ("run diverged at step 3 (t = 0.3 s): u_r (m/s) = "
                                  "-1743079862410 left the envelope")
     typed = "kp must be > 0, got -0.5; dt 0.0125 > duration 0.01; 1e-320; version 1.2.3"
-    assert cli._tidy(typed) == typed
+    assert tidy(typed) == typed
 
 
 def test_divergence_message_prints_the_time_without_noise(tmp_path: Path) -> None:

@@ -32,3 +32,16 @@ def test_the_summary_carries_the_report_check_returns(short_run: Result) -> None
     report = Scenario.paper().check()
     assert short_run.report == to_json_safe(report)
     assert short_run.summary["report"]["conditions"][0].keys() == report["conditions"][0].keys()
+
+
+def test_the_table_from_python_is_the_one_the_command_prints(tmp_path: object) -> None:
+    from test_cli import run_cli
+
+    completed = run_cli(["run", "--out", str(tmp_path), "--quiet"])
+    assert completed.code == 0
+    result = Scenario.paper().run()
+    table = result.table()
+    assert table.splitlines()[0].startswith("paper-case-study: 60000 steps of 0.01 s (t = 600 s)")
+    assert "verdict: converged" in table.splitlines()[-1]
+    loud = run_cli(["run", "--out", str(tmp_path)])
+    assert table in loud.out
