@@ -326,6 +326,16 @@ class Simulator:
     def output(self) -> ControlOutput: ...
     @property
     def dt_s(self) -> float: ...
+    @property
+    def vessel(self) -> Vessel:
+        """A copy of the vessel the simulator integrates (the plant, which may differ from the
+        controller's model)."""
+    @property
+    def current_m_s(self) -> FloatArray:
+        """The true current (NED, m/s); a new array."""
+    @property
+    def sampling(self) -> Literal["hold", "continuous"]:
+        """``"hold"`` or ``"continuous"``."""
     def run(
         self,
         duration_s: float,

@@ -19,15 +19,18 @@ from copy import deepcopy
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from handpos._atomic import _atomic_file, atomic_write_text, remove_stale_temps
 from handpos._handpos import RUN_KEYS
+
+if TYPE_CHECKING:
+    from handpos._handpos import Simulator
 
 __all__ = ["CSV_COLUMNS", "Result", "to_json_safe"]
 
@@ -187,6 +190,26 @@ class Result:
             summary["final_time_s"] = _finite_or_none(last["t"])
         result._summary = to_json_safe(summary)
         return result
+
+    @classmethod
+    def from_simulator(
+        cls,
+        simulator: Simulator,
+        duration_s: float,
+        *,
+        name: str = "simulator",
+        record_every: int = 1,
+        progress: Callable[[float], object] | None = None,
+    ) -> Result:
+        """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run``
+        returns: the columns of ``Simulator.run``, and a summary with the condition report
+        and the verdict. A divergence or a Ctrl-C is kept in it (``diverged``,
+        ``interrupted``, the data so far), as for a scenario. ``Simulator.run`` itself
+        returns the raw columns, so that pieces concatenate with numpy."""
+        from handpos.scenario import simulate
+
+        return simulate(simulator, duration_s, name=name, record_every=record_every,
+                        progress=progress)
 
     # ----------------------------------------------------------------------------- access
     def __getitem__(self, key: str) -> FloatArray:

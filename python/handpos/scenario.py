@@ -514,6 +514,64 @@ def run_recorded(
     return outcome
 
 
+def simulate(
+    simulator: Simulator,
+    duration_s: float,
+    *,
+    name: str = "simulator",
+    record_every: int = 1,
+    progress: Callable[[float], object] | None = None,
+) -> Result:
+    """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives:
+    the recorded columns, the condition report (with the sampled loop's conditions in hold
+    sampling), the verdict judged on the window before the planned end (so a run stopped early
+    has not converged), and the divergence or interruption, whose partial data is kept.
+    :meth:`handpos.Result.from_simulator` and :meth:`Scenario.run` both come here."""
+    from handpos import _handpos as native
+
+    controller = simulator.controller
+    current = (float(simulator.current_m_s[0]), float(simulator.current_m_s[1]))
+    dt_s = simulator.dt_s
+    sampling = simulator.sampling
+    report = controller.check(current, dt_s=dt_s if sampling == "hold" else None)
+    t_start_s = simulator.t_s
+    outcome = run_recorded(simulator, duration_s, record_every=record_every, progress=progress,
+                           divergence_error=native.DivergenceError)
+    data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
+    columns = {k: np.asarray(data[k], dtype=np.float64)
+               for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
+    planned_steps = round(duration_s / dt_s)
+    verdict = native.judge_convergence(
+        columns["t"], columns["along_track_error"], columns["cross_track_error"],
+        columns["psi"], columns["r"], mode=cast(Mode, controller.mode),
+        predicted_heading_rad=float(report["steady_state"]["heading_rad"]),
+        t_start_s=t_start_s, t_end_s=t_start_s + planned_steps * dt_s,
+    )
+    # The summary's `steps`: up to the last recorded sample (the row count gives them only
+    # when every step is recorded).
+    t = columns["t"]
+    reached = round((float(t[-1]) - t_start_s) / dt_s) if len(t) else 0
+    return Result.from_run(
+        data,
+        name=name,
+        report=cast(Mapping[str, Any], report),
+        true_current_m_s=current,
+        pivot_offset_m=simulator.vessel.pivot_offset_m,
+        mode=controller.mode,
+        dt_s=dt_s,
+        duration_s=duration_s,
+        sampling=sampling,
+        error=outcome.error,
+        diverged=outcome.diverged,
+        interrupted=outcome.interrupted,
+        divergence_step=outcome.divergence_step,
+        divergence_t_s=outcome.divergence_t_s,
+        verdict=cast(Mapping[str, Any], verdict),
+        steps=reached,
+        copy=False,  # the native run's arrays belong to nobody else
+    )
+
+
 # ------------------------------------------------------------------------------ Scenario
 @dataclass(frozen=True)
 class Scenario:
@@ -795,49 +853,6 @@ class Scenario:
         called about every 0.1 s. Ctrl-C stops cleanly (``result.interrupted``, the data so
         far kept); a DivergenceError keeps its partial data (``result.diverged``,
         ``result.error``). Other errors, and exceptions of ``progress``, propagate."""
-        from handpos import _handpos as native
-
-        vessel, controller, simulator = self.build()
-        report = self._check(controller)
-        outcome = run_recorded(
-            simulator,
-            self.simulation.duration_s,
-            record_every=self.simulation.record_every,
-            progress=progress,
-            divergence_error=native.DivergenceError,
-        )
-        data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
-        # The verdict of handpos_core::verdict, judged on the window before the planned end,
-        # so that a run that stopped early (diverged, interrupted) has no sample there.
-        columns = {k: np.asarray(data[k], dtype=np.float64)
-                   for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
-        verdict = native.judge_convergence(
-            columns["t"], columns["along_track_error"], columns["cross_track_error"],
-            columns["psi"], columns["r"], mode=self.controller.mode,
-            predicted_heading_rad=float(report["steady_state"]["heading_rad"]),
-            t_start_s=0.0, t_end_s=self.simulation.steps * self.simulation.dt_s,
-        )
-        return Result.from_run(
-            data,
-            name=self.name,
-            report=cast(Mapping[str, Any], report),
-            true_current_m_s=self.current.velocity_m_s,
-            pivot_offset_m=vessel.pivot_offset_m,
-            mode=self.controller.mode,
-            dt_s=self.simulation.dt_s,
-            duration_s=self.simulation.duration_s,
-            sampling=self.simulation.sampling,
-            error=outcome.error,
-            diverged=outcome.diverged,
-            interrupted=outcome.interrupted,
-            divergence_step=outcome.divergence_step,
-            divergence_t_s=outcome.divergence_t_s,
-            verdict=cast(Mapping[str, Any], verdict),
-            steps=self._steps_reached(columns["t"]),
-            copy=False,  # the native run's arrays belong to nobody else
-        )
-
-    def _steps_reached(self, t: FloatArray) -> int:
-        """Steps of the run up to its last recorded sample (t0 = 0): the summary's ``steps``,
-        which the row count gives only when every step is recorded."""
-        return round(float(t[-1]) / self.simulation.dt_s) if len(t) else 0
+        _, _, simulator = self.build()
+        return simulate(simulator, self.simulation.duration_s, name=self.name,
+                        record_every=self.simulation.record_every, progress=progress)

@@ -257,6 +257,9 @@ def test_ctrl_c_during_the_run_writes_what_was_recorded(
         def __init__(self, simulator: Any) -> None:
             self.simulator, self.calls = simulator, 0
 
+        def __getattr__(self, name: str) -> Any:  # controller, dt_s, ...: the simulator's
+            return getattr(self.simulator, name)
+
         def run(self, duration_s: float, record_every: int = 1, progress: Any = None) -> Any:
             def interrupting(fraction: float) -> None:
                 self.calls += 1

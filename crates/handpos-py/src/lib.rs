@@ -759,6 +759,25 @@ impl PySimulator {
         Ok(PyController(not_running(slf)?.0.controller().clone()))
     }
 
+    /// A copy of the vessel the simulator integrates (the plant, which may differ from the
+    /// controller's model).
+    #[getter]
+    fn vessel(slf: &Bound<'_, Self>) -> PyResult<PyVessel> {
+        Ok(PyVessel(not_running(slf)?.0.plant().clone()))
+    }
+
+    /// The true current (NED, m/s); a new array.
+    #[getter]
+    fn current_m_s<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(array2(slf.py(), &not_running(slf)?.0.current_m_s()))
+    }
+
+    /// ``"hold"`` or ``"continuous"``.
+    #[getter]
+    fn sampling(slf: &Bound<'_, Self>) -> PyResult<&'static str> {
+        Ok(sampling_name(not_running(slf)?.0.sampling()))
+    }
+
     /// A simulator in a saved state, as ``__reduce__`` saves it (for unpickling).
     #[classmethod]
     #[allow(clippy::too_many_arguments)]
