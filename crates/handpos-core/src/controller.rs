@@ -248,7 +248,23 @@ impl<T: Real> Controller<T> {
     /// (see [`Controller::set_saturation`]).
     #[inline(always)]
     fn unwound(&self, increment: Vector2<T>, sin: T, cos: T) -> Vector2<T> {
-        let (thrust, rudder) = (self.saturation.thrust.sign(), self.saturation.rudder.sign());
+        self.unwound_with(increment, sin, cos, self.saturation)
+    }
+
+    /// [`Controller::unwound`] for a given saturation and the NED heading's `(sin, cos)`: the
+    /// integral rate of the continuous-time loop, for the continuous-sampling simulator.
+    #[inline(always)]
+    pub(crate) fn unwound_rate(&self, rate: Vector2<T>, (sin_psi, cos_psi): (T, T), saturation: Saturation) -> Vector2<T> {
+        let rot = self.line.rotation();
+        let (cos_chi, sin_chi) = (rot[(0, 0)], rot[(1, 0)]);
+        let sin = sin_psi * cos_chi - cos_psi * sin_chi;
+        let cos = cos_psi * cos_chi + sin_psi * sin_chi;
+        self.unwound_with(rate, sin, cos, saturation)
+    }
+
+    #[inline(always)]
+    fn unwound_with(&self, increment: Vector2<T>, sin: T, cos: T, saturation: Saturation) -> Vector2<T> {
+        let (thrust, rudder) = (saturation.thrust.sign(), saturation.rudder.sign());
         if thrust == 0 && rudder == 0 {
             return increment;
         }

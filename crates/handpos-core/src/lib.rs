@@ -45,9 +45,11 @@ pub mod conditions;
 pub mod controller;
 pub mod environment;
 pub mod error;
+mod integration;
 pub mod line;
 pub mod plant;
 pub mod random;
+mod real;
 pub mod reference;
 pub mod rk4;
 pub mod sensors;
@@ -68,22 +70,9 @@ pub use random::RandomStream;
 pub use sensors::{NavigationNoise, Sensors};
 pub use error::Error;
 pub use line::Line;
-pub use reference::{LegSpeeds, Mission, Waypoints};
-pub use simulator::{Envelope, Sample, Sampling, Simulator};
+pub use reference::{LegSpeeds, Mission, WaypointPath, Waypoints, MAX_WAYPOINTS};
+pub use simulator::{Envelope, Sample, Sampling, Simulator, World};
 pub use vessel::{Coefficients, Frame, Vessel, VesselState};
 
-/// The float types the crate works with (`f32`, `f64`).
-pub trait Real: nalgebra::RealField + Copy {}
-impl<T: nalgebra::RealField + Copy> Real for T {}
-
-/// A constant in the working precision (`na::convert`, exact for f64, rounded for f32).
-#[inline(always)]
-pub(crate) fn c<T: Real>(x: f64) -> T {
-    nalgebra::convert(x)
-}
-
-/// A value as f64, for error messages and reports (NaN if it cannot be represented).
-#[inline]
-pub(crate) fn to_f64<T: Real>(x: T) -> f64 {
-    x.to_subset().unwrap_or(f64::NAN)
-}
+pub use real::Real;
+pub(crate) use real::{c, to_f64};

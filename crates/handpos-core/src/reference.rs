@@ -267,6 +267,62 @@ impl<'a, T: Real> Waypoints<'a, T> {
         Line::new(self.points_m[leg], self.course(leg), self.speed(leg))?.with_time_origin(start_s)
     }
 
+    /// The leg active now and its start time, from leg `leg` (started at `start_s`): by time
+    /// in tracking, by the hand position's finish lines in path following (see
+    /// [`Mission::update`]); forward only.
+    pub(crate) fn next_leg(
+        &self,
+        mode: Mode,
+        (leg, start_s): (usize, f64),
+        t_s: f64,
+        state: &VesselState<T>,
+        hand_distance_m: T,
+        switch_distance_m: T,
+    ) -> (usize, f64) {
+        match mode {
+            Mode::PathFollowing => {
+                let (sin, cos) = state.heading_rad.sin_cos();
+                let h = state.position_m + Vector2::new(cos, sin) * hand_distance_m;
+                let (mut leg, mut start_s) = (leg, start_s);
+                while leg < self.last_leg() && self.along(leg, &h) >= self.length(leg) - switch_distance_m {
+                    start_s += self.duration(leg);
+                    leg += 1;
+                }
+                (leg, start_s)
+            }
+            _ => self.leg_after(leg, start_s, t_s),
+        }
+    }
+
+    /// Checks `switch_distance_m` (>= 0 and shorter than every leg).
+    pub(crate) fn check_switch_distance(&self, switch_distance_m: T) -> Result<T, Error> {
+        let switch_distance_m = finite("switch distance (m)", switch_distance_m)?;
+        if !(switch_distance_m >= T::zero()) {
+            return Err(Error::InvalidParameter {
+                name: "switch distance (m)",
+                value: to_f64(switch_distance_m),
+                expected: ">= 0",
+            });
+        }
+        for index in 0..self.leg_count() {
+            // A leg no longer than the distance would end where it starts, and be skipped.
+            if !(switch_distance_m < self.length(index)) {
+                return Err(Error::InvalidWaypoint {
+                    index,
+                    name: "leg length (m), not longer than the switch distance",
+                    value: to_f64(self.length(index)),
+                    expected: "> switch distance",
+                });
+            }
+        }
+        Ok(switch_distance_m)
+    }
+
+    /// The line of leg `leg` whose reference passes its first waypoint at `start_s`.
+    pub(crate) fn line_from(&self, leg: usize, start_s: f64) -> Result<Line<T>, Error> {
+        self.line(leg, start_s)
+    }
+
     /// From leg `leg`, which starts at `start_s`, the leg active at `t_s` and its start time
     /// (forward only: `leg` itself if `t_s` is before its end, whatever its start).
     fn leg_after(&self, mut leg: usize, mut start_s: f64, t_s: f64) -> (usize, f64) {
@@ -323,25 +379,7 @@ impl<'a, T: Real> Mission<'a, T> {
         mode: Mode,
         switch_distance_m: T,
     ) -> Result<Self, Error> {
-        let switch_distance_m = finite("switch distance (m)", switch_distance_m)?;
-        if !(switch_distance_m >= T::zero()) {
-            return Err(Error::InvalidParameter {
-                name: "switch distance (m)",
-                value: to_f64(switch_distance_m),
-                expected: ">= 0",
-            });
-        }
-        for index in 0..waypoints.leg_count() {
-            // A leg no longer than the distance would end where it starts, and be skipped.
-            if !(switch_distance_m < waypoints.length(index)) {
-                return Err(Error::InvalidWaypoint {
-                    index,
-                    name: "leg length (m), not longer than the switch distance",
-                    value: to_f64(waypoints.length(index)),
-                    expected: "> switch distance",
-                });
-            }
-        }
+        let switch_distance_m = waypoints.check_switch_distance(switch_distance_m)?;
         let controller = Controller::new(vessel, waypoints.line(0, waypoints.t0_s)?, hand_distance_m, gains, mode)?;
         Ok(Self { controller, waypoints, switch_distance_m, leg: 0, leg_start_s: waypoints.t0_s })
     }
@@ -371,22 +409,14 @@ impl<'a, T: Real> Mission<'a, T> {
     pub fn update(&mut self, t_s: f64, state: &VesselState<T>) -> Result<(ControlOutput<T>, usize), Error> {
         let t_s = finite_time("mission time t (s)", t_s)?;
         state.check_finite("mission state")?;
-        let (leg, start_s) = match self.controller.mode() {
-            Mode::PathFollowing => {
-                let (sin, cos) = state.heading_rad.sin_cos();
-                let h = state.position_m + Vector2::new(cos, sin) * self.controller.hand_distance_m();
-                let mut leg = self.leg;
-                let mut start_s = self.leg_start_s;
-                while leg < self.waypoints.last_leg()
-                    && self.waypoints.along(leg, &h) >= self.waypoints.length(leg) - self.switch_distance_m
-                {
-                    start_s += self.waypoints.duration(leg);
-                    leg += 1;
-                }
-                (leg, start_s)
-            }
-            Mode::Tracking => self.waypoints.leg_after(self.leg, self.leg_start_s, t_s),
-        };
+        let (leg, start_s) = self.waypoints.next_leg(
+            self.controller.mode(),
+            (self.leg, self.leg_start_s),
+            t_s,
+            state,
+            self.controller.hand_distance_m(),
+            self.switch_distance_m,
+        );
         if leg != self.leg {
             // set_line checks the time and fails without changing the controller.
             self.controller.set_line(self.waypoints.line(leg, start_s)?, t_s)?;
@@ -448,5 +478,66 @@ impl<'a, T: Real> Mission<'a, T> {
     pub fn predicted_steady_heading_rad(&self, current_m_s: Vector2<T>) -> Result<T, Error> {
         let steady = check_conditions(&self.controller, current_m_s)?.steady_state;
         Ok(wrap_pi(self.controller.line().course_rad() + steady.crab_angle_rad))
+    }
+}
+
+/// The most waypoints a [`WaypointPath`] holds (a simulator owns its path; an autopilot that
+/// needs more flies a [`Mission`] over its own slices).
+pub const MAX_WAYPOINTS: usize = 64;
+
+/// A [`Waypoints`] path that owns its points and speeds, in fixed-capacity arrays (no
+/// allocation), with the switch distance of path following: what a [`crate::Simulator`] flies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WaypointPath<T: Real> {
+    points_m: [Vector2<T>; MAX_WAYPOINTS],
+    speeds_m_s: [T; MAX_WAYPOINTS],
+    len: usize,
+    uniform: bool,
+    t0_s: f64,
+    switch_distance_m: T,
+}
+
+impl<T: Real> WaypointPath<T> {
+    /// A copy of `points_m` (at most [`MAX_WAYPOINTS`]) and `speeds`, validated as
+    /// [`Waypoints::new`] and [`Mission::new`] validate them.
+    pub fn new(points_m: &[Vector2<T>], speeds: LegSpeeds<'_, T>, t0_s: f64, switch_distance_m: T) -> Result<Self, Error> {
+        if points_m.len() > MAX_WAYPOINTS {
+            return Err(Error::InvalidParameter {
+                name: "number of waypoints",
+                value: points_m.len() as f64,
+                expected: "at most MAX_WAYPOINTS (64)",
+            });
+        }
+        let waypoints = Waypoints::new(points_m, speeds, t0_s)?;
+        let switch_distance_m = waypoints.check_switch_distance(switch_distance_m)?;
+        let mut path = Self {
+            points_m: [Vector2::zeros(); MAX_WAYPOINTS],
+            speeds_m_s: [T::zero(); MAX_WAYPOINTS],
+            len: points_m.len(),
+            uniform: matches!(speeds, LegSpeeds::Uniform(_)),
+            t0_s,
+            switch_distance_m,
+        };
+        path.points_m[..points_m.len()].copy_from_slice(points_m);
+        match speeds {
+            LegSpeeds::Uniform(speed) => path.speeds_m_s[0] = speed,
+            LegSpeeds::PerLeg(s) => path.speeds_m_s[..s.len()].copy_from_slice(s),
+        }
+        Ok(path)
+    }
+
+    /// The path as a [`Waypoints`] over this path's arrays.
+    pub fn waypoints(&self) -> Waypoints<'_, T> {
+        let speeds = if self.uniform {
+            LegSpeeds::Uniform(self.speeds_m_s[0])
+        } else {
+            LegSpeeds::PerLeg(&self.speeds_m_s[..self.len - 1])
+        };
+        Waypoints { points_m: &self.points_m[..self.len], speeds, t0_s: self.t0_s }
+    }
+
+    /// The switch distance of path following (m).
+    pub fn switch_distance_m(&self) -> T {
+        self.switch_distance_m
     }
 }

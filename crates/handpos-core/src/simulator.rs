@@ -1,11 +1,20 @@
-//! Plant plus controller, stepped at a fixed rate with RK4.
+//! A plant and a controller, stepped at a fixed rate with RK4, in a world: the current, the
+//! actuators between the controller and the plant, the sensors between the plant and the
+//! controller, and the reference the controller follows (a line, or waypoints leg by leg).
+//! Each of these is a small part of its own ([`crate::environment`], [`crate::actuators`],
+//! [`crate::sensors`], [`crate::reference`], [`crate::plant`]); the simulator only wires them.
 
 use nalgebra::{SVector, Vector2, Vector6};
 
+use crate::actuators::{Actuators, Saturation};
 use crate::controller::{ControlOutput, Controller};
+use crate::environment::Current;
 use crate::error::{finite, finite_time, positive, Error};
+use crate::integration::hold_step;
+use crate::plant::Plant;
+use crate::reference::WaypointPath;
 use crate::rk4::rk4_increment_from;
-use crate::trig::sin_cos_near;
+use crate::sensors::Sensors;
 use crate::vessel::{Vessel, VesselState};
 use crate::{c, to_f64, Real};
 
@@ -75,8 +84,9 @@ impl<T: Real> Envelope<T> {
     }
 }
 
-/// One recorded instant: the state and the control output computed from it (the output that
-/// is applied over the following step in `hold` sampling).
+/// One recorded instant: the state, what the controller saw of it and the control output
+/// computed from that (the output applied over the following step in `hold` sampling, clamped
+/// by the actuators).
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample<T: Real> {
@@ -86,19 +96,83 @@ pub struct Sample<T: Real> {
     pub t_s: f64,
     /// Vessel state.
     pub state: VesselState<T>,
-    /// Control output at this state.
+    /// The state the controller was given: `state`, or `state` with navigation noise.
+    pub measured: VesselState<T>,
+    /// Control output at the measured state; `output.f` is the commanded input.
     pub output: ControlOutput<T>,
+    /// The input applied: `output.f` clamped by the actuators (`[thrust N, rudder rad]`).
+    pub applied_f: Vector2<T>,
+    /// Which applied input is at a limit.
+    pub saturation: Saturation,
+    /// The true current over the following step (NED, m/s).
+    pub current_m_s: Vector2<T>,
+    /// The active leg of a waypoint path (0 for a line).
+    pub leg: usize,
 }
 
-/// A plant (a [`Vessel`], which may differ from the controller's model) and a [`Controller`],
-/// stepped at a fixed `dt_s` in a constant current.
+/// The world a [`Simulator`] runs in beyond its plant and controller. [`World::paper`] is the
+/// paper's: a constant current, ideal actuators, exact navigation.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq)]
+pub struct World<T: Real> {
+    /// The current.
+    pub current: Current<T>,
+    /// The actuators.
+    pub actuators: Actuators<T>,
+    /// Whether the controller is told which input is saturated (conditional integration,
+    /// [`Controller::set_saturation`]).
+    pub anti_windup: bool,
+    /// What the controller sees.
+    pub sensors: Sensors<T>,
+}
+
+impl<T: Real> World<T> {
+    /// The paper's world: the constant current `current_m_s` (NED, m/s), ideal actuators,
+    /// exact navigation.
+    pub fn paper(current_m_s: Vector2<T>) -> Result<Self, Error> {
+        Ok(Self { current: Current::constant(current_m_s)?, actuators: Actuators::Ideal, anti_windup: false, sensors: Sensors::Exact })
+    }
+
+    /// This world with another current.
+    pub fn with_current(mut self, current: Current<T>) -> Self {
+        self.current = current;
+        self
+    }
+
+    /// This world with actuators, and anti-windup on or off.
+    pub fn with_actuators(mut self, actuators: Actuators<T>, anti_windup: bool) -> Self {
+        self.actuators = actuators;
+        self.anti_windup = anti_windup;
+        self
+    }
+
+    /// This world with other sensors.
+    pub fn with_sensors(mut self, sensors: Sensors<T>) -> Self {
+        self.sensors = sensors;
+        self
+    }
+}
+
+/// A waypoint path being flown: the path, the active leg and when its reference passed the
+/// leg's first waypoint.
+#[derive(Debug, Clone, PartialEq)]
+struct Flight<T: Real> {
+    path: WaypointPath<T>,
+    leg: usize,
+    leg_start_s: f64,
+}
+
+/// A [`Plant`] (which may differ from the controller's model) and a [`Controller`], stepped at
+/// a fixed `dt_s` in a [`World`], following the controller's line or a waypoint path.
 ///
-/// Invariant: [`Simulator::sample`] is always consistent, its output computed from its state.
+/// Invariant: [`Simulator::sample`] is always consistent, its output computed from its
+/// (measured) state.
 #[derive(Debug, Clone)]
 pub struct Simulator<T: Real> {
-    plant: Vessel<T>,
+    plant: Plant<T>,
     controller: Controller<T>,
-    current_m_s: Vector2<T>,
+    world: World<T>,
+    flight: Option<Flight<T>>,
     dt_s: T,
     /// `dt_s` as f64, for the time of each step.
     dt_f64: f64,
@@ -112,50 +186,76 @@ pub struct Simulator<T: Real> {
     position_carry: Vector2<T>,
 }
 
-/// A hold RK4 step (`k1` given) with every stage's sin/cos from the library: for the rare step
-/// whose headings are too far apart for [`sin_cos_near`]; returns the increment. Out of line, so that the common step
-/// has no call in its stages (around a call the compiler spills the step's registers).
-#[cold]
-#[inline(never)]
-fn hold_step_library_trig<T: Real>(
-    plant: &Vessel<T>,
-    f: &Vector2<T>,
-    current: &Vector2<T>,
-    y: &Vector6<T>,
-    k1: &Vector6<T>,
-    dt_s: T,
-) -> Vector6<T> {
-    rk4_increment_from(|_, y: &Vector6<T>| plant.derivative(y, f, current), T::zero(), y, k1, dt_s)
+/// Checks `t0_s` and `dt_s` and returns `dt_s` as f64.
+fn check_times<T: Real>(dt_s: T, t0_s: f64) -> Result<f64, Error> {
+    positive("dt (s)", dt_s)?;
+    finite_time("t0 (s)", t0_s)?;
+    let dt_f64 = to_f64(dt_s);
+    if !(t0_s + dt_f64 > t0_s) {
+        return Err(Error::InvalidParameter {
+            name: "t0 (s)",
+            value: t0_s,
+            expected: "small enough that t0 + dt > t0 (else time cannot advance)",
+        });
+    }
+    Ok(dt_f64)
+}
+
+/// The error for a non-finite controller output of step `step`: the divergence it is.
+fn as_divergence(step: u64, t_s: f64) -> impl Fn(Error) -> Error {
+    move |e| match e {
+        Error::Overflow { what, value } => Error::Diverged { step, t_s, what, value },
+        other => other,
+    }
 }
 
 impl<T: Real> Simulator<T> {
-    /// A simulator from `initial` at time `t0_s`. The controller starts from the integral
-    /// states it has (zero for a new one; [`Controller::set_current_estimate_m_s`] for a
-    /// bumpless start); its [`Controller::max_gap_s`] is raised to at least 1.5 `dt_s`, so
-    /// that no step of the simulator counts as a gap.
-    ///
-    /// Positions are summed with Kahan's compensation when `T` is shorter than f64 (f32): the
-    /// plant's position grows by some 0.01 m a step, and at 600 m f32 rounds each increment by
-    /// up to 3e-5 m, a drift of 3e-3 m/s that the integral states would take for current.
+    /// A simulator of the paper's world: `plant` in the constant current `current_m_s`, ideal
+    /// actuators, exact navigation, following the controller's line; see
+    /// [`Simulator::in_world`].
     pub fn new(
         plant: Vessel<T>,
-        mut controller: Controller<T>,
+        controller: Controller<T>,
         current_m_s: Vector2<T>,
         initial: VesselState<T>,
         dt_s: T,
         sampling: Sampling,
         t0_s: f64,
     ) -> Result<Self, Error> {
-        finite("current x (m/s)", current_m_s.x)?;
-        finite("current y (m/s)", current_m_s.y)?;
-        positive("dt (s)", dt_s)?;
-        finite_time("t0 (s)", t0_s)?;
-        let dt_f64 = to_f64(dt_s);
-        if !(t0_s + dt_f64 > t0_s) {
+        Self::in_world(Plant::linear(plant), controller, World::paper(current_m_s)?, None, initial, dt_s, sampling, t0_s)
+    }
+
+    /// A simulator from `initial` at time `t0_s`, of `plant` in `world`, with `controller`
+    /// following its own line or, if given, `path` leg by leg (the controller's line is then
+    /// replaced by the leg active at `t0_s`, keeping its current estimate; see
+    /// [`crate::Mission`] for the switching rule). The controller starts from the integral
+    /// states it has (zero for a new one; [`Controller::set_current_estimate_m_s`] for a
+    /// bumpless start); its [`Controller::max_gap_s`] is raised to at least 1.5 `dt_s`, so that
+    /// no step of the simulator counts as a gap.
+    ///
+    /// Navigation noise needs `hold` sampling (a controller evaluated inside every RK4 stage
+    /// has no sampling instants to draw noise at).
+    ///
+    /// Positions are summed with Kahan's compensation when `T` is shorter than f64 (f32): the
+    /// plant's position grows by some 0.01 m a step, and at 600 m f32 rounds each increment by
+    /// up to 3e-5 m, a drift of 3e-3 m/s that the integral states would take for current.
+    #[allow(clippy::too_many_arguments)]
+    pub fn in_world(
+        plant: Plant<T>,
+        mut controller: Controller<T>,
+        mut world: World<T>,
+        path: Option<WaypointPath<T>>,
+        initial: VesselState<T>,
+        dt_s: T,
+        sampling: Sampling,
+        t0_s: f64,
+    ) -> Result<Self, Error> {
+        let dt_f64 = check_times(dt_s, t0_s)?;
+        if sampling == Sampling::Continuous && matches!(world.sensors, Sensors::Noisy(_)) {
             return Err(Error::InvalidParameter {
-                name: "t0 (s)",
-                value: t0_s,
-                expected: "small enough that t0 + dt > t0 (else time cannot advance)",
+                name: "navigation noise with continuous sampling",
+                value: to_f64(dt_s),
+                expected: "hold sampling (noise is drawn at the controller's sampling instants)",
             });
         }
         initial.check_finite("initial state")?;
@@ -173,13 +273,35 @@ impl<T: Real> Simulator<T> {
         // The first update integrates nothing: the controller starts from its integral states.
         let integral = controller.integral_m_s();
         controller.set_integral_m_s(integral)?;
-        let output = controller.update(t0_s, &initial)?;
-        let sample = Sample { step: 0, t_s: t0_s, state: initial, output };
+        let measured = world.sensors.measure(&initial);
+        let mut flight = None;
+        if let Some(path) = path {
+            let waypoints = path.waypoints();
+            let (leg, leg_start_s) = waypoints.next_leg(
+                controller.mode(),
+                (0, waypoints.t0_s()),
+                t0_s,
+                &measured,
+                controller.hand_distance_m(),
+                path.switch_distance_m(),
+            );
+            controller.set_line(waypoints.line_from(leg, leg_start_s)?, t0_s)?;
+            flight = Some(Flight { path, leg, leg_start_s });
+        }
+        let output = controller.update(t0_s, &measured)?;
+        let (applied_f, saturation) = world.actuators.apply(&output.f);
+        if world.anti_windup {
+            controller.set_saturation(saturation);
+        }
+        let leg = flight.as_ref().map_or(0, |f| f.leg);
+        let current_m_s = world.current.velocity_m_s();
+        let sample = Sample { step: 0, t_s: t0_s, state: initial, measured, output, applied_f, saturation, current_m_s, leg };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
         Ok(Self {
             plant,
             controller,
-            current_m_s,
+            world,
+            flight,
             dt_s,
             dt_f64,
             t0_s,
@@ -191,14 +313,15 @@ impl<T: Real> Simulator<T> {
         })
     }
 
-    /// A simulator in a saved state, for restoring one (pickling) so that it continues bit
-    /// for bit as the saved one would: the arguments are what [`Simulator::plant`],
-    /// [`Simulator::controller`], [`Simulator::current_m_s`], [`Simulator::dt_s`],
-    /// [`Simulator::sampling`], [`Simulator::t0_s`], [`Simulator::envelope`],
-    /// [`Simulator::sample`] (its step, time, state and output) and
-    /// [`Simulator::position_carry`] returned. Unlike
-    /// [`Simulator::new`] it neither updates the controller nor changes its largest gap: the
-    /// sample's output is the one the next step applies (in hold sampling) as it is.
+    /// A simulator of the paper's world in a saved state, for restoring one (pickling) so that
+    /// it continues bit for bit as the saved one would: the arguments are what
+    /// [`Simulator::vessel`], [`Simulator::controller`], [`Simulator::current_m_s`],
+    /// [`Simulator::dt_s`], [`Simulator::sampling`], [`Simulator::t0_s`],
+    /// [`Simulator::envelope`], [`Simulator::sample`] (its step, time, state and output) and
+    /// [`Simulator::position_carry`] returned. Unlike [`Simulator::new`] it neither updates
+    /// the controller nor changes its largest gap: the sample's output is the one the next
+    /// step applies (in hold sampling) as it is. (A simulator with a world beyond the paper's,
+    /// [`Simulator::is_paper_world`] false, cannot be restored this way.)
     ///
     /// Validated as by [`Simulator::new`], and the sample must be consistent: its time exactly
     /// `t0_s + dt_s * step` (as [`Simulator::step`] computes it), its state finite and inside
@@ -215,49 +338,49 @@ impl<T: Real> Simulator<T> {
         (step, t_s, state, output): (u64, f64, VesselState<T>, ControlOutput<T>),
         position_carry: Vector2<T>,
     ) -> Result<Self, Error> {
-        let sample = Sample { step, t_s, state, output };
-        finite("current x (m/s)", current_m_s.x)?;
-        finite("current y (m/s)", current_m_s.y)?;
-        positive("dt (s)", dt_s)?;
-        finite_time("t0 (s)", t0_s)?;
+        let world = World::paper(current_m_s)?;
+        let dt_f64 = check_times(dt_s, t0_s)?;
         Envelope::new(envelope.max_position_m, envelope.max_speed_m_s, envelope.max_yaw_rate_rad_s, envelope.max_heading_rad)?;
-        let dt_f64 = to_f64(dt_s);
-        if !(t0_s + dt_f64 > t0_s) {
-            return Err(Error::InvalidParameter {
-                name: "t0 (s)",
-                value: t0_s,
-                expected: "small enough that t0 + dt > t0 (else time cannot advance)",
-            });
-        }
-        if sample.t_s != t0_s + dt_f64 * (sample.step as f64) {
+        if t_s != t0_s + dt_f64 * (step as f64) {
             return Err(Error::InvalidParameter {
                 name: "sample time t (s)",
-                value: sample.t_s,
+                value: t_s,
                 expected: "t0 + dt * step, as the simulator computes it",
             });
         }
-        sample.state.check_finite("sample state")?;
-        if let Some((what, value)) = envelope.violation(&sample.state) {
+        state.check_finite("sample state")?;
+        if let Some((what, value)) = envelope.violation(&state) {
             return Err(Error::InvalidParameter { name: what, value: to_f64(value), expected: "inside the envelope in the sample" });
         }
-        let out = &sample.output;
         for (what, x) in [
-            ("sample output tau_u", out.tau.x),
-            ("sample output tau_r", out.tau.y),
-            ("sample output thrust", out.f.x),
-            ("sample output rudder", out.f.y),
-            ("sample integral x (m s)", out.integral_m_s.x),
-            ("sample integral y (m s)", out.integral_m_s.y),
+            ("sample output tau_u", output.tau.x),
+            ("sample output tau_r", output.tau.y),
+            ("sample output thrust", output.f.x),
+            ("sample output rudder", output.f.y),
+            ("sample integral x (m s)", output.integral_m_s.x),
+            ("sample integral y (m s)", output.integral_m_s.y),
             ("position carry x (m)", position_carry.x),
             ("position carry y (m)", position_carry.y),
         ] {
             finite(what, x)?;
         }
+        let sample = Sample {
+            step,
+            t_s,
+            state,
+            measured: state,
+            output,
+            applied_f: output.f,
+            saturation: Saturation::NONE,
+            current_m_s,
+            leg: 0,
+        };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
         Ok(Self {
-            plant,
+            plant: Plant::linear(plant),
             controller,
-            current_m_s,
+            world,
+            flight: None,
             dt_s,
             dt_f64,
             t0_s,
@@ -267,6 +390,18 @@ impl<T: Real> Simulator<T> {
             compensate,
             position_carry,
         })
+    }
+
+    /// Whether this is the paper's world exactly (linear plant, constant current, ideal
+    /// actuators, exact navigation, the controller's own line): what [`Simulator::from_parts`]
+    /// restores.
+    pub fn is_paper_world(&self) -> bool {
+        self.plant.is_linear()
+            && matches!(self.world.current, Current::Constant(_))
+            && matches!(self.world.actuators, Actuators::Ideal)
+            && !self.world.anti_windup
+            && matches!(self.world.sensors, Sensors::Exact)
+            && self.flight.is_none()
     }
 
     /// `y + increment` for the six plant states, the position with compensated summation when
@@ -307,13 +442,28 @@ impl<T: Real> Simulator<T> {
     }
 
     /// The plant.
-    pub fn plant(&self) -> &Vessel<T> {
+    pub fn plant(&self) -> &Plant<T> {
         &self.plant
     }
 
-    /// The true current (NED, m/s).
+    /// The plant's linear part, the vessel it was built from.
+    pub fn vessel(&self) -> &Vessel<T> {
+        self.plant.vessel()
+    }
+
+    /// The world.
+    pub fn world(&self) -> &World<T> {
+        &self.world
+    }
+
+    /// The waypoint path flown, if any, and the active leg.
+    pub fn path(&self) -> Option<(&WaypointPath<T>, usize)> {
+        self.flight.as_ref().map(|f| (&f.path, f.leg))
+    }
+
+    /// The true current now (NED, m/s).
     pub fn current_m_s(&self) -> Vector2<T> {
-        self.current_m_s
+        self.sample.current_m_s
     }
 
     /// The time of step 0 (s).
@@ -326,8 +476,7 @@ impl<T: Real> Simulator<T> {
         &self.envelope
     }
 
-    /// The rounding error of the compensated position sums so far (NED, m): always zero in
-    /// f64, which sums without compensation (see [`Simulator::new`]).
+    /// The rounding error carried by the compensated position sums (NED, m; zero for f64).
     pub fn position_carry(&self) -> Vector2<T> {
         self.position_carry
     }
@@ -336,7 +485,6 @@ impl<T: Real> Simulator<T> {
     pub fn set_envelope(&mut self, envelope: Envelope<T>) {
         self.envelope = envelope;
     }
-
     /// How many steps make `duration_s`, rounded to the nearest whole step; fails unless the
     /// duration is finite, positive and at least one step long.
     pub fn steps_for(&self, duration_s: T) -> Result<u64, Error> {
@@ -360,7 +508,8 @@ impl<T: Real> Simulator<T> {
         Ok(steps as u64)
     }
 
-    /// Advances one step. On [`Error::Diverged`] the simulator keeps its last good sample.
+    /// Advances one step. On [`Error::Diverged`] the simulator keeps its last good sample (a
+    /// drifting current or noisy sensors will have drawn their random numbers, though).
     pub fn step(&mut self) -> Result<&Sample<T>, Error> {
         let now = &self.sample;
         let step = now.step + 1;
@@ -373,52 +522,33 @@ impl<T: Real> Simulator<T> {
             what,
             value: to_f64(value),
         };
-        let (state, output, carry) = match self.sampling {
+        let (state, measured, output, carry) = match self.sampling {
             Sampling::Hold => {
-                let f = now.output.f;
-                let (plant, current) = (&self.plant, &self.current_m_s);
-                // One library sin/cos per step, of the first heading; the later headings of the
-                // step (stages and end) are a small turn away, and get theirs by angle addition
-                // from it (`trig::sin_cos_near`). Fresh every step, so the series' rounding never
-                // accumulates; and nothing waits for the call, as the stages' velocities do not
-                // depend on the heading. A step that turned too far for the series (1/16 rad: a
-                // yaw rate over 6 rad/s at dt = 0.01 s, over 0.6 rad/s at dt = 0.1 s) is taken
-                // again with the library's throughout, which costs about both steps' time.
-                let trig0 = y[2].sin_cos();
-                let psi0 = y[2];
-                let mut near = true;
-                let k1 = plant.derivative_trig(&y, trig0, &f, current);
-                let stage = |_, y: &Vector6<T>| {
-                    let (trig, ok) = sin_cos_near(y[2], psi0, trig0);
-                    near &= ok;
-                    plant.derivative_trig(y, trig, &f, current)
-                };
-                let mut increment = rk4_increment_from(stage, T::zero(), &y, &k1, self.dt_s);
-                // The controller's sin/cos of the new heading the same way: the library's would
-                // keep it waiting, and the next step starts from the controller's output.
-                let (mut trig, ok) = sin_cos_near(y[2] + increment[2], psi0, trig0);
-                if !(near && ok) {
-                    increment = hold_step_library_trig(plant, &f, current, &y, &k1, self.dt_s);
-                    trig = (y[2] + increment[2]).sin_cos();
-                }
+                let (increment, trig) = hold_step(&self.plant, &now.applied_f, &now.current_m_s, &y, self.dt_s);
                 let (y_next, carry) = self.advance(&y, &increment);
                 let state = VesselState::from_vector(&y_next);
                 if let Some((what, value)) = self.envelope.violation(&state) {
                     return Err(diverged(what, value));
                 }
+                let (measured, trig) = match &mut self.world.sensors {
+                    Sensors::Exact => (state, trig),
+                    sensors => {
+                        let m = sensors.measure(&state);
+                        (m, m.heading_rad.sin_cos())
+                    }
+                };
+                self.switch_leg(t_next, &measured)?;
                 // The state is finite and time moves forward, so only a non-finite output
                 // can fail here; report it as the divergence it is.
-                let output = self.controller.update_trig(t_next, &state, trig).map_err(|e| match e {
-                    Error::Overflow { what, value } => Error::Diverged { step, t_s: t_next, what, value },
-                    other => other,
-                })?;
-                (state, output, carry)
+                let output = self.controller.update_trig(t_next, &measured, trig).map_err(as_divergence(step, t_next))?;
+                (state, measured, output, carry)
             }
             Sampling::Continuous => {
                 let mut y8 = SVector::<T, 8>::zeros();
                 y8.fixed_rows_mut::<6>(0).copy_from(&y);
                 y8.fixed_rows_mut::<2>(6).copy_from(&now.output.integral_m_s);
-                let (plant, controller, current) = (&self.plant, &self.controller, &self.current_m_s);
+                let (plant, controller, world) = (&self.plant, &self.controller, &self.world);
+                let current = now.current_m_s;
                 // Stage times as offsets from the step's start, added to the time since the
                 // line's origin in T (the f64 clock is never rounded to T).
                 let elapsed_now = controller.line().elapsed(now.t_s);
@@ -428,10 +558,16 @@ impl<T: Real> Simulator<T> {
                     // One sin/cos per stage, shared by the controller and the plant.
                     let trig = y6[2].sin_cos();
                     let out = controller.evaluate_elapsed(elapsed_now + t, &VesselState::from_vector(&y6), &integral, trig);
-                    let d6 = plant.derivative_trig(&y6, trig, &out.f, current);
+                    let (f, saturation) = world.actuators.apply(&out.f);
+                    let rate = if world.anti_windup {
+                        controller.unwound_rate(out.integral_rate_m, trig, saturation)
+                    } else {
+                        out.integral_rate_m
+                    };
+                    let d6 = plant.derivative_trig(&y6, trig, &f, &current);
                     let mut d8 = SVector::<T, 8>::zeros();
                     d8.fixed_rows_mut::<6>(0).copy_from(&d6);
-                    d8.fixed_rows_mut::<2>(6).copy_from(&out.integral_rate_m);
+                    d8.fixed_rows_mut::<2>(6).copy_from(&rate);
                     d8
                 };
                 let k1 = closed_loop(T::zero(), &y8);
@@ -450,7 +586,14 @@ impl<T: Real> Simulator<T> {
                 }
                 let trig = state.heading_rad.sin_cos();
                 let elapsed = self.controller.line().elapsed(t_next);
-                let output = self.controller.evaluate_elapsed(elapsed, &state, &integral, trig);
+                let mut output = self.controller.evaluate_elapsed(elapsed, &state, &integral, trig);
+                self.controller.set_integral(t_next, &output);
+                if self.switch_leg(t_next, &state)? {
+                    // The new leg's frame, with the integral states set_line rotated into it.
+                    let elapsed = self.controller.line().elapsed(t_next);
+                    output = self.controller.evaluate_elapsed(elapsed, &state, &self.controller.integral_m_s(), trig);
+                    self.controller.set_integral(t_next, &output);
+                }
                 for (what, x) in [
                     ("controller output tau_u", output.tau.x),
                     ("controller output tau_r", output.tau.y),
@@ -461,14 +604,46 @@ impl<T: Real> Simulator<T> {
                         return Err(diverged(what, x));
                     }
                 }
-                self.controller.set_integral(t_next, &output);
-                (state, output, carry)
+                (state, state, output, carry)
             }
         };
+        let (applied_f, saturation) = self.world.actuators.apply(&output.f);
+        if self.world.anti_windup {
+            self.controller.set_saturation(saturation);
+        }
+        // The current over the next step: a drifting one moves on once per step.
+        self.world.current.advance(self.dt_s);
+        let current_m_s = self.world.current.velocity_m_s();
+        let leg = self.flight.as_ref().map_or(0, |f| f.leg);
         // Only now, with the step accepted: a failed step leaves the sample as it was.
-        self.sample = Sample { step, t_s: t_next, state, output };
+        self.sample = Sample { step, t_s: t_next, state, measured, output, applied_f, saturation, current_m_s, leg };
         self.position_carry = carry;
         Ok(&self.sample)
+    }
+
+    /// Moves a waypoint flight to the leg active at `t_s` for the measured state; true if the
+    /// leg changed (the controller then follows the new leg, its current estimate kept).
+    #[inline(always)]
+    fn switch_leg(&mut self, t_s: f64, measured: &VesselState<T>) -> Result<bool, Error> {
+        let Some(flight) = &mut self.flight else {
+            return Ok(false);
+        };
+        let waypoints = flight.path.waypoints();
+        let (leg, leg_start_s) = waypoints.next_leg(
+            self.controller.mode(),
+            (flight.leg, flight.leg_start_s),
+            t_s,
+            measured,
+            self.controller.hand_distance_m(),
+            flight.path.switch_distance_m(),
+        );
+        if leg == flight.leg {
+            return Ok(false);
+        }
+        self.controller.set_line(waypoints.line_from(leg, leg_start_s)?, t_s)?;
+        flight.leg = leg;
+        flight.leg_start_s = leg_start_s;
+        Ok(true)
     }
 
     /// Takes `steps` steps, handing each new sample to `on_sample`; stops at the first error.

@@ -14,7 +14,7 @@ fn rebuilt<T: Real>(sim: &Simulator<T>) -> Simulator<T> {
     controller.reset();
     controller.restore(integral, last).unwrap();
     Simulator::from_parts(
-        sim.plant().clone(),
+        sim.vessel().clone(),
         controller,
         sim.current_m_s(),
         sim.dt_s(),
