@@ -2,7 +2,9 @@
 //!
 //! - `controller_update`: one sampled controller update (eq. 6 + 12 + 9) from a state;
 //! - `closed_loop_step`: one simulator step, `hold` (controller once, RK4 plant) and
-//!   `continuous` (controller in every RK4 stage);
+//!   `continuous` (controller in every RK4 stage); `mission_step` is the hold step in a real
+//!   world: the LAUV's actuator limits with anti-windup, a plant with quadratic damping, and a
+//!   six-leg waypoint path (issue 11: a few ns more than the plain step at most is the aim);
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
@@ -12,7 +14,10 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use handpos_core::nalgebra::{Vector2, Vector3};
-use handpos_core::{Controller, Gains, Line, Mode, Real, Sample, Sampling, Simulator, Vessel, VesselState};
+use handpos_core::{
+    ActuatorLimits, Actuators, Controller, Gains, LegSpeeds, Line, Mode, Plant, QuadraticDamping, Real, RudderLift,
+    Sample, Sampling, Simulator, Vessel, VesselState, WaypointPath, World,
+};
 
 fn c<T: Real>(x: f64) -> T {
     handpos_core::nalgebra::convert(x)
@@ -36,6 +41,19 @@ fn initial<T: Real>() -> VesselState<T> {
 fn simulator<T: Real>(sampling: Sampling) -> Simulator<T> {
     Simulator::new(Vessel::lauv().unwrap(), controller(), Vector2::new(c(-0.05), c(0.16)), initial(), c(0.01), sampling, 0.0)
         .unwrap()
+}
+
+/// The hold step with limits and anti-windup, quadratic damping and a lawnmower of six legs.
+fn mission_simulator<T: Real>() -> Simulator<T> {
+    let vessel = Vessel::<T>::lauv().unwrap();
+    let plant = Plant::new(vessel.clone(), Some(QuadraticDamping { x_uu: c(-2.4), y_vv: c(-80.0), n_rr: c(-9.1) }), RudderLift::Constant)
+        .unwrap();
+    let limits = ActuatorLimits::new([c(0.0), c(10.0)], [c(-0.4363), c(0.4363)]).unwrap();
+    let world = World::paper(Vector2::new(c(-0.05), c(0.16))).unwrap().with_actuators(Actuators::Limited(limits), true);
+    let points: [Vector2<T>; 7] = [(0.0, 0.0), (200.0, 0.0), (200.0, 40.0), (0.0, 40.0), (0.0, 80.0), (200.0, 80.0), (200.0, 120.0)]
+        .map(|(x, y)| Vector2::new(c(x), c(y)));
+    let path = WaypointPath::new(&points, LegSpeeds::Uniform(c(1.0)), 0.0, c(0.0)).unwrap();
+    Simulator::in_world(plant, controller(), world, Some(path), initial(), c(0.01), Sampling::Hold, 0.0).unwrap()
 }
 
 fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
@@ -69,6 +87,18 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
             })
         });
     }
+    let mut sim = mission_simulator::<T>();
+    let mut n = 0u32;
+    group.bench_function("mission_step/hold", |b| {
+        b.iter(|| {
+            n += 1;
+            if n == 50_000 {
+                n = 0;
+                sim = mission_simulator::<T>();
+            }
+            black_box(sim.step().unwrap());
+        })
+    });
     group.sample_size(20);
     group.bench_function("rollout/no_record", |b| {
         b.iter_batched(
