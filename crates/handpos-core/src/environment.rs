@@ -78,7 +78,9 @@ impl<T: Real> GaussMarkovCurrent<T> {
         (self.speed_deviation_m_s, self.direction_deviation_rad)
     }
 
-    /// Advances both processes by `dt_s` (> 0; the exact discretisation above).
+    /// Advances both processes by `dt_s` (> 0; the exact discretisation above). Out of line:
+    /// a simulator step with a constant current should not carry its code.
+    #[inline(never)]
     pub fn advance(&mut self, dt_s: T) {
         let decay = (-dt_s / self.time_constant_s).exp();
         let spread = (T::one() - decay * decay).sqrt();

@@ -6,7 +6,31 @@ use nalgebra::{Vector2, Vector6};
 use crate::plant::Plant;
 use crate::rk4::rk4_increment_from;
 use crate::trig::sin_cos_near;
+use crate::vessel::Vessel;
 use crate::Real;
+
+/// What the hold step integrates: the right-hand side of eq. (1), for the paper's linear model
+/// ([`Vessel`]) or a [`Plant`] with more in it. The simulator calls the step with the vessel
+/// itself when the plant is linear, so that the common step carries no branch for the terms it
+/// does not have (a branch in every stage cost the step some 50 % in registers spilled).
+pub(crate) trait Dynamics<T: Real> {
+    /// `y'` for the state `y` whose heading has `(sin, cos)` = `trig`.
+    fn derivative_trig(&self, y: &Vector6<T>, trig: (T, T), f: &Vector2<T>, current: &Vector2<T>) -> Vector6<T>;
+}
+
+impl<T: Real> Dynamics<T> for Vessel<T> {
+    #[inline(always)]
+    fn derivative_trig(&self, y: &Vector6<T>, trig: (T, T), f: &Vector2<T>, current: &Vector2<T>) -> Vector6<T> {
+        Vessel::derivative_trig(self, y, trig, f, current)
+    }
+}
+
+impl<T: Real> Dynamics<T> for Plant<T> {
+    #[inline(always)]
+    fn derivative_trig(&self, y: &Vector6<T>, trig: (T, T), f: &Vector2<T>, current: &Vector2<T>) -> Vector6<T> {
+        Plant::derivative_trig(self, y, trig, f, current)
+    }
+}
 
 /// One RK4 step of `plant` over `dt_s` from `y` with the inputs `f` and the current held;
 /// returns the increment and `(sin, cos)` of the heading at the step's end.
@@ -20,8 +44,8 @@ use crate::Real;
 /// both steps' time. The end's sin/cos is returned because the controller needs it next, and
 /// the library's would keep it waiting.
 #[inline(always)]
-pub(crate) fn hold_step<T: Real>(
-    plant: &Plant<T>,
+pub(crate) fn hold_step<T: Real, P: Dynamics<T>>(
+    plant: &P,
     f: &Vector2<T>,
     current: &Vector2<T>,
     y: &Vector6<T>,
@@ -52,13 +76,13 @@ pub(crate) fn hold_step<T: Real>(
 /// step's registers).
 #[cold]
 #[inline(never)]
-fn hold_step_library_trig<T: Real>(
-    plant: &Plant<T>,
+fn hold_step_library_trig<T: Real, P: Dynamics<T>>(
+    plant: &P,
     f: &Vector2<T>,
     current: &Vector2<T>,
     y: &Vector6<T>,
     k1: &Vector6<T>,
     dt_s: T,
 ) -> Vector6<T> {
-    rk4_increment_from(|_, y: &Vector6<T>| plant.derivative(y, f, current), T::zero(), y, k1, dt_s)
+    rk4_increment_from(|_, y: &Vector6<T>| plant.derivative_trig(y, y[2].sin_cos(), f, current), T::zero(), y, k1, dt_s)
 }

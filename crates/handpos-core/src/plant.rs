@@ -104,7 +104,7 @@ impl<T: Real> Plant<T> {
     }
 
     /// [`Plant::derivative`] with `(sin psi, cos psi)` already computed.
-    #[inline(always)]
+    #[inline]
     pub(crate) fn derivative_trig(&self, y: &Vector6<T>, trig: (T, T), f: &Vector2<T>, current_m_s: &Vector2<T>) -> Vector6<T> {
         if self.is_linear() {
             return self.vessel.derivative_trig(y, trig, f, current_m_s);

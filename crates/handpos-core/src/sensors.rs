@@ -38,7 +38,9 @@ impl<T: Real> NavigationNoise<T> {
     }
 
     /// The true state with one draw of the noise added. Six deviates are drawn whatever the
-    /// standard deviations, so that changing one does not shift the others' sequences.
+    /// standard deviations, so that changing one does not shift the others' sequences. Out of
+    /// line, as [`crate::GaussMarkovCurrent::advance`].
+    #[inline(never)]
     pub fn measure(&mut self, truth: &VesselState<T>) -> VesselState<T> {
         let mut n = || -> T { c(self.rng.standard_normal()) };
         let (nx, ny, npsi, nu, nv, nr) = (n(), n(), n(), n(), n(), n());

@@ -524,7 +524,11 @@ impl<T: Real> Simulator<T> {
         };
         let (state, measured, output, carry) = match self.sampling {
             Sampling::Hold => {
-                let (increment, trig) = hold_step(&self.plant, &now.applied_f, &now.current_m_s, &y, self.dt_s);
+                let (increment, trig) = if self.plant.is_linear() {
+                    hold_step(self.plant.vessel(), &now.applied_f, &now.current_m_s, &y, self.dt_s)
+                } else {
+                    hold_step(&self.plant, &now.applied_f, &now.current_m_s, &y, self.dt_s)
+                };
                 let (y_next, carry) = self.advance(&y, &increment);
                 let state = VesselState::from_vector(&y_next);
                 if let Some((what, value)) = self.envelope.violation(&state) {

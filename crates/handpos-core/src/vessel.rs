@@ -299,6 +299,15 @@ impl<T: Real> Vessel<T> {
         Self::assemble(mass_p, damping_p, actuation_p, pivot_offset_m)
     }
 
+    /// The same vessel with its mass matrix times `mass_scale` and its damping times
+    /// `damping_scale` (each finite and > 0): a plant that differs from the model. Scaling M
+    /// leaves `M^-1 B` scaled, so the pivot point does not move.
+    pub fn scaled(&self, mass_scale: T, damping_scale: T) -> Result<Self, Error> {
+        crate::error::positive("mass scale", mass_scale)?;
+        crate::error::positive("damping scale", damping_scale)?;
+        Self::from_pivot_model(self.mass * mass_scale, self.damping * damping_scale, self.actuation, self.pivot_offset_m)
+    }
+
     /// The vessel of a model already at its pivot point, with exact zeros and symmetry: the
     /// inverse mass, the coefficients and their checks.
     fn assemble(
