@@ -103,8 +103,10 @@ impl<T: Real> Plant<T> {
         self.derivative_trig(y, y[2].sin_cos(), f, current_m_s)
     }
 
-    /// [`Plant::derivative`] with `(sin psi, cos psi)` already computed.
-    #[inline]
+    /// [`Plant::derivative`] with `(sin psi, cos psi)` already computed. Inlined into the
+    /// stages: the simulator integrates the vessel itself when the plant is linear, so this is
+    /// only on the step of a plant with more terms.
+    #[inline(always)]
     pub(crate) fn derivative_trig(&self, y: &Vector6<T>, trig: (T, T), f: &Vector2<T>, current_m_s: &Vector2<T>) -> Vector6<T> {
         if self.is_linear() {
             return self.vessel.derivative_trig(y, trig, f, current_m_s);
