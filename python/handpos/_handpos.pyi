@@ -5,6 +5,7 @@ A vessel state is a length-6 array ``[x_m, y_m, psi_rad, u_r_m_s, v_r_m_s, r_rad
 the pivot point in NED, heading, and the velocities relative to the water in the body frame.
 """
 
+from collections.abc import Mapping
 from typing import Callable, Literal, Protocol, Sequence, TypedDict, final
 
 import numpy as np
@@ -95,6 +96,9 @@ class Vessel:
     ) -> Vessel: ...
     @staticmethod
     def lauv() -> Vessel: ...
+    def scaled(self, mass_scale: float, damping_scale: float) -> Vessel:
+        """The same vessel with M times ``mass_scale`` and D times ``damping_scale`` (a plant
+        that differs from the model; the pivot point does not move)."""
     def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     @property
     def pivot_offset_m(self) -> float: ...
@@ -283,7 +287,7 @@ def write_csv(file: _BinaryWriter, columns: Sequence[FloatArray], header: Sequen
     ``file``. Ctrl-C stops it between two blocks (KeyboardInterrupt)."""
 
 RUN_KEYS: list[str]
-"""Keys of the dict returned by ``Simulator.run``; the first 19 are the CSV columns."""
+"""Keys of the dict returned by ``Simulator.run``; the first 21 are the CSV columns."""
 
 @final
 class Simulator:
@@ -309,9 +313,22 @@ class Simulator:
         hand_position_m: ArrayLike2 | None = None,
         heading_rad: float | None = None,
         velocity: Sequence[float] | FloatArray | None = None,
+        quadratic_damping: Sequence[float] | None = None,
+        rudder_lift: Literal["constant", "speed_squared"] = "constant",
+        limits: Mapping[str, Sequence[float]] | None = None,
+        anti_windup: bool | None = None,
+        current_drift: Mapping[str, float | int] | None = None,
+        noise: Mapping[str, float | int] | None = None,
+        waypoints: Mapping[str, object] | None = None,
     ) -> Simulator:
         """``dt_s`` is required; a None default only lets it follow the optional
-        ``initial_state``."""
+        ``initial_state``. The world beyond the paper's: ``quadratic_damping`` ``[X_uu, Y_vv,
+        N_rr]`` (SNAME signs) and ``rudder_lift`` for the plant; ``limits`` ``{"thrust_n":
+        [min, max], "rudder_rad": [min, max]}`` with ``anti_windup`` (default: on with limits);
+        ``current_drift`` ``{"time_constant_s", "speed_sigma_m_s", "direction_sigma_rad",
+        "seed"}`` about the mean ``current_m_s``; ``noise`` ``{"position_m", "heading_rad",
+        "speed_m_s", "yaw_rate_rad_s", "seed"}``; ``waypoints`` ``{"points_m", "speeds_m_s",
+        "t0_s", "switch_distance_m"}``."""
     @property
     def controller(self) -> Controller: ...
     def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...

@@ -36,11 +36,12 @@ __all__ = ["CSV_COLUMNS", "Result", "to_json_safe"]
 
 FloatArray = npt.NDArray[np.float64]
 
-CSV_COLUMNS: tuple[str, ...] = tuple(RUN_KEYS[:19])
-"""Columns of ``trajectory.csv``: the first 19 of the native ``RUN_KEYS``, in that order.
+CSV_COLUMNS: tuple[str, ...] = tuple(RUN_KEYS[:21])
+"""Columns of ``trajectory.csv``: the first 21 of the native ``RUN_KEYS``, in that order.
 Units: t [s]; x, y, hx, hy, ref_x, ref_y [m, NED]; psi [rad]; u_r, v_r [m/s]; r [rad/s];
-tau_u [m/s^2]; tau_r [rad/s^2] (the inputs of eq. 3d/3f); thrust [N]; rudder [rad];
-current_*_est [m/s, NED]; cross/along_track_error [m, line frame]."""
+tau_u [m/s^2]; tau_r [rad/s^2] (the inputs of eq. 3d/3f); thrust [N]; rudder [rad] (the inputs
+applied, after the actuator limits); current_*_est [m/s, NED]; cross/along_track_error [m,
+line frame]; thrust_cmd [N], rudder_cmd [rad] (the controller's commands)."""
 
 
 def to_json_safe(value: Any) -> Any:

@@ -80,7 +80,7 @@ def test_exports_and_exception_hierarchy() -> None:
 
 
 def test_run_keys_start_with_the_csv_columns() -> None:
-    assert tuple(handpos.RUN_KEYS[:19]) == CSV_COLUMNS
+    assert tuple(handpos.RUN_KEYS[:21]) == CSV_COLUMNS
     assert len(set(handpos.RUN_KEYS)) == len(handpos.RUN_KEYS)
 
 
@@ -239,7 +239,8 @@ def test_step_loop_agrees_with_run(sampling: str) -> None:
     def record() -> None:
         out = sim.output
         values = [sim.t_s, *sim.state, *out["hand_position_m"], *out["reference_m"], *out["tau"],
-                  *out["f"], *out["current_estimate_m_s"], out["error_m"][1], out["error_m"][0]]
+                  *out["f"], *out["current_estimate_m_s"], out["error_m"][1], out["error_m"][0],
+                  *out["f"]]  # no limits: the applied inputs are the commands
         for column, value in zip(CSV_COLUMNS, values):
             rows[column].append(float(value))
 

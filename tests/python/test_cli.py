@@ -84,12 +84,13 @@ def test_paper_run_files(paper_run: tuple[Completed, Path]) -> None:
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["trajectory.csv", "summary.json", *FIGURES])
     with (out / "trajectory.csv").open(encoding="utf-8") as handle:
-        # The header issue 3 specifies, written out here rather than taken from the package.
+        # The header issue 3 specifies, and the commanded inputs issue 11 adds after it,
+        # written out here rather than taken from the package.
         assert handle.readline().rstrip("\n") == (
             "t,x,y,psi,u_r,v_r,r,hx,hy,ref_x,ref_y,tau_u,tau_r,thrust,rudder,"
-            "current_x_est,current_y_est,cross_track_error,along_track_error")
+            "current_x_est,current_y_est,cross_track_error,along_track_error,thrust_cmd,rudder_cmd")
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert table.shape == (60_001, 19)
+    assert table.shape == (60_001, 21)
     assert np.isfinite(table).all()
     np.testing.assert_allclose(table[:, 0], np.arange(60_001) * 0.01, atol=1e-9)
     for name in FIGURES:
@@ -282,7 +283,7 @@ def test_ctrl_c_during_the_run_writes_what_was_recorded(
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["interrupted"] is True
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert 1 < table.shape[0] <= 100_001 and table.shape[1] == 19
+    assert 1 < table.shape[0] <= 100_001 and table.shape[1] == 21
     assert summary["steps"] == table.shape[0] - 1
     np.testing.assert_array_equal(table[:, 0], np.arange(table.shape[0]) * 0.01)
 

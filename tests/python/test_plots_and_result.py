@@ -59,6 +59,8 @@ def synthetic_data(n: int = 401, t_end_s: float = 200.0) -> dict[str, np.ndarray
         "current_y_est": 0.16 * (1.0 - decay),
         "cross_track_error": hy,
         "along_track_error": hx - t,
+        "thrust_cmd": 2.55 + 19.0 * decay,
+        "rudder_cmd": -0.1 * decay,
         "integral_along": np.cumsum(hx - t),  # extra native key, not a CSV column
     }
     return data
@@ -100,7 +102,7 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> tuple[Result, Path, lis
 def test_columns_and_access() -> None:
     result = make_result()
     assert result.columns == CSV_COLUMNS
-    assert len(CSV_COLUMNS) == 19
+    assert len(CSV_COLUMNS) == 21
     assert len(result) == 401
     assert result["t"][-1] == 200.0
     assert "integral_along" in result and "nope" not in result
@@ -186,7 +188,7 @@ def test_csv_header_and_full_precision(written: tuple[Result, Path, list[Path]])
     text = (out / "trajectory.csv").read_text(encoding="utf-8")
     assert text.splitlines()[0] == ",".join(CSV_COLUMNS)
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert table.shape == (401, 19)
+    assert table.shape == (401, 21)
     for i, column in enumerate(CSV_COLUMNS):
         np.testing.assert_array_equal(table[:, i], result[column])  # exact, NaN included
     assert f",{float(result['u_r'][-1])!r}," in text  # 17 significant digits survive

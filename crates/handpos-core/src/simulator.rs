@@ -267,8 +267,10 @@ impl<T: Real> Simulator<T> {
                 expected: "inside the envelope in the initial state (|position| <= 1e7 m, |speed| <= 1e3 m/s, |r| <= 1e3 rad/s, |psi| <= 1e6 rad)",
             });
         }
-        if controller.max_gap_s() < 1.5 * dt_f64 {
-            controller.set_max_gap_s(1.5 * dt_f64)?;
+        // 1.5 dt, or the largest f64 for a step so long that 1.5 dt overflows.
+        let gap_s = (1.5 * dt_f64).min(f64::MAX);
+        if controller.max_gap_s() < gap_s {
+            controller.set_max_gap_s(gap_s)?;
         }
         // The first update integrates nothing: the controller starts from its integral states.
         let integral = controller.integral_m_s();

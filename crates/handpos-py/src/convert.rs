@@ -195,11 +195,14 @@ arguments! {
     dt_s: f64 = number() as "dt_s";
     t0_s: f64 = number() as "t0_s";
     max_gap_s: f64 = number() as "max_gap_s";
+    mass_scale: f64 = number() as "mass_scale";
+    damping_scale: f64 = number() as "damping_scale";
     duration_s: f64 = number() as "duration_s";
     record_every: u64 = count() as "record_every";
     frame: &'static str = choice(&["centre", "pivot"]) as "frame";
     mode: &'static str = choice(&["tracking", "path_following"]) as "mode";
     sampling: &'static str = choice(&["hold", "continuous"]) as "sampling";
+    rudder_lift: &'static str = choice(&["constant", "speed_squared"]) as "rudder_lift";
 }
 
 /// `type repr` of a value for messages, the repr cut to 60 characters.

@@ -11,11 +11,12 @@ mod convert;
 mod csv;
 mod errors;
 mod record;
+mod world;
 
 use handpos_core::nalgebra::Vector2;
 use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor};
 use handpos_core::{
-    check_conditions, check_conditions_sampled, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
+    check_conditions, check_conditions_sampled, Actuators, World, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
     Sampling, Simulator, Vessel,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -64,6 +65,16 @@ impl PyVessel {
     #[staticmethod]
     fn lauv() -> PyResult<Self> {
         Vessel::lauv().map(Self).map_err(to_pyerr)
+    }
+
+    /// The same vessel with M times ``mass_scale`` and D times ``damping_scale`` (a plant
+    /// that differs from the model; the pivot point does not move).
+    fn scaled(
+        &self,
+        #[pyo3(from_py_with = convert::mass_scale)] mass_scale: f64,
+        #[pyo3(from_py_with = convert::damping_scale)] damping_scale: f64,
+    ) -> PyResult<Self> {
+        self.0.scaled(mass_scale, damping_scale).map(Self).map_err(to_pyerr)
     }
 
     /// A vessel from its pivot-point matrices and pivot offset, as `__reduce__` saves them
@@ -669,7 +680,9 @@ impl PySimulator {
     #[new]
     #[pyo3(signature = (
         vessel, controller, current_m_s, initial_state = None, dt_s = None, sampling = "hold", t0_s = 0.0,
-        *, hand_position_m = None, heading_rad = None, velocity = None
+        *, hand_position_m = None, heading_rad = None, velocity = None,
+        quadratic_damping = None, rudder_lift = "constant", limits = None, anti_windup = None,
+        current_drift = None, noise = None, waypoints = None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -683,6 +696,13 @@ impl PySimulator {
         hand_position_m: Option<&Bound<'_, PyAny>>,
         heading_rad: Option<&Bound<'_, PyAny>>,
         velocity: Option<&Bound<'_, PyAny>>,
+        quadratic_damping: Option<&Bound<'_, PyAny>>,
+        #[pyo3(from_py_with = convert::rudder_lift)] rudder_lift: &str,
+        limits: Option<&Bound<'_, PyAny>>,
+        anti_windup: Option<bool>,
+        current_drift: Option<&Bound<'_, PyAny>>,
+        noise: Option<&Bound<'_, PyAny>>,
+        waypoints: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let sampling = sampling_from_name(sampling)?;
         let Some(dt_s) = dt_s else {
@@ -697,7 +717,17 @@ impl PySimulator {
             velocity,
             controller.hand_distance_m(),
         )?;
-        Simulator::new(vessel, controller, current, initial, dt_s, sampling, t0_s).map(Self).map_err(|e| match e {
+        let plant = world::plant(vessel, quadratic_damping, rudder_lift)?;
+        let actuators = world::actuators(limits)?;
+        // Anti-windup is on by default where there are limits to wind up against.
+        let anti_windup = anti_windup.unwrap_or(matches!(actuators, Actuators::Limited(_)));
+        let world = World::paper(current)
+            .map_err(to_pyerr)?
+            .with_current(world::current(current, current_drift)?)
+            .with_actuators(actuators, anti_windup)
+            .with_sensors(world::sensors(noise)?);
+        let path = world::path(waypoints)?;
+        Simulator::in_world(plant, controller, world, path, initial, dt_s, sampling, t0_s).map(Self).map_err(|e| match e {
             // The first controller output overflowed: name the inputs it came from.
             handpos_core::Error::Overflow { .. } => config_error(format!(
                 "{e} for t0_s = {t0_s:?} and initial_state = {:?}",
@@ -763,7 +793,7 @@ impl PySimulator {
     /// controller's model).
     #[getter]
     fn vessel(slf: &Bound<'_, Self>) -> PyResult<PyVessel> {
-        Ok(PyVessel(not_running(slf)?.0.plant().clone()))
+        Ok(PyVessel(not_running(slf)?.0.vessel().clone()))
     }
 
     /// The true current (NED, m/s); a new array.
@@ -813,11 +843,17 @@ impl PySimulator {
         let py = slf.py();
         let this = not_running(slf)?;
         let sim = &this.0;
+        if !sim.is_paper_world() {
+            return Err(HandposError::new_err(
+                "a Simulator with limits, a plant beyond the model, a drifting current, noise or \
+                 waypoints cannot be pickled or copied yet: build a new one from the same arguments",
+            ));
+        }
         let e = sim.envelope();
         let current = sim.current_m_s();
         let carry = sim.position_carry();
         let args = (
-            Py::new(py, PyVessel(sim.plant().clone()))?,
+            Py::new(py, PyVessel(sim.vessel().clone()))?,
             Py::new(py, PyController(sim.controller().clone()))?,
             (current.x, current.y),
             sim.dt_s(),

@@ -6,8 +6,11 @@ use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-/// The columns of `Simulator.run`; the first 19 are trajectory.csv's.
-pub const RUN_KEYS: [&str; 24] = [
+/// The columns of `Simulator.run`; the first 21 are trajectory.csv's. `thrust` and `rudder`
+/// are the inputs applied (clamped by the actuators), `thrust_cmd` and `rudder_cmd` the
+/// controller's commands; `current_x`/`current_y` the true current, `leg` the active leg of a
+/// waypoint path, `thrust_sat`/`rudder_sat` +1 at the upper limit, -1 at the lower, 0 free.
+pub const RUN_KEYS: [&str; 31] = [
     "t",
     "x",
     "y",
@@ -27,11 +30,18 @@ pub const RUN_KEYS: [&str; 24] = [
     "current_y_est",
     "cross_track_error",
     "along_track_error",
+    "thrust_cmd",
+    "rudder_cmd",
     "integral_along",
     "integral_cross",
     "mu_along",
     "mu_cross",
     "current_cross_est",
+    "current_x",
+    "current_y",
+    "leg",
+    "thrust_sat",
+    "rudder_sat",
 ];
 
 /// Bytes one recorded sample takes (one f64 per column).
@@ -152,17 +162,24 @@ impl Recorder {
             o.reference_m.y,
             o.tau.x,
             o.tau.y,
-            o.f.x,
-            o.f.y,
+            s.applied_f.x,
+            s.applied_f.y,
             est_x,
             est_y,
             o.error_m.y,
             o.error_m.x,
+            o.f.x,
+            o.f.y,
             o.integral_m_s.x,
             o.integral_m_s.y,
             o.mu.x,
             o.mu.y,
             o.cross_current_estimate_m_s,
+            s.current_m_s.x,
+            s.current_m_s.y,
+            s.leg as f64,
+            f64::from(s.saturation.thrust.sign()),
+            f64::from(s.saturation.rudder.sign()),
         ];
         for (col, v) in self.columns.iter_mut().zip(row) {
             col.push(v);
