@@ -1,40 +1,31 @@
-"""Scenario files: a vessel, a controller, a reference line, a current, an initial condition
-and simulation settings, read from TOML and validated before anything is built.
+"""Scenario files: a vessel, a controller, a reference, a current, an initial condition and
+simulation settings (and, optionally, actuator limits, a plant that differs from the
+controller's model, and measurement noise), read from TOML and validated before anything is
+built.
 
-Schema (SI units; only keys ending in ``_deg`` are in degrees, so the yaw rate ``r`` of
-``[initial] velocity`` is in rad/s)::
+The schema is declared once, as the pydantic models of :mod:`handpos._schema`: the keys, their
+types, ranges, defaults and descriptions. The checks below, the messages of
+:class:`ScenarioError` ("file: [table] key: problem", with "did you mean" for a misspelt key)
+and the JSON Schema (:func:`json_schema`, shipped as ``handpos/scenario.schema.json`` and
+printed by ``handpos schema``) all come from it. See README.md, "Scenario files", for every key.
 
-    name = "..."                                   # required, non-empty string
-    [vessel]      preset = "lauv"                  # either a preset ...
-                  mass = [[..3x3..]]               # ... or all three matrices (kg, kg m, kg m^2)
-                  damping = [[..3x3..]]            # linear damping D (kg/s, kg m/s, kg m^2/s)
-                  actuation = [[..3x2..]]          # B: columns thrust [N], rudder [rad]
-                  frame = "centre" | "pivot"       # matrices about the centre (default) or
-                                                   # already about the pivot point
-    [controller]  mode = "tracking" | "path_following"   # eq. (12) or eq. (34)
-                  hand_distance = 1.0              # l [m], > 0
-                  kp = [x, y]; kv = [x, y]; ki = [x, y]  # > 0
-    [trajectory]  kind = "line"; start = [x, y] (default [0, 0]) [m]
-                  course_deg = 0.0 (default); speed = 1.0 [m/s], > 0
-    [current]     velocity = [Vx, Vy] (default [0, 0]) [m/s, NED]; the table is optional
-    [initial]     hand_position = [x, y]  OR  position = [x, y] (pivot point) [m, NED]
-                  heading_deg; velocity = [u_r, v_r, r] (default [0, 0, 0]) [m/s, m/s, rad/s]
-    [simulation]  dt = 0.01 [s]; duration = 600.0 [s]; sampling = "hold" (default) | "continuous"
-                  record_every = 1 (default): record every N-th step (and always the last)
+SI units; only keys ending in ``_deg`` are in degrees (the yaw rate ``r`` of ``[initial]
+velocity`` is in rad/s). A validated scenario is a tree of frozen dataclasses with unit-suffixed
+names (``simulation.dt_s``, ``actuators.thrust_n``, ...); angles are kept in degrees, as given,
+with a ``..._rad`` property, so that a scenario writes itself back unchanged.
 
-Loading (:meth:`Scenario.from_toml`, :meth:`Scenario.from_dict`) is pure Python; only
-:meth:`Scenario.build` and :meth:`Scenario.run` touch the native module. Every problem is a
-:class:`ScenarioError` whose message names the file, the table and the key.
+Loading (:meth:`Scenario.from_toml`, :meth:`Scenario.from_dict`, :meth:`Scenario.shipped`) is
+pure Python; only :meth:`Scenario.build` and :meth:`Scenario.run` touch the native module.
 """
 
 from __future__ import annotations
 
-import difflib
+import json
 import math
 import numbers
 import os
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -42,7 +33,10 @@ from typing import TYPE_CHECKING, Any, Literal, NoReturn, Protocol, cast
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import ValidationError
 
+from handpos import _schema
+from handpos._schema import MAX_STEPS
 from handpos.result import Result
 
 if TYPE_CHECKING:
@@ -52,16 +46,23 @@ from handpos._handpos import ConfigError
 
 
 __all__ = [
+    "ActuatorsConfig",
     "ControllerConfig",
     "CurrentConfig",
+    "GaussMarkovCurrentConfig",
     "InitialConfig",
     "MAX_STEPS",
+    "NoiseConfig",
     "PRESETS",
+    "PlantConfig",
     "Scenario",
     "ScenarioError",
     "SimulationConfig",
     "TrajectoryConfig",
     "VesselConfig",
+    "WaypointsConfig",
+    "json_schema",
+    "shipped_scenarios",
 ]
 
 Vec2 = tuple[float, float]
@@ -71,16 +72,12 @@ Matrix32 = tuple[Vec2, Vec2, Vec2]
 Frame = Literal["centre", "pivot"]
 Mode = Literal["tracking", "path_following"]
 Sampling = Literal["hold", "continuous"]
+RudderLift = Literal["constant", "speed_squared"]
 FloatArray = npt.NDArray[np.float64]
 
 PRESETS: tuple[str, ...] = ("lauv",)
-FRAMES: tuple[Frame, ...] = ("centre", "pivot")
-MODES: tuple[Mode, ...] = ("tracking", "path_following")
-SAMPLINGS: tuple[Sampling, ...] = ("hold", "continuous")
-KINDS: tuple[str, ...] = ("line",)
-MAX_STEPS = 5_000_000
-"""Refuse runs longer than this many steps: every step is recorded (about 0.2 kB each)."""
-_PAPER_RESOURCE = ("scenarios", "paper.toml")
+SCENARIOS_PACKAGE = "scenarios"
+SCHEMA_FILE = "scenario.schema.json"
 
 
 class ScenarioError(ConfigError):
@@ -120,10 +117,10 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class TrajectoryConfig:
-    """``[trajectory]``: straight line ``start + speed * t * (cos course, sin course)``."""
+    """``[trajectory] kind = "line"``: ``start + speed * t * (cos course, sin course)``."""
 
     speed_m_s: float
-    kind: str = "line"
+    kind: Literal["line"] = "line"
     start_m: Vec2 = (0.0, 0.0)
     course_deg: float = 0.0
 
@@ -132,11 +129,45 @@ class TrajectoryConfig:
         return math.radians(self.course_deg)
 
 
+LineConfig = TrajectoryConfig
+
+
+@dataclass(frozen=True)
+class WaypointsConfig:
+    """``[trajectory] kind = "waypoints"``: straight legs between ``points_m``, leg ``i`` at
+    ``speeds_m_s[i]`` (one speed per leg, also when the file gives one ``speed``)."""
+
+    points_m: tuple[Vec2, ...]
+    speeds_m_s: tuple[float, ...]
+    switch_distance_m: float = 0.0
+    t0_s: float = 0.0
+    kind: Literal["waypoints"] = "waypoints"
+
+
 @dataclass(frozen=True)
 class CurrentConfig:
-    """``[current]``: constant irrotational current in NED (Assumption 4)."""
+    """``[current]`` (``kind = "constant"``): constant irrotational current in NED
+    (Assumption 4)."""
 
     velocity_m_s: Vec2 = (0.0, 0.0)
+    kind: Literal["constant"] = "constant"
+
+
+@dataclass(frozen=True)
+class GaussMarkovCurrentConfig:
+    """``[current] kind = "gauss_markov"``: speed and direction wander about the mean
+    ``velocity_m_s`` with correlation time ``time_constant_s``."""
+
+    velocity_m_s: Vec2
+    time_constant_s: float
+    speed_sigma_m_s: float
+    direction_sigma_deg: float
+    seed: int = 0
+    kind: Literal["gauss_markov"] = "gauss_markov"
+
+    @property
+    def direction_sigma_rad(self) -> float:
+        return math.radians(self.direction_sigma_deg)
 
 
 @dataclass(frozen=True)
@@ -189,243 +220,185 @@ class SimulationConfig:
         return whole + (1 if ratio - whole >= 0.5 else 0)  # ratio - floor(ratio) is exact
 
 
+@dataclass(frozen=True)
+class ActuatorsConfig:
+    """``[actuators]``: ``[min, max]`` of the thrust and of the rudder angle; None is no limit
+    (the default, as in the paper)."""
+
+    thrust_n: Vec2 | None = None
+    rudder_deg: Vec2 | None = None
+    anti_windup: bool = True
+
+    @property
+    def rudder_rad(self) -> Vec2 | None:
+        if self.rudder_deg is None:
+            return None
+        return (math.radians(self.rudder_deg[0]), math.radians(self.rudder_deg[1]))
+
+    @property
+    def limited(self) -> bool:
+        """Whether any actuator is limited."""
+        return self.thrust_n is not None or self.rudder_deg is not None
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """``[plant]``: what the simulator integrates where it differs from ``[vessel]`` (the
+    controller's model). The default is the model itself."""
+
+    quadratic_damping: Vec3 = (0.0, 0.0, 0.0)  # [X_uu kg/m, Y_vv kg/m, N_rr kg m^2], <= 0
+    mass_scale: float = 1.0
+    damping_scale: float = 1.0
+    rudder_lift: RudderLift = "constant"
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """``[noise]``: standard deviations of the measurement noise (0: none, the default)."""
+
+    position_m: float = 0.0
+    heading_deg: float = 0.0
+    speed_m_s: float = 0.0  # on u_r and v_r
+    yaw_rate_deg_s: float = 0.0
+    seed: int = 0
+
+    @property
+    def heading_rad(self) -> float:
+        return math.radians(self.heading_deg)
+
+    @property
+    def yaw_rate_rad_s(self) -> float:
+        return math.radians(self.yaw_rate_deg_s)
+
+    @property
+    def active(self) -> bool:
+        return any(v > 0.0 for v in (self.position_m, self.heading_deg, self.speed_m_s,
+                                     self.yaw_rate_deg_s))
+
+
+Trajectory = TrajectoryConfig | WaypointsConfig
+Current = CurrentConfig | GaussMarkovCurrentConfig
+
+
 # ------------------------------------------------------------------------------ validation
-_MISSING: Any = object()
-_TOP_LEVEL = ("name", "vessel", "controller", "trajectory", "current", "initial", "simulation")
-_TABLE_KEYS: dict[str, tuple[str, ...]] = {
-    "vessel": ("preset", "mass", "damping", "actuation", "frame"),
-    "controller": ("mode", "hand_distance", "kp", "kv", "ki"),
-    "trajectory": ("kind", "start", "course_deg", "speed"),
-    "current": ("velocity",),
-    "initial": ("hand_position", "position", "heading_deg", "velocity"),
-    "simulation": ("dt", "duration", "sampling", "record_every"),
-}
+# Derived from the models; the hostile-input tests draw keys from them.
+_TOP_LEVEL = _schema.TOP_LEVEL
+_TABLE_KEYS = _schema.TABLE_KEYS
 
 
-def _describe(value: object) -> str:
-    """Short description of a value for error messages (TOML vocabulary)."""
-    if isinstance(value, bool):
-        return f"boolean {str(value).lower()}"
-    if isinstance(value, str):
-        shown = value if len(value) <= 40 else value[:37] + "..."
-        return f"string {shown!r}"
-    if isinstance(value, numbers.Real):
-        return f"number {value!r}"
-    if isinstance(value, (list, tuple)):
-        return f"array of {len(value)}"
-    if isinstance(value, Mapping):
-        return "table"
-    return type(value).__name__
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of scenario files, generated from the pydantic models of
+    :mod:`handpos._schema`: ``handpos/scenario.schema.json`` is this, written by
+    :func:`json_schema_text`."""
+    return _schema.json_schema()
 
 
-def _suggest(key: str, known: Sequence[str]) -> str:
-    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else f" (known: {', '.join(known)})"
+def json_schema_text() -> str:
+    """:func:`json_schema` as the text of the shipped ``scenario.schema.json``."""
+    return json.dumps(json_schema(), indent=2, ensure_ascii=False) + "\n"
 
 
-class _Table:
-    """One table of the scenario being validated; every error names source, table and key."""
-
-    def __init__(self, source: str, name: str, data: object) -> None:
-        self.source = source
-        self.name = name
-        if not isinstance(data, Mapping):
-            self.fail(None, f"expected a table, got {_describe(data)}")
-        known = _TABLE_KEYS[name]
-        for key in data:
-            if not isinstance(key, str):
-                self.fail(None, f"key {key!r}: expected a string key, got {_describe(key)}")
-            if key not in known:
-                self.fail(key, "unknown key" + _suggest(key, known))
-        self.data: Mapping[str, object] = data
-
-    def fail(self, key: str | None, problem: str, index: str = "") -> NoReturn:
-        where = f"[{self.name}]" if key is None else f"[{self.name}] {key}{index}"
+def _validate(data: object, source: str) -> _schema.ScenarioModel:
+    if not isinstance(data, Mapping):
         raise ScenarioError(
-            f"{self.source}: {where}: {problem}", source=self.source, table=self.name, key=key
+            f"{source}: expected a table at the top level, got {_schema.describe(data)}",
+            source=source,
         )
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def _get(self, key: str, default: Any) -> object:
-        if key in self.data:
-            return self.data[key]
-        if default is _MISSING:
-            self.fail(key, "missing required key")
-        return default
-
-    def _to_float(self, key: str, value: object, index: str = "") -> float:
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            self.fail(key, f"expected a number, got {_describe(value)}", index)
-        try:
-            number = float(value)
-        except (OverflowError, ValueError, TypeError):
-            number = math.inf
-        if not math.isfinite(number):
-            self.fail(key, f"must be finite, got {value!r}", index)
-        return number
-
-    def count(self, key: str, default: Any = _MISSING) -> int:
-        """A whole number >= 1 (an integer, not a bool or a float such as 2.0)."""
-        value = self._get(key, default)
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-            self.fail(key, f"expected a whole number >= 1, got {_describe(value)}")
-        if value < 1:
-            self.fail(key, f"must be a whole number >= 1, got {value!r}")
-        return int(value)
-
-    def number(self, key: str, default: Any = _MISSING, *, positive: bool = False) -> float:
-        number = self._to_float(key, self._get(key, default))
-        if positive and not number > 0.0:
-            self.fail(key, f"must be > 0, got {number!r}")
-        return number
-
-    def _numbers(self, key: str, value: object, n: int, index: str = "") -> tuple[float, ...]:
-        if not isinstance(value, (list, tuple)):
-            self.fail(key, f"expected an array of {n} numbers, got {_describe(value)}", index)
-        if len(value) != n:
-            self.fail(key, f"expected {n} numbers, got {len(value)}", index)
-        return tuple(self._to_float(key, v, f"{index}[{i}]") for i, v in enumerate(value))
-
-    def vector(
-        self, key: str, n: int, default: Any = _MISSING, *, positive: bool = False
-    ) -> tuple[float, ...]:
-        vector = self._numbers(key, self._get(key, default), n)
-        if positive:
-            for i, v in enumerate(vector):
-                if not v > 0.0:
-                    self.fail(key, f"must be > 0, got {v!r}", f"[{i}]")
-        return vector
-
-    def matrix(self, key: str, rows: int, cols: int) -> tuple[tuple[float, ...], ...]:
-        value = self._get(key, _MISSING)
-        shape = f"a {rows}x{cols} matrix ({rows} arrays of {cols} numbers)"
-        if not isinstance(value, (list, tuple)):
-            self.fail(key, f"expected {shape}, got {_describe(value)}")
-        if len(value) != rows:
-            self.fail(key, f"expected {shape}, got {len(value)} rows")
-        return tuple(self._numbers(key, row, cols, f"[{i}]") for i, row in enumerate(value))
-
-    def choice(self, key: str, options: Sequence[str], default: Any = _MISSING) -> str:
-        value = self._get(key, default)
-        listed = ", ".join(repr(o) for o in options)
-        if not isinstance(value, str):
-            self.fail(key, f"expected one of {listed}, got {_describe(value)}")
-        if value not in options:
-            close = difflib.get_close_matches(value, options, n=1, cutoff=0.6)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            self.fail(key, f"expected one of {listed}, got {value!r}{hint}")
-        return value
-
-
-def _vec2(values: tuple[float, ...]) -> Vec2:
-    return (values[0], values[1])
-
-
-def _vec3(values: tuple[float, ...]) -> Vec3:
-    return (values[0], values[1], values[2])
-
-
-def _parse_vessel(table: _Table) -> VesselConfig:
-    matrices = [k for k in ("mass", "damping", "actuation") if table.has(k)]
-    if table.has("preset"):
-        if matrices:
-            table.fail("preset", f"cannot be combined with {', '.join(matrices)} "
-                                 "(give either a preset or the three matrices)")
-        if table.has("frame"):
-            table.fail("frame", "applies to explicit matrices only, not to a preset")
-        return VesselConfig(preset=table.choice("preset", PRESETS))
-    if not matrices:
-        table.fail(None, "give either preset or mass, damping and actuation")
-    mass = table.matrix("mass", 3, 3)
-    damping = table.matrix("damping", 3, 3)
-    actuation = table.matrix("actuation", 3, 2)
-    frame = cast(Frame, table.choice("frame", FRAMES, "centre"))
-    return VesselConfig(
-        mass=(_vec3(mass[0]), _vec3(mass[1]), _vec3(mass[2])),
-        damping=(_vec3(damping[0]), _vec3(damping[1]), _vec3(damping[2])),
-        actuation=(_vec2(actuation[0]), _vec2(actuation[1]), _vec2(actuation[2])),
-        frame=frame,
-    )
-
-
-def _parse_controller(table: _Table) -> ControllerConfig:
-    return ControllerConfig(
-        mode=cast(Mode, table.choice("mode", MODES)),
-        hand_distance_m=table.number("hand_distance", positive=True),
-        kp=_vec2(table.vector("kp", 2, positive=True)),
-        kv=_vec2(table.vector("kv", 2, positive=True)),
-        ki=_vec2(table.vector("ki", 2, positive=True)),
-    )
-
-
-def _parse_trajectory(table: _Table) -> TrajectoryConfig:
-    return TrajectoryConfig(
-        kind=table.choice("kind", KINDS),
-        start_m=_vec2(table.vector("start", 2, [0.0, 0.0])),
-        course_deg=table.number("course_deg", 0.0),
-        speed_m_s=table.number("speed", positive=True),
-    )
-
-
-def _parse_current(table: _Table) -> CurrentConfig:
-    return CurrentConfig(velocity_m_s=_vec2(table.vector("velocity", 2, [0.0, 0.0])))
-
-
-def _parse_initial(table: _Table) -> InitialConfig:
-    hand: Vec2 | None = None
-    pivot: Vec2 | None = None
-    if table.has("hand_position") and table.has("position"):
-        table.fail("position", "cannot be combined with hand_position (give one of them)")
-    if table.has("position"):
-        pivot = _vec2(table.vector("position", 2))
-    elif table.has("hand_position"):
-        hand = _vec2(table.vector("hand_position", 2))
-    else:
-        table.fail("hand_position", "missing required key (or give position, the pivot point)")
-    return InitialConfig(
-        hand_position_m=hand,
-        position_m=pivot,
-        heading_deg=table.number("heading_deg"),
-        velocity=_vec3(table.vector("velocity", 3, [0.0, 0.0, 0.0])),
-    )
-
-
-def _parse_simulation(table: _Table) -> SimulationConfig:
-    dt = table.number("dt", positive=True)
-    duration = table.number("duration", positive=True)
-    if dt > duration:
-        table.fail("dt", f"must not exceed duration ({dt!r} > {duration!r})")
-    record_every = table.count("record_every", 1)
-    steps = duration / dt
-    if record_every == 1 and steps > MAX_STEPS:
-        table.fail("duration", f"duration / dt = {steps:.4g} steps exceeds the limit of "
-                               f"{MAX_STEPS:,} recorded samples (raise record_every)")
-    if steps / record_every > MAX_STEPS:
-        table.fail("record_every", f"duration / dt / record_every = {steps / record_every:.4g} "
-                                   f"recorded samples exceeds the limit of {MAX_STEPS:,}")
-    sampling = cast(Sampling, table.choice("sampling", SAMPLINGS, "hold"))
-    return SimulationConfig(dt_s=dt, duration_s=duration, sampling=sampling,
-                            record_every=record_every)
-
-
-def _parse_name(source: str, data: Mapping[str, object]) -> str:
-    def fail(problem: str) -> NoReturn:
-        raise ScenarioError(f"{source}: name: {problem}", source=source, key="name")
-
-    if "name" not in data:
-        fail("missing required key")
-    name = data["name"]
-    if not isinstance(name, str):
-        fail(f"expected a string, got {_describe(name)}")
-    if not name.strip():
-        fail("must not be empty")
     try:
-        name.encode("utf-8")
-    except UnicodeEncodeError:
-        fail("is not valid Unicode text")
-    return name
+        return _schema.ScenarioModel.model_validate(data)
+    except ValidationError as err:
+        message, table, key = _schema.scenario_error(err, source)
+        raise ScenarioError(message, source=source, table=table, key=key) from None
+
+
+def _trajectory(model: _schema.LineModel | _schema.WaypointsModel) -> Trajectory:
+    if isinstance(model, _schema.LineModel):
+        return TrajectoryConfig(start_m=model.start, course_deg=model.course_deg,
+                                speed_m_s=model.speed)
+    legs = len(model.points) - 1
+    speeds = model.speeds if model.speeds is not None else (cast(float, model.speed),) * legs
+    return WaypointsConfig(points_m=model.points, speeds_m_s=speeds,
+                           switch_distance_m=model.switch_distance, t0_s=model.t0)
+
+
+def _current(model: _schema.ConstantCurrentModel | _schema.GaussMarkovCurrentModel) -> Current:
+    if isinstance(model, _schema.ConstantCurrentModel):
+        return CurrentConfig(velocity_m_s=model.velocity)
+    return GaussMarkovCurrentConfig(
+        velocity_m_s=model.velocity, time_constant_s=model.time_constant_s,
+        speed_sigma_m_s=model.speed_sigma_m_s, direction_sigma_deg=model.direction_sigma_deg,
+        seed=model.seed)
+
+
+def _configs(model: _schema.ScenarioModel) -> dict[str, Any]:
+    """The dataclasses of a validated scenario, by Scenario field."""
+    v, c, i, s = model.vessel, model.controller, model.initial, model.simulation
+    return {
+        "name": model.name,
+        "description": model.description,
+        "vessel": VesselConfig(preset=v.preset) if v.preset is not None else VesselConfig(
+            mass=v.mass, damping=v.damping, actuation=v.actuation, frame=v.frame or "centre"),
+        "controller": ControllerConfig(mode=c.mode, hand_distance_m=c.hand_distance,
+                                       kp=c.kp, kv=c.kv, ki=c.ki),
+        "trajectory": _trajectory(model.trajectory),
+        "current": _current(model.current),
+        "initial": InitialConfig(hand_position_m=i.hand_position, position_m=i.position,
+                                 heading_deg=i.heading_deg, velocity=i.velocity),
+        "simulation": SimulationConfig(dt_s=s.dt, duration_s=s.duration, sampling=s.sampling,
+                                       record_every=s.record_every),
+        "actuators": ActuatorsConfig(thrust_n=model.actuators.thrust,
+                                     rudder_deg=model.actuators.rudder_deg,
+                                     anti_windup=model.actuators.anti_windup),
+        "plant": PlantConfig(quadratic_damping=model.plant.quadratic_damping,
+                             mass_scale=model.plant.mass_scale,
+                             damping_scale=model.plant.damping_scale,
+                             rudder_lift=model.plant.rudder_lift),
+        "noise": NoiseConfig(position_m=model.noise.position_m,
+                             heading_deg=model.noise.heading_deg,
+                             speed_m_s=model.noise.speed_m_s,
+                             yaw_rate_deg_s=model.noise.yaw_rate_deg_s, seed=model.noise.seed),
+    }
+
+
+def _unsupported_features(scenario: Scenario) -> None:
+    """Refuse, naming the table, what the loader accepts but :meth:`Scenario.build` does not
+    hand to the native simulator yet (the native side of these tables is being written)."""
+    def refuse(table: str, key: str | None, feature: str) -> NoReturn:
+        where = f"[{table}]" + ("" if key is None else f" {key}")
+        raise ScenarioError(f"{scenario.source}: {where}: {feature} is not wired to the "
+                            "simulator yet", source=scenario.source, table=table, key=key)
+
+    if isinstance(scenario.trajectory, WaypointsConfig):
+        refuse("trajectory", "kind", 'kind = "waypoints"')
+    if isinstance(scenario.current, GaussMarkovCurrentConfig):
+        refuse("current", "kind", 'kind = "gauss_markov"')
+    if scenario.actuators.limited:
+        refuse("actuators", None, "actuator limits")
+    if scenario.plant != PlantConfig():
+        refuse("plant", None, "a plant that differs from [vessel]")
+    if scenario.noise.active:
+        refuse("noise", None, "measurement noise")
+
+
+# ------------------------------------------------------------------------------ shipped scenarios
+def _shipped_files() -> dict[str, Any]:
+    folder = resources.files("handpos").joinpath(SCENARIOS_PACKAGE)
+    files = {Path(entry.name).stem: entry for entry in folder.iterdir()
+             if entry.name.endswith(".toml") and entry.is_file()}
+    return dict(sorted(files.items()))
+
+
+def shipped_scenarios() -> dict[str, str]:
+    """The scenarios shipped in ``handpos/scenarios/``: name (the file's stem) -> the file's
+    ``description`` (empty if it has none, or cannot be read)."""
+    out: dict[str, str] = {}
+    for name, entry in _shipped_files().items():
+        try:
+            description = tomllib.loads(entry.read_text(encoding="utf-8")).get("description", "")
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            description = ""
+        out[name] = description if isinstance(description, str) else ""
+    return out
 
 
 # ------------------------------------------------------------------------------ TOML output
@@ -575,60 +548,27 @@ def simulate(
 # ------------------------------------------------------------------------------ Scenario
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario. Build one with :meth:`from_toml`, :meth:`from_dict` or
-    :meth:`paper`; constructing the dataclasses directly skips validation."""
+    """A validated scenario. Build one with :meth:`from_toml`, :meth:`from_dict`,
+    :meth:`shipped` or :meth:`paper`; constructing the dataclasses directly skips validation."""
 
     name: str
     vessel: VesselConfig
     controller: ControllerConfig
-    trajectory: TrajectoryConfig
+    trajectory: Trajectory
     initial: InitialConfig
     simulation: SimulationConfig
-    current: CurrentConfig = CurrentConfig()
+    current: Current = CurrentConfig()
+    actuators: ActuatorsConfig = ActuatorsConfig()
+    plant: PlantConfig = PlantConfig()
+    noise: NoiseConfig = NoiseConfig()
+    description: str = ""
     source: str = field(default="<dict>", compare=False)
 
     # ------------------------------------------------------------------ loading
     @classmethod
     def from_dict(cls, data: object, source: str = "<dict>") -> Scenario:
         """Validate a dict shaped like the TOML file; raises :class:`ScenarioError`."""
-        if not isinstance(data, Mapping):
-            raise ScenarioError(
-                f"{source}: expected a table at the top level, got {_describe(data)}",
-                source=source,
-            )
-        for key in data:
-            if not isinstance(key, str):
-                raise ScenarioError(
-                    f"{source}: key {key!r}: expected a string key, got {_describe(key)}",
-                    source=source,
-                )
-            if key not in _TOP_LEVEL:
-                raise ScenarioError(
-                    f"{source}: {key}: unknown top-level key" + _suggest(key, _TOP_LEVEL),
-                    source=source,
-                    key=key,
-                )
-        name = _parse_name(source, data)
-
-        def table(key: str) -> _Table:
-            if key not in data:
-                if key == "current":
-                    return _Table(source, key, {})
-                raise ScenarioError(
-                    f"{source}: [{key}]: missing required table", source=source, table=key
-                )
-            return _Table(source, key, data[key])
-
-        return cls(
-            name=name,
-            vessel=_parse_vessel(table("vessel")),
-            controller=_parse_controller(table("controller")),
-            trajectory=_parse_trajectory(table("trajectory")),
-            current=_parse_current(table("current")),
-            initial=_parse_initial(table("initial")),
-            simulation=_parse_simulation(table("simulation")),
-            source=source,
-        )
+        return cls(**_configs(_validate(data, source)), source=source)
 
     @classmethod
     def from_toml_str(
@@ -664,15 +604,81 @@ class Scenario:
         return cls.from_toml_str(text, source=source, record_every=record_every)
 
     @classmethod
+    def shipped(cls, name: str, *, record_every: int | None = None) -> Scenario:
+        """A scenario shipped in ``handpos/scenarios/``, by name (``"paper"``: the file
+        ``paper.toml``; :func:`shipped_scenarios` lists them). Its source is the file's name."""
+        files = _shipped_files()
+        if name not in files:
+            raise ScenarioError(f"{name}: not a shipped scenario (shipped: "
+                                f"{', '.join(files) or 'none'})", source=name)
+        return cls.from_toml_str(files[name].read_text(encoding="utf-8"),
+                                 source=f"{name}.toml", record_every=record_every)
+
+    @classmethod
+    def from_name(
+        cls, name_or_path: str | os.PathLike[str], *, record_every: int | None = None
+    ) -> Scenario:
+        """A scenario file, or else a shipped scenario by name, as ``handpos run NAME`` takes
+        it: an existing file wins; a name that is neither is refused with the shipped names."""
+        text = os.fspath(name_or_path)
+        files = _shipped_files()
+        if os.path.exists(text):
+            return cls.from_toml(text, record_every=record_every)
+        if text in files:
+            return cls.shipped(text, record_every=record_every)
+        if os.sep in text or (os.altsep or os.sep) in text or text.endswith(".toml"):
+            return cls.from_toml(text, record_every=record_every)  # "cannot read: ..."
+        raise ScenarioError(f"{text}: neither a scenario file nor a shipped scenario (shipped: "
+                            f"{', '.join(files) or 'none'})", source=text)
+
+    @classmethod
     def paper(cls, *, record_every: int | None = None) -> Scenario:
         """The case study of the paper's Sec. VII, packaged as ``handpos/scenarios/paper.toml``."""
-        resource = resources.files("handpos")
-        for part in _PAPER_RESOURCE:
-            resource = resource.joinpath(part)
-        return cls.from_toml_str(resource.read_text(encoding="utf-8"), source="paper.toml",
-                                 record_every=record_every)
+        return cls.shipped("paper", record_every=record_every)
 
     # ------------------------------------------------------------------ output
+    def _trajectory_dict(self) -> dict[str, Any]:
+        t = self.trajectory
+        if isinstance(t, WaypointsConfig):
+            speeds: dict[str, Any] = (
+                {"speed": t.speeds_m_s[0]} if len(set(t.speeds_m_s)) == 1
+                else {"speeds": list(t.speeds_m_s)})
+            return {"kind": t.kind, "points": [list(p) for p in t.points_m], **speeds,
+                    "switch_distance": t.switch_distance_m, "t0": t.t0_s}
+        return {"kind": t.kind, "start": list(t.start_m), "course_deg": t.course_deg,
+                "speed": t.speed_m_s}
+
+    def _current_dict(self) -> dict[str, Any]:
+        c = self.current
+        if isinstance(c, GaussMarkovCurrentConfig):
+            return {"kind": c.kind, "velocity": list(c.velocity_m_s),
+                    "time_constant_s": c.time_constant_s, "speed_sigma_m_s": c.speed_sigma_m_s,
+                    "direction_sigma_deg": c.direction_sigma_deg, "seed": c.seed}
+        return {"velocity": list(c.velocity_m_s)}
+
+    def _optional_tables(self) -> dict[str, dict[str, Any]]:
+        """``[actuators]``, ``[plant]``, ``[noise]``: written only where they differ from the
+        default (no limits, the plant is the model, no noise)."""
+        out: dict[str, dict[str, Any]] = {}
+        a = self.actuators
+        if a != ActuatorsConfig():
+            out["actuators"] = {
+                **({"thrust": list(a.thrust_n)} if a.thrust_n is not None else {}),
+                **({"rudder_deg": list(a.rudder_deg)} if a.rudder_deg is not None else {}),
+                "anti_windup": a.anti_windup,
+            }
+        p = self.plant
+        if p != PlantConfig():
+            out["plant"] = {"quadratic_damping": list(p.quadratic_damping),
+                            "mass_scale": p.mass_scale, "damping_scale": p.damping_scale,
+                            "rudder_lift": p.rudder_lift}
+        n = self.noise
+        if n != NoiseConfig():
+            out["noise"] = {"position_m": n.position_m, "heading_deg": n.heading_deg,
+                            "speed_m_s": n.speed_m_s, "yaw_rate_deg_s": n.yaw_rate_deg_s,
+                            "seed": n.seed}
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dict in the file's schema; ``from_dict(s.to_dict()) == s``."""
         vessel: dict[str, Any]
@@ -694,6 +700,7 @@ class Scenario:
         initial["velocity"] = list(self.initial.velocity)
         return {
             "name": self.name,
+            **({"description": self.description} if self.description else {}),
             "vessel": vessel,
             "controller": {
                 "mode": self.controller.mode,
@@ -702,13 +709,8 @@ class Scenario:
                 "kv": list(self.controller.kv),
                 "ki": list(self.controller.ki),
             },
-            "trajectory": {
-                "kind": self.trajectory.kind,
-                "start": list(self.trajectory.start_m),
-                "course_deg": self.trajectory.course_deg,
-                "speed": self.trajectory.speed_m_s,
-            },
-            "current": {"velocity": list(self.current.velocity_m_s)},
+            "trajectory": self._trajectory_dict(),
+            "current": self._current_dict(),
             "initial": initial,
             "simulation": {
                 "dt": self.simulation.dt_s,
@@ -717,12 +719,14 @@ class Scenario:
                 **({"record_every": self.simulation.record_every}
                    if self.simulation.record_every != 1 else {}),
             },
+            **self._optional_tables(),
         }
 
     def to_toml_str(self) -> str:
         """TOML text that :meth:`from_toml_str` reads back to an equal Scenario."""
         data = self.to_dict()
-        lines = [f"name = {_toml_value(data.pop('name'))}"]
+        lines = [f"{key} = {_toml_value(data.pop(key))}"
+                 for key in [k for k, v in data.items() if not isinstance(v, dict)]]
         for table, values in data.items():
             lines.append("")
             lines.append(f"[{table}]")
@@ -736,9 +740,12 @@ class Scenario:
 
     def build(self) -> tuple[Vessel, Controller, Simulator]:
         """Native objects for this scenario. Errors of the native constructors (ModelError,
-        ConfigError) become a ScenarioError naming the table, chained to the original."""
+        ConfigError) become a ScenarioError naming the table, chained to the original. A
+        scenario that uses what the native side does not take yet (waypoints, a Gauss-Markov
+        current, actuator limits, [plant], [noise]) is refused, naming the table."""
         from handpos import _handpos as native
 
+        _unsupported_features(self)
         mass, damping, actuation = self.vessel.mass, self.vessel.damping, self.vessel.actuation
         try:
             if self.vessel.preset is not None:
@@ -749,10 +756,10 @@ class Scenario:
                 raise native.ModelError("give either preset or mass, damping and actuation")
         except native.HandposError as err:
             self._fail("vessel", err)
+        trajectory = self.trajectory
+        assert isinstance(trajectory, TrajectoryConfig)  # _unsupported_features: a line
         try:
-            line = native.Line(
-                self.trajectory.start_m, self.trajectory.course_rad, self.trajectory.speed_m_s
-            )
+            line = native.Line(trajectory.start_m, trajectory.course_rad, trajectory.speed_m_s)
         except native.HandposError as err:
             self._fail("trajectory", err)
         c = self.controller

@@ -255,7 +255,7 @@ BAD_CASES: list[tuple[str, Callable[[], Any], str]] = [
      "paper.toml: [vessel] frame: expected one of 'centre', 'pivot', got 'center' "
      "(did you mean 'centre'?)"),
     ("bad kind", lambda: changed(("trajectory", "kind"), "circle"),
-     "paper.toml: [trajectory] kind: expected one of 'line', got 'circle'"),
+     "paper.toml: [trajectory] kind: expected one of 'line', 'waypoints', got 'circle'"),
     # not a dict at all, odd keys
     ("top level list", lambda: [1, 2], "paper.toml: expected a table at the top level"),
     ("non-string key", lambda: changed(("controller", 3), 1),  # type: ignore[arg-type]
