@@ -22,7 +22,10 @@ import sys
 from collections.abc import Callable
 
 SOURCE = "fuzz.toml"
-NATIVE_TABLES = ("vessel", "trajectory", "controller", "current", "initial", "simulation")
+# build() names these; the last three, and kinds of trajectory and current, are refused by
+# name until the native side takes them.
+NATIVE_TABLES = ("vessel", "trajectory", "controller", "current", "initial", "simulation",
+                 "actuators", "plant", "noise")
 
 # Set by main() under atheris, so that the parser is instrumented before it is imported.
 _scenario_module = None
@@ -85,9 +88,18 @@ def seeds() -> list[str]:
                  "initial": {"position": [3.0, -4.0], "heading_deg": -170.0,
                              "velocity": [1.0, 0.0, 0.1]},
                  "simulation": {**data["simulation"], "sampling": "continuous"}}
+    missions = {**data, "trajectory": {"kind": "waypoints", "points": [[0.0, 0.0], [50.0, 0.0],
+                                                                     [50.0, 30.0]],
+                                       "speeds": [1.0, 0.8], "switch_distance": 2.0},
+                "current": {"kind": "gauss_markov", "velocity": [0.1, 0.0],
+                            "time_constant_s": 60.0, "speed_sigma_m_s": 0.01,
+                            "direction_sigma_deg": 3.0, "seed": 1},
+                "actuators": {"thrust": [-5.0, 20.0], "rudder_deg": [-30.0, 30.0]},
+                "plant": {"quadratic_damping": [-1.0, -10.0, -0.5], "mass_scale": 1.1},
+                "noise": {"position_m": 0.1, "heading_deg": 0.5, "seed": 2}}
     scenario_type = _scenario().Scenario  # type: ignore[attr-defined]
     return [paper.to_toml_str()] + [
-        scenario_type.from_dict(d).to_toml_str() for d in (with_matrices, following)
+        scenario_type.from_dict(d).to_toml_str() for d in (with_matrices, following, missions)
     ]
 
 
@@ -95,7 +107,7 @@ VALUES = [
     "nan", "inf", "-inf", "+inf", "0", "-0.0", "-1", "1e309", "1e-320", "5e-324", "1e300",
     "-1e300", "99999999999999999999999999", "0x10", "1_000", "true", "false", '"x"', "''",
     '"lauv"', '"tracking"', '"path_following"', '"pivot"', '"centre"', '"continuous"',
-    '"hold"', '"line"', "[]", "[1]", "[1, 2]", "[1, 2, 3]", "[[1, 2], [3]]", "[nan, 1]",
+    '"hold"', '"line"', '"waypoints"', '"constant"', '"gauss_markov"', '"speed_squared"', "[]", "[1]", "[1, 2]", "[1, 2, 3]", "[[1, 2], [3]]", "[nan, 1]",
     "[1e308, 1e308]", "[[1, 0, 0], [0, 1, 0], [0, 0, 1]]", "[[1, 0], [0, 1], [0, -1]]", "{}",
     "{ a = 1 }", "1979-05-27", "07:32:00", '"\\u0000"', "[true, false]", '"é\\t"',
 ]
@@ -103,6 +115,10 @@ KEYS = [
     "name", "preset", "mass", "damping", "actuation", "frame", "mode", "hand_distance", "kp",
     "kv", "ki", "kind", "start", "course_deg", "speed", "velocity", "hand_position",
     "position", "heading_deg", "dt", "duration", "sampling", "kpp", "Dt", "velocity2", "",
+    "description", "points", "speeds", "switch_distance", "t0", "thrust", "rudder_deg",
+    "anti_windup", "quadratic_damping", "mass_scale", "damping_scale", "rudder_lift",
+    "time_constant_s", "speed_sigma_m_s", "direction_sigma_deg", "seed", "position_m",
+    "speed_m_s", "yaw_rate_deg_s", "record_every",
 ]
 
 
@@ -143,7 +159,7 @@ VALID: dict[str, Callable[[random.Random], str]] = {
     "actuation": lambda r: _matrix(r, [[1.0, 0.0], [0.0, 19.2], [0.0, -7.68]]),
 }
 HEADERS = ["[vessel]", "[controller]", "[trajectory]", "[current]", "[initial]",
-           "[simulation]", "[extra]", "[[simulation]]", "[vessel.mass]", "[]"]
+           "[simulation]", "[actuators]", "[plant]", "[noise]", "[extra]", "[[simulation]]", "[vessel.mass]", "[]"]
 
 
 def _mutate_text(text: str, rng: random.Random) -> str:

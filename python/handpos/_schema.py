@@ -41,7 +41,6 @@ __all__ = ["MAX_STEPS", "ScenarioModel", "json_schema", "scenario_error"]
 MAX_STEPS = 5_000_000
 """Refuse runs that record more than this many samples (about 0.2 kB each)."""
 MAX_SEED = 2**64 - 1
-SCHEMA_ID = "https://github.com/handpos/handpos/python/handpos/scenario.schema.json"
 
 
 # ------------------------------------------------------------------------------ leaf types

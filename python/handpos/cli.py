@@ -1,14 +1,21 @@
 """The ``handpos`` command (also ``python -m handpos``).
 
-``handpos run [SCENARIO.toml] [--out DIR] [--strict] [--quiet] [--record-every N]``
+``handpos run [SCENARIO.toml | NAME] [--out DIR] [--strict] [--quiet] [--record-every N]``
     Simulate a scenario (default: the paper's case study), write ``trajectory.csv``,
     ``summary.json`` and the figures to DIR (default ``./handpos-out/<name>``) and print the
     predicted steady state next to the reached one, and the verdict of the convergence
     criterion (``handpos_core::verdict``). A failed condition of Theorem 1 is a warning;
     ``--strict`` refuses to run instead, and exits 1 when the run did not converge.
-``handpos check [SCENARIO.toml]``
+``handpos check [SCENARIO.toml | NAME]``
     Print the conditions of Theorem 1 (Corollary 1 for path following) as a table, with those
     of the sampled outer loop when the scenario samples with ``hold``.
+``handpos scenarios``
+    List the scenarios shipped with the package (a NAME ``run`` and ``check`` take) and their
+    descriptions.
+``handpos schema``
+    Print the JSON Schema of scenario files (the package's ``scenario.schema.json``).
+
+SCENARIO is a file, or the name of a shipped scenario (``paper``); a file of that name wins.
 
 Exit codes: 0 success; 1 a condition fails (``check``, ``run --strict``), the run did not
 converge (``run --strict``) or the results cannot be written (checked before the run starts);
@@ -37,7 +44,7 @@ from handpos._format import table as _table
 from handpos._format import tidy as _tidy
 from handpos._format import time_text as _time
 from handpos._format import verdict_line as _verdict_line
-from handpos.scenario import Scenario, ScenarioError
+from handpos.scenario import Scenario, ScenarioError, json_schema_text, shipped_scenarios
 
 __all__ = ["main"]
 
@@ -94,7 +101,7 @@ def _prepare_out_dir(out_dir: Path) -> None:
 def _load(path: str | None, record_every: int | None = None) -> Scenario:
     if path is None:
         return Scenario.paper(record_every=record_every)
-    return Scenario.from_toml(path, record_every=record_every)
+    return Scenario.from_name(path, record_every=record_every)
 
 
 def _whole_number(text: str) -> int:
@@ -260,6 +267,20 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    shipped = shipped_scenarios()
+    width = max((len(name) for name in shipped), default=0)
+    for name, description in shipped.items():
+        line = description.splitlines()[0] if description.strip() else ""
+        print(f"{name:<{width}}  {line}".rstrip())
+    return EXIT_OK
+
+
+def _cmd_schema(args: argparse.Namespace) -> int:
+    sys.stdout.write(json_schema_text())
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handpos",
@@ -273,8 +294,9 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = commands.add_parser("run", help="simulate a scenario and write results and figures")
-    run.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
-                     help="scenario file (default: the paper's case study)")
+    run.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                     help="scenario file, or the name of a shipped scenario (handpos "
+                     "scenarios lists them; default: paper, the paper's case study)")
     run.add_argument("--out", metavar="DIR",
                      help="output folder (default: ./handpos-out/<name>)")
     run.add_argument("--strict", action="store_true",
@@ -289,9 +311,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     check = commands.add_parser("check", help="print the conditions of Theorem 1 (Corollary 1 for "
                                 "path following)")
-    check.add_argument("scenario", nargs="?", metavar="SCENARIO.toml",
-                       help="scenario file (default: the paper's case study)")
+    check.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                       help="scenario file, or the name of a shipped scenario (default: paper)")
     check.set_defaults(handler=_cmd_check)
+
+    listing = commands.add_parser("scenarios", help="list the shipped scenarios, which run and "
+                                  "check take by name")
+    listing.set_defaults(handler=_cmd_scenarios)
+    schema = commands.add_parser("schema", help="print the JSON Schema of scenario files, for "
+                                 "editors that validate TOML (taplo, Even Better TOML)")
+    schema.set_defaults(handler=_cmd_schema)
     return parser
 
 

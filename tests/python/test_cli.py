@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import handpos
+import handpos.scenario
 from handpos import Scenario, cli
 from handpos._format import float_text, tidy
 
@@ -475,3 +476,57 @@ def test_initial_position_outside_the_envelope_is_an_initial_error(
         "inside the envelope in the initial state"), completed.err
     assert "[simulation]" not in completed.err
     assert_no_traceback(completed)
+
+
+# ------------------------------------------------------------------------------ schema, scenarios, by name
+def test_schema_prints_the_shipped_json_schema() -> None:
+    completed = run_cli(["schema"])
+    assert completed.code == 0 and completed.err == ""
+    schema = json.loads(completed.out)
+    assert schema == handpos.scenario.json_schema()
+    shipped = Path(handpos.scenario.__file__).parent / "scenario.schema.json"
+    assert completed.out == shipped.read_text(encoding="utf-8")
+
+
+def test_scenarios_lists_the_shipped_ones_with_their_description() -> None:
+    completed = run_cli(["scenarios"])
+    assert completed.code == 0 and completed.err == ""
+    lines = completed.out.splitlines()
+    assert any(line.startswith("paper  The case study of the paper's Sec. VII") for line in lines)
+    assert len(lines) == len(handpos.scenario.shipped_scenarios())
+
+
+def test_check_by_name_is_check_of_the_file() -> None:
+    by_name, default = run_cli(["check", "paper"]), run_cli(["check"])
+    assert by_name.code == default.code == 1  # (13) fails in the paper's case
+    assert by_name.out == default.out and "paper-case-study" in by_name.out
+
+
+def test_run_by_name(tmp_path: Path) -> None:
+    completed = run_cli(["run", "paper", "--out", str(tmp_path), "--quiet",
+                         "--record-every", "1000"])
+    assert completed.code == 0, completed.err
+    assert json.loads((tmp_path / "summary.json").read_text())["name"] == "paper-case-study"
+
+
+@pytest.mark.parametrize("command", ["run", "check"])
+def test_unknown_name_lists_the_shipped_scenarios(command: str, tmp_path: Path) -> None:
+    completed = run_cli([command, "papr", *(["--out", str(tmp_path)] if command == "run" else [])])
+    assert completed.code == 2
+    assert completed.err == ("handpos: error: papr: neither a scenario file nor a shipped "
+                             "scenario (shipped: paper)\n")
+    assert_no_traceback(completed)
+
+
+def test_a_new_feature_is_refused_by_run_and_check_naming_the_table(tmp_path: Path) -> None:
+    path = tmp_path / "wp.toml"
+    text = Scenario.paper().to_toml_str().replace(
+        'kind = "line"\nstart = [0.0, 0.0]\ncourse_deg = 0.0\nspeed = 1.0',
+        'kind = "waypoints"\npoints = [[0.0, 0.0], [100.0, 0.0]]\nspeed = 1.0')
+    assert "waypoints" in text
+    path.write_text(text, encoding="utf-8")
+    for command in (["check", str(path)], ["run", str(path), "--out", str(tmp_path / "o")]):
+        completed = run_cli(command)
+        assert completed.code == 2
+        assert completed.err == (f"handpos: error: {path}: [trajectory] kind: kind = "
+                                 "\"waypoints\" is not wired to the simulator yet\n")

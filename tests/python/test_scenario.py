@@ -6,6 +6,7 @@ Pure Python: nothing here needs the native module.
 from __future__ import annotations
 
 import copy
+import json
 import dataclasses
 import math
 import tomllib
@@ -590,3 +591,424 @@ def test_dataclasses_are_frozen() -> None:
     s = Scenario.paper()
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.name = "other"  # type: ignore[misc]
+
+
+# ------------------------------------------------------------------------------ the new tables
+WAYPOINTS: dict[str, Any] = {"kind": "waypoints", "points": [[0, 0], [100, 0], [100, 50]],
+                             "speed": 1.5}
+GAUSS_MARKOV: dict[str, Any] = {"kind": "gauss_markov", "velocity": [-0.05, 0.16],
+                                "time_constant_s": 120, "speed_sigma_m_s": 0.02,
+                                "direction_sigma_deg": 5}
+
+
+def with_table(table: str, value: Any, base: dict[str, Any] | None = None) -> dict[str, Any]:
+    data = copy.deepcopy(paper_dict() if base is None else base)
+    data[table] = copy.deepcopy(value)
+    return data
+
+
+def waypoints(**keys: Any) -> dict[str, Any]:
+    table = {**WAYPOINTS, **keys}
+    return with_table("trajectory", {k: v for k, v in table.items() if v is not DELETE})
+
+
+def gauss_markov(**keys: Any) -> dict[str, Any]:
+    table = {**GAUSS_MARKOV, **keys}
+    return with_table("current", {k: v for k, v in table.items() if v is not DELETE})
+
+
+NEW_BAD_CASES: list[tuple[str, Callable[[], Any], str, tuple[str | None, str | None]]] = [
+    # top level
+    ("description not a string", lambda: changed(("description",), 3),
+     "s.toml: description: expected a string, got number 3", (None, "description")),
+    ("misspelt description", lambda: changed(("descripton",), "x"),
+     "s.toml: descripton: unknown top-level key (did you mean 'description'?)",
+     (None, "descripton")),
+    ("misspelt new table", lambda: with_table("actuator", {}),
+     "s.toml: actuator: unknown top-level key (did you mean 'actuators'?)", (None, "actuator")),
+    # [trajectory] kind = "waypoints"
+    ("misspelt kind", lambda: waypoints(kind="waypoint"),
+     "s.toml: [trajectory] kind: expected one of 'line', 'waypoints', got 'waypoint' (did you "
+     "mean 'waypoints'?)", ("trajectory", "kind")),
+    ("kind not a string", lambda: waypoints(kind=[1]),
+     "s.toml: [trajectory] kind: expected one of 'line', 'waypoints', got array of 1",
+     ("trajectory", "kind")),
+    ("misspelt points", lambda: waypoints(points=DELETE, pionts=[[0, 0], [1, 0]]),
+     "s.toml: [trajectory] pionts: unknown key (did you mean 'points'?)",
+     ("trajectory", "pionts")),
+    ("a key of the other kind", lambda: waypoints(course_deg=3.0),
+     "s.toml: [trajectory] course_deg: unknown key for kind = 'waypoints' (a key of kind = "
+     "'line'", ("trajectory", "course_deg")),
+    ("missing points", lambda: waypoints(points=DELETE),
+     "s.toml: [trajectory] points: missing required key", ("trajectory", "points")),
+    ("one point", lambda: waypoints(points=[[0, 0]]),
+     "s.toml: [trajectory] points: expected at least 2 points, got 1", ("trajectory", "points")),
+    ("point of 3", lambda: waypoints(points=[[0, 0], [1, 2, 3]]),
+     "s.toml: [trajectory] points[1]: expected 2 numbers, got 3", ("trajectory", "points")),
+    ("points not arrays", lambda: waypoints(points=[1, 2]),
+     "s.toml: [trajectory] points[0]: expected an array of 2 numbers, got number 1",
+     ("trajectory", "points")),
+    ("point not finite", lambda: waypoints(points=[[0, 0], [math.inf, 0]]),
+     "s.toml: [trajectory] points[1][0]: must be finite, got inf", ("trajectory", "points")),
+    ("repeated point", lambda: waypoints(points=[[0, 0], [5, 5], [5, 5]]),
+     "s.toml: [trajectory] points[2]: equals points[1] (consecutive points must be distinct)",
+     ("trajectory", "points")),
+    ("speed and speeds", lambda: waypoints(speeds=[1, 2]),
+     "s.toml: [trajectory] speeds: cannot be combined with speed", ("trajectory", "speeds")),
+    ("neither speed nor speeds", lambda: waypoints(speed=DELETE),
+     "s.toml: [trajectory] speed: missing required key (or give speeds, one per leg)",
+     ("trajectory", "speed")),
+    ("speeds per leg", lambda: waypoints(speed=DELETE, speeds=[1, 2, 3]),
+     "s.toml: [trajectory] speeds: expected 2 speeds (one per leg of the 3 points), got 3",
+     ("trajectory", "speeds")),
+    ("zero leg speed", lambda: waypoints(speed=DELETE, speeds=[1, 0]),
+     "s.toml: [trajectory] speeds[1]: must be > 0, got 0.0", ("trajectory", "speeds")),
+    ("bool speed", lambda: waypoints(speed=True),
+     "s.toml: [trajectory] speed: expected a number, got boolean true", ("trajectory", "speed")),
+    ("negative switch distance", lambda: waypoints(switch_distance=-1),
+     "s.toml: [trajectory] switch_distance: must be >= 0, got -1.0",
+     ("trajectory", "switch_distance")),
+    ("t0 a string", lambda: waypoints(t0="0"),
+     "s.toml: [trajectory] t0: expected a number, got string '0'", ("trajectory", "t0")),
+    # [current]
+    ("misspelt current kind", lambda: gauss_markov(kind="gauss-markov"),
+     "s.toml: [current] kind: expected one of 'constant', 'gauss_markov', got 'gauss-markov' "
+     "(did you mean 'gauss_markov'?)", ("current", "kind")),
+    ("misspelt time constant", lambda: gauss_markov(time_constant_s=DELETE, time_constant=1),
+     "s.toml: [current] time_constant: unknown key (did you mean 'time_constant_s'?)",
+     ("current", "time_constant")),
+    ("gauss-markov key in a constant current",
+     lambda: changed(("current", "time_constant_s"), 1.0),
+     "s.toml: [current] time_constant_s: unknown key for kind = 'constant' (a key of kind = "
+     "'gauss_markov'", ("current", "time_constant_s")),
+    ("missing time constant", lambda: gauss_markov(time_constant_s=DELETE),
+     "s.toml: [current] time_constant_s: missing required key", ("current", "time_constant_s")),
+    ("zero time constant", lambda: gauss_markov(time_constant_s=0),
+     "s.toml: [current] time_constant_s: must be > 0, got 0.0", ("current", "time_constant_s")),
+    ("negative speed sigma", lambda: gauss_markov(speed_sigma_m_s=-0.1),
+     "s.toml: [current] speed_sigma_m_s: must be >= 0, got -0.1", ("current", "speed_sigma_m_s")),
+    ("nan direction sigma", lambda: gauss_markov(direction_sigma_deg=math.nan),
+     "s.toml: [current] direction_sigma_deg: must be finite, got nan",
+     ("current", "direction_sigma_deg")),
+    ("float seed", lambda: gauss_markov(seed=1.0),
+     "s.toml: [current] seed: expected a whole number >= 0, got number 1.0", ("current", "seed")),
+    ("negative seed", lambda: gauss_markov(seed=-1),
+     "s.toml: [current] seed: must be a whole number >= 0, got -1", ("current", "seed")),
+    ("bool seed", lambda: gauss_markov(seed=False),
+     "s.toml: [current] seed: expected a whole number >= 0, got boolean false",
+     ("current", "seed")),
+    ("current not a table", lambda: with_table("current", [0.1, 0.2]),
+     "s.toml: [current]: expected a table, got array of 2", ("current", None)),
+    # [actuators]
+    ("misspelt thrust", lambda: with_table("actuators", {"thrst": [0, 10]}),
+     "s.toml: [actuators] thrst: unknown key (did you mean 'thrust'?)", ("actuators", "thrst")),
+    ("misspelt rudder", lambda: with_table("actuators", {"rudder": [-30, 30]}),
+     "s.toml: [actuators] rudder: unknown key (did you mean 'rudder_deg'?)",
+     ("actuators", "rudder")),
+    ("thrust min above max", lambda: with_table("actuators", {"thrust": [10, 0]}),
+     "s.toml: [actuators] thrust: expected [min, max] with min < max, got [10.0, 0.0]",
+     ("actuators", "thrust")),
+    ("rudder min equal max", lambda: with_table("actuators", {"rudder_deg": [5, 5]}),
+     "s.toml: [actuators] rudder_deg: expected [min, max] with min < max",
+     ("actuators", "rudder_deg")),
+    ("thrust of 3", lambda: with_table("actuators", {"thrust": [0, 1, 2]}),
+     "s.toml: [actuators] thrust: expected 2 numbers, got 3", ("actuators", "thrust")),
+    ("thrust a number", lambda: with_table("actuators", {"thrust": 10}),
+     "s.toml: [actuators] thrust: expected an array of 2 numbers, got number 10",
+     ("actuators", "thrust")),
+    ("anti_windup a number", lambda: with_table("actuators", {"anti_windup": 1}),
+     "s.toml: [actuators] anti_windup: expected a boolean (true or false), got number 1",
+     ("actuators", "anti_windup")),
+    ("anti_windup a string", lambda: with_table("actuators", {"anti_windup": "true"}),
+     "s.toml: [actuators] anti_windup: expected a boolean (true or false), got string 'true'",
+     ("actuators", "anti_windup")),
+    # [plant]
+    ("misspelt plant key", lambda: with_table("plant", {"mass_scal": 1.1}),
+     "s.toml: [plant] mass_scal: unknown key (did you mean 'mass_scale'?)",
+     ("plant", "mass_scal")),
+    ("positive quadratic damping", lambda: with_table("plant", {"quadratic_damping": [-1, 2, 0]}),
+     "s.toml: [plant] quadratic_damping[1]: must be <= 0, got 2.0",
+     ("plant", "quadratic_damping")),
+    ("quadratic damping of 2", lambda: with_table("plant", {"quadratic_damping": [-1, -2]}),
+     "s.toml: [plant] quadratic_damping: expected 3 numbers, got 2",
+     ("plant", "quadratic_damping")),
+    ("zero mass scale", lambda: with_table("plant", {"mass_scale": 0}),
+     "s.toml: [plant] mass_scale: must be > 0, got 0.0", ("plant", "mass_scale")),
+    ("inf damping scale", lambda: with_table("plant", {"damping_scale": math.inf}),
+     "s.toml: [plant] damping_scale: must be finite, got inf", ("plant", "damping_scale")),
+    ("bad rudder lift", lambda: with_table("plant", {"rudder_lift": "speed_squard"}),
+     "s.toml: [plant] rudder_lift: expected one of 'constant', 'speed_squared', got "
+     "'speed_squard' (did you mean 'speed_squared'?)", ("plant", "rudder_lift")),
+    ("plant not a table", lambda: with_table("plant", "model"),
+     "s.toml: [plant]: expected a table, got string 'model'", ("plant", None)),
+    # [noise]
+    ("misspelt noise key", lambda: with_table("noise", {"position": 0.5}),
+     "s.toml: [noise] position: unknown key (did you mean 'position_m'?)", ("noise", "position")),
+    ("negative position noise", lambda: with_table("noise", {"position_m": -0.5}),
+     "s.toml: [noise] position_m: must be >= 0, got -0.5", ("noise", "position_m")),
+    ("bool heading noise", lambda: with_table("noise", {"heading_deg": True}),
+     "s.toml: [noise] heading_deg: expected a number, got boolean true", ("noise", "heading_deg")),
+    ("nan speed noise", lambda: with_table("noise", {"speed_m_s": math.nan}),
+     "s.toml: [noise] speed_m_s: must be finite, got nan", ("noise", "speed_m_s")),
+    ("string yaw rate noise", lambda: with_table("noise", {"yaw_rate_deg_s": "1"}),
+     "s.toml: [noise] yaw_rate_deg_s: expected a number, got string '1'",
+     ("noise", "yaw_rate_deg_s")),
+    ("float noise seed", lambda: with_table("noise", {"seed": 2.5}),
+     "s.toml: [noise] seed: expected a whole number >= 0, got number 2.5", ("noise", "seed")),
+    ("seed beyond 64 bits", lambda: with_table("noise", {"seed": 2**64}),
+     "s.toml: [noise] seed: must be a whole number <= 18446744073709551615", ("noise", "seed")),
+]
+
+
+@pytest.mark.parametrize(("data", "expected", "where"), [c[1:] for c in NEW_BAD_CASES],
+                         ids=[c[0] for c in NEW_BAD_CASES])
+def test_new_keys_are_refused_by_name(data: Callable[[], Any], expected: str,
+                                      where: tuple[str | None, str | None]) -> None:
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_dict(data(), source="s.toml")
+    assert str(info.value).startswith(expected), str(info.value)
+    assert (info.value.source, info.value.table, info.value.key) == ("s.toml", *where)
+
+
+def test_every_key_of_the_schema_is_refused_when_misspelt() -> None:
+    """Every key of every table (and of every kind), with a letter dropped, is an unknown key
+    that names the key meant."""
+    bases = {"trajectory": {"line": paper_dict(), "waypoints": waypoints()},
+             "current": {"constant": paper_dict(), "gauss_markov": gauss_markov()}}
+    for table, kinds in scenario_module._schema.TABLES.items():
+        for kind, model in kinds.items():
+            base = bases.get(table, {}).get(kind, paper_dict())
+            for key in model.model_fields:
+                if key == "kind" or len(key) < 4:  # 'kp' -> 'k' is too far from anything
+                    continue
+                misspelt = key[:-2] + key[-1]
+                data = copy.deepcopy(base)
+                data.setdefault(table, {})[misspelt] = 1
+                with pytest.raises(ScenarioError) as info:
+                    Scenario.from_dict(data, source="s.toml")
+                assert str(info.value).startswith(f"s.toml: [{table}] {misspelt}: unknown key"), \
+                    str(info.value)
+                assert key in str(info.value)
+
+
+def test_defaults_of_the_new_tables() -> None:
+    s = Scenario.paper()
+    assert s.description.startswith("The case study of the paper's Sec. VII")
+    assert s.actuators == scenario_module.ActuatorsConfig(None, None, True)
+    assert not s.actuators.limited and s.actuators.rudder_rad is None
+    assert s.plant == scenario_module.PlantConfig((0.0, 0.0, 0.0), 1.0, 1.0, "constant")
+    assert s.noise == scenario_module.NoiseConfig(0.0, 0.0, 0.0, 0.0, 0)
+    assert not s.noise.active
+    assert s.current.kind == "constant" and s.trajectory.kind == "line"
+    # an empty table is its defaults
+    data = with_table("actuators", {}, with_table("plant", {}, with_table("noise", {})))
+    assert Scenario.from_dict(data, source="paper.toml") == s
+    # [current] without kind is constant
+    data = with_table("current", {"velocity": [1, 2]})
+    assert Scenario.from_dict(data).current == CurrentConfig(velocity_m_s=(1.0, 2.0))
+    assert Scenario.from_dict(with_table("current", {"kind": "constant"})).current == \
+        CurrentConfig()
+
+
+def test_waypoints_are_kept_in_si_with_one_speed_per_leg() -> None:
+    s = Scenario.from_dict(waypoints())
+    t = s.trajectory
+    assert isinstance(t, scenario_module.WaypointsConfig)
+    assert t.kind == "waypoints"
+    assert t.points_m == ((0.0, 0.0), (100.0, 0.0), (100.0, 50.0))
+    assert t.speeds_m_s == (1.5, 1.5)
+    assert (t.switch_distance_m, t.t0_s) == (0.0, 0.0)
+    t = Scenario.from_dict(waypoints(speed=DELETE, speeds=[1, 2], switch_distance=3, t0=-5))\
+        .trajectory
+    assert isinstance(t, scenario_module.WaypointsConfig)
+    assert (t.speeds_m_s, t.switch_distance_m, t.t0_s) == ((1.0, 2.0), 3.0, -5.0)
+
+
+def test_gauss_markov_current_actuators_plant_noise_values() -> None:
+    data = gauss_markov(seed=7)
+    data["actuators"] = {"thrust": [-5, 20], "rudder_deg": [-30, 30], "anti_windup": False}
+    data["plant"] = {"quadratic_damping": [-1.5, -20, -0.5], "mass_scale": 1.1,
+                     "damping_scale": 0.9, "rudder_lift": "speed_squared"}
+    data["noise"] = {"position_m": 0.5, "heading_deg": 1, "speed_m_s": 0.01,
+                     "yaw_rate_deg_s": 0.2, "seed": 3}
+    s = Scenario.from_dict(data)
+    c = s.current
+    assert isinstance(c, scenario_module.GaussMarkovCurrentConfig)
+    assert (c.kind, c.velocity_m_s, c.time_constant_s, c.speed_sigma_m_s, c.seed) == \
+        ("gauss_markov", (-0.05, 0.16), 120.0, 0.02, 7)
+    assert c.direction_sigma_rad == pytest.approx(math.radians(5))
+    assert s.actuators.thrust_n == (-5.0, 20.0) and s.actuators.anti_windup is False
+    assert s.actuators.rudder_rad == pytest.approx((-math.radians(30), math.radians(30)))
+    assert s.plant.quadratic_damping == (-1.5, -20.0, -0.5)
+    assert (s.plant.mass_scale, s.plant.damping_scale, s.plant.rudder_lift) == \
+        (1.1, 0.9, "speed_squared")
+    assert s.noise.position_m == 0.5 and s.noise.seed == 3
+    assert s.noise.yaw_rate_rad_s == pytest.approx(math.radians(0.2))
+    assert Scenario.from_dict(s.to_dict()) == s
+    assert Scenario.from_toml_str(s.to_toml_str()) == s
+
+
+@pytest.mark.parametrize(("data", "where"), [
+    (lambda: waypoints(), "[trajectory] kind: kind = \"waypoints\""),
+    (lambda: gauss_markov(), "[current] kind: kind = \"gauss_markov\""),
+    (lambda: with_table("actuators", {"thrust": [0, 10]}), "[actuators]: actuator limits"),
+    (lambda: with_table("plant", {"mass_scale": 1.2}), "[plant]: a plant that differs"),
+    (lambda: with_table("noise", {"heading_deg": 0.5}), "[noise]: measurement noise"),
+])
+def test_build_refuses_what_is_not_wired_to_the_simulator_yet(
+    data: Callable[[], Any], where: str
+) -> None:
+    s = Scenario.from_dict(data(), source="new.toml")
+    for call in (s.build, s.check, s.run):
+        with pytest.raises(ScenarioError) as info:
+            call()
+        assert str(info.value).startswith(f"new.toml: {where}")
+        assert str(info.value).endswith("is not wired to the simulator yet")
+        assert info.value.table == where[1:].split("]")[0]
+
+
+def test_defaults_of_the_new_tables_build_as_before() -> None:
+    """An empty [actuators], [plant], [noise] and seeds alone change nothing native."""
+    data = with_table("actuators", {"anti_windup": False},
+                      with_table("noise", {"seed": 5}, with_table("plant", {})))
+    s = Scenario.from_dict(data)
+    s.build()
+
+
+# ------------------------------------------------------------------------------ JSON Schema
+SCHEMA_FILE = Path(scenario_module.__file__).parent / "scenario.schema.json"
+SHIPPED = sorted((Path(scenario_module.__file__).parent / "scenarios").glob("*.toml"))
+
+
+def test_shipped_schema_is_the_generated_one() -> None:
+    """Regenerate with: python -c "from handpos import scenario as s;
+    open('python/handpos/scenario.schema.json', 'w').write(s.json_schema_text())" """
+    assert SCHEMA_FILE.read_text(encoding="utf-8") == scenario_module.json_schema_text()
+    assert json.loads(SCHEMA_FILE.read_text(encoding="utf-8")) == scenario_module.json_schema()
+
+
+def test_schema_documents_every_key() -> None:
+    schema = scenario_module.json_schema()
+    models = [schema, *schema["$defs"].values()]
+    for model in models:
+        assert model.get("description"), model.get("title")
+        for key, prop in model["properties"].items():
+            if "$ref" in prop:  # a table: described by its model (pydantic drops the copy)
+                prop = schema["$defs"][prop["$ref"].split("/")[-1]]
+            assert prop.get("description"), f"{model.get('title')}.{key}"
+    tables = set(schema["properties"]) - {"name", "description"}
+    assert tables == set(scenario_module._TABLE_KEYS)
+    assert schema["additionalProperties"] is False
+    assert schema["properties"]["trajectory"]["oneOf"]
+
+
+def test_schema_validates_the_shipped_scenarios() -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = scenario_module.json_schema()
+    jsonschema.Draft202012Validator.check_schema(schema)
+    validator = jsonschema.Draft202012Validator(schema)
+    assert SHIPPED
+    for path in SHIPPED:
+        errors = list(validator.iter_errors(tomllib.loads(path.read_text(encoding="utf-8"))))
+        assert not errors, (path, errors)
+    full = gauss_markov()
+    full["trajectory"] = waypoints()["trajectory"]
+    full["actuators"] = {"thrust": [-5, 20], "rudder_deg": [-30, 30]}
+    full["plant"] = {"quadratic_damping": [-1.5, -20, -0.5]}
+    full["noise"] = {"position_m": 0.5, "seed": 3}
+    assert not list(validator.iter_errors(full))
+    Scenario.from_dict(full)  # both accept it
+
+
+@pytest.mark.parametrize("data", [
+    lambda: changed(("controller", "kpp"), [1, 1]),
+    lambda: changed(("simulation", "record_every"), 0),
+    lambda: changed(("trajectory", "speed"), -1),
+    lambda: changed(("trajectory", "kind"), "circle"),
+    lambda: changed(("vessel", "frame"), "pivot"),
+    lambda: changed(("initial", "position"), [0, 0]),
+    lambda: waypoints(speeds=[1, 1]),
+    lambda: waypoints(points=[[0, 0]]),
+    lambda: gauss_markov(time_constant_s=DELETE),
+    lambda: changed(("current", "seed"), 1),
+    lambda: with_table("plant", {"quadratic_damping": [1, 0, 0]}),
+    lambda: with_table("noise", {"seed": -1}),
+    lambda: with_table("actuators", {"anti_windup": 1}),
+    lambda: changed(("name",), ""),
+])
+def test_schema_and_loader_both_refuse(data: Callable[[], Any]) -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    value = data()
+    assert list(jsonschema.Draft202012Validator(scenario_module.json_schema()).iter_errors(value))
+    with pytest.raises(ScenarioError):
+        Scenario.from_dict(value)
+
+
+# ------------------------------------------------------------------------------ by name
+def test_shipped_scenarios_by_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    shipped = scenario_module.shipped_scenarios()
+    assert "paper" in shipped and shipped["paper"] == Scenario.paper().description
+    assert Scenario.shipped("paper") == Scenario.paper() == Scenario.from_name("paper")
+    assert Scenario.shipped("paper").source == "paper.toml"
+    assert Scenario.shipped("paper", record_every=10).simulation.record_every == 10
+    with pytest.raises(ScenarioError, match=r"^nope: not a shipped scenario \(shipped: .*paper"):
+        Scenario.shipped("nope")
+    with pytest.raises(ScenarioError, match=r"^nope: neither a scenario file nor a shipped "
+                                            r"scenario \(shipped: .*paper"):
+        Scenario.from_name("nope")
+    with pytest.raises(ScenarioError, match=r"missing\.toml: cannot read"):
+        Scenario.from_name(tmp_path / "missing.toml")
+    # a file wins over a shipped name
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").write_text(
+        Scenario.paper().to_toml_str().replace('"paper-case-study"', '"local"'), encoding="utf-8")
+    assert Scenario.from_name("paper").name == "local"
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.builds(
+    Scenario,
+    name=st.just("new"),
+    vessel=st.just(VesselConfig(preset="lauv")),
+    controller=st.just(Scenario.paper().controller),
+    trajectory=st.one_of(
+        st.builds(TrajectoryConfig, start_m=vec2, course_deg=finite, speed_m_s=positive),
+        st.builds(scenario_module.WaypointsConfig,
+                  points_m=st.lists(vec2, min_size=2, max_size=5, unique=True).map(tuple),
+                  speeds_m_s=st.just(()),
+                  switch_distance_m=st.floats(0, 1e3), t0_s=finite),
+    ),
+    current=st.one_of(
+        st.builds(CurrentConfig, velocity_m_s=vec2),
+        st.builds(scenario_module.GaussMarkovCurrentConfig, velocity_m_s=vec2,
+                  time_constant_s=positive, speed_sigma_m_s=st.floats(0, 10),
+                  direction_sigma_deg=st.floats(0, 360), seed=st.integers(0, 2**64 - 1)),
+    ),
+    initial=st.just(Scenario.paper().initial),
+    simulation=st.just(Scenario.paper().simulation),
+    actuators=st.builds(scenario_module.ActuatorsConfig,
+                        thrust_n=st.one_of(st.none(), st.just((-1.0, 25.0))),
+                        rudder_deg=st.one_of(st.none(), st.tuples(st.floats(-90, -1),
+                                                                  st.floats(1, 90))),
+                        anti_windup=st.booleans()),
+    plant=st.builds(scenario_module.PlantConfig,
+                    quadratic_damping=st.tuples(*[st.floats(-1e3, 0)] * 3),
+                    mass_scale=positive, damping_scale=positive,
+                    rudder_lift=st.sampled_from(["constant", "speed_squared"])),
+    noise=st.builds(scenario_module.NoiseConfig, position_m=st.floats(0, 10),
+                    heading_deg=st.floats(0, 10), speed_m_s=st.floats(0, 1),
+                    yaw_rate_deg_s=st.floats(0, 10), seed=st.integers(0, 2**64 - 1)),
+    description=st.text(max_size=20),
+), st.data())
+def test_generated_scenarios_with_the_new_tables_round_trip(s: Scenario, data: st.DataObject
+                                                           ) -> None:
+    if isinstance(s.trajectory, scenario_module.WaypointsConfig):  # one speed per leg
+        legs = len(s.trajectory.points_m) - 1
+        points = s.trajectory.points_m
+        if any(points[i] == points[i - 1] for i in range(1, len(points))):
+            return  # unique=True compares lists of floats; 0.0 == -0.0
+        speeds = data.draw(st.lists(positive, min_size=legs, max_size=legs).map(tuple))
+        s = dataclasses.replace(s, trajectory=dataclasses.replace(s.trajectory,
+                                                                  speeds_m_s=speeds))
+    assert Scenario.from_dict(s.to_dict()) == s
+    assert Scenario.from_toml_str(s.to_toml_str()) == s
