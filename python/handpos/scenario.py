@@ -360,24 +360,9 @@ def _configs(model: _schema.ScenarioModel) -> dict[str, Any]:
     }
 
 
-def _unsupported_features(scenario: Scenario) -> None:
-    """Refuse, naming the table, what the loader accepts but :meth:`Scenario.build` does not
-    hand to the native simulator yet (the native side of these tables is being written)."""
-    def refuse(table: str, key: str | None, feature: str) -> NoReturn:
-        where = f"[{table}]" + ("" if key is None else f" {key}")
-        raise ScenarioError(f"{scenario.source}: {where}: {feature} is not wired to the "
-                            "simulator yet", source=scenario.source, table=table, key=key)
-
-    if isinstance(scenario.trajectory, WaypointsConfig):
-        refuse("trajectory", "kind", 'kind = "waypoints"')
-    if isinstance(scenario.current, GaussMarkovCurrentConfig):
-        refuse("current", "kind", 'kind = "gauss_markov"')
-    if scenario.actuators.limited:
-        refuse("actuators", None, "actuator limits")
-    if scenario.plant != PlantConfig():
-        refuse("plant", None, "a plant that differs from [vessel]")
-    if scenario.noise.active:
-        refuse("noise", None, "measurement noise")
+_UNLIMITED = 1e300
+"""The bound of an input an ``[actuators]`` table leaves unlimited (the native limits are
+finite pairs)."""
 
 
 # ------------------------------------------------------------------------------ shipped scenarios
@@ -739,13 +724,13 @@ class Scenario:
                             table=table) from err
 
     def build(self) -> tuple[Vessel, Controller, Simulator]:
-        """Native objects for this scenario. Errors of the native constructors (ModelError,
-        ConfigError) become a ScenarioError naming the table, chained to the original. A
-        scenario that uses what the native side does not take yet (waypoints, a Gauss-Markov
-        current, actuator limits, [plant], [noise]) is refused, naming the table."""
+        """Native objects for this scenario: the vessel the controller believes, the controller
+        and the simulator (whose plant, current, actuators, sensors and path come from
+        ``[plant]``, ``[current]``, ``[actuators]``, ``[noise]`` and ``[trajectory]``). Errors of
+        the native constructors (ModelError, ConfigError) become a ScenarioError naming the
+        table, chained to the original."""
         from handpos import _handpos as native
 
-        _unsupported_features(self)
         mass, damping, actuation = self.vessel.mass, self.vessel.damping, self.vessel.actuation
         try:
             if self.vessel.preset is not None:
@@ -757,11 +742,30 @@ class Scenario:
         except native.HandposError as err:
             self._fail("vessel", err)
         trajectory = self.trajectory
-        assert isinstance(trajectory, TrajectoryConfig)  # _unsupported_features: a line
+        waypoints: dict[str, Any] | None = None
         try:
-            line = native.Line(trajectory.start_m, trajectory.course_rad, trajectory.speed_m_s)
+            if isinstance(trajectory, WaypointsConfig):
+                # The controller starts on the first leg; the simulator switches legs.
+                (x0, y0), (x1, y1) = trajectory.points_m[0], trajectory.points_m[1]
+                line = native.Line(trajectory.points_m[0], math.atan2(y1 - y0, x1 - x0),
+                                   trajectory.speeds_m_s[0], t0_s=trajectory.t0_s)
+                waypoints = {"points_m": [list(p) for p in trajectory.points_m],
+                             "speeds_m_s": list(trajectory.speeds_m_s),
+                             "t0_s": trajectory.t0_s,
+                             "switch_distance_m": trajectory.switch_distance_m}
+            else:
+                line = native.Line(trajectory.start_m, trajectory.course_rad,
+                                   trajectory.speed_m_s)
         except native.HandposError as err:
             self._fail("trajectory", err)
+        plant = self.plant
+        try:
+            plant_vessel = vessel
+            if (plant.mass_scale, plant.damping_scale) != (1.0, 1.0):
+                plant_vessel = vessel.scaled(plant.mass_scale, plant.damping_scale)
+        except native.HandposError as err:
+            self._fail("plant", err)
+        world = self._world(waypoints)
         c = self.controller
         try:
             controller = native.Controller(
@@ -772,16 +776,44 @@ class Scenario:
         state = self._initial_state(c.hand_distance_m)
         try:
             simulator = native.Simulator(
-                vessel,
+                plant_vessel,
                 controller,
                 self.current.velocity_m_s,
                 state,
                 self.simulation.dt_s,
                 sampling=self.simulation.sampling,
+                **world,
             )
         except native.HandposError as err:
             self._fail_simulator(err)
         return vessel, controller, simulator
+
+    def _world(self, waypoints: dict[str, Any] | None) -> dict[str, Any]:
+        """The native Simulator's world arguments from [plant], [actuators], [current],
+        [noise] and the waypoints of [trajectory]."""
+        world: dict[str, Any] = {"waypoints": waypoints, "rudder_lift": self.plant.rudder_lift}
+        if any(v != 0.0 for v in self.plant.quadratic_damping):
+            world["quadratic_damping"] = list(self.plant.quadratic_damping)
+        actuators = self.actuators
+        if actuators.limited:
+            unlimited = [-_UNLIMITED, _UNLIMITED]  # an input the table leaves out
+            world["limits"] = {
+                "thrust_n": list(actuators.thrust_n) if actuators.thrust_n else unlimited,
+                "rudder_rad": list(actuators.rudder_rad) if actuators.rudder_rad else unlimited,
+            }
+            world["anti_windup"] = actuators.anti_windup
+        current = self.current
+        if isinstance(current, GaussMarkovCurrentConfig):
+            world["current_drift"] = {"time_constant_s": current.time_constant_s,
+                                      "speed_sigma_m_s": current.speed_sigma_m_s,
+                                      "direction_sigma_rad": current.direction_sigma_rad,
+                                      "seed": current.seed}
+        noise = self.noise
+        if noise.active:
+            world["noise"] = {"position_m": noise.position_m, "heading_rad": noise.heading_rad,
+                              "speed_m_s": noise.speed_m_s, "yaw_rate_rad_s": noise.yaw_rate_rad_s,
+                              "seed": noise.seed}
+        return world
 
     def _position_key(self) -> str:
         return "hand_position" if self.initial.hand_position_m is not None else "position"
@@ -838,6 +870,16 @@ class Scenario:
         if message.startswith("current "):
             raise ScenarioError(f"{self.source}: [current] velocity: {message}",
                                 source=self.source, table="current", key="velocity") from err
+        # The world's parts, by the words the native messages name them with.
+        for words, table in (
+            (("waypoint", "switch distance", "leg "), "trajectory"),
+            (("noise",), "noise"),
+            (("limits",), "actuators"),
+            (("X_uu", "Y_vv", "N_rr", "rudder_lift", "quadratic"), "plant"),
+            (("current ", "current_drift"), "current"),
+        ):
+            if any(w in message for w in words):
+                self._fail(table, err)
         self._fail("simulation", err)
 
     def check(self) -> ConditionReport:

@@ -519,15 +519,15 @@ def test_unknown_name_lists_the_shipped_scenarios(command: str, tmp_path: Path) 
     assert_no_traceback(completed)
 
 
-def test_a_new_feature_is_refused_by_run_and_check_naming_the_table(tmp_path: Path) -> None:
+def test_a_waypoint_scenario_runs_from_the_command_line(tmp_path: Path) -> None:
     path = tmp_path / "wp.toml"
     text = Scenario.paper().to_toml_str().replace(
         'kind = "line"\nstart = [0.0, 0.0]\ncourse_deg = 0.0\nspeed = 1.0',
-        'kind = "waypoints"\npoints = [[0.0, 0.0], [100.0, 0.0]]\nspeed = 1.0')
+        'kind = "waypoints"\npoints = [[0.0, 0.0], [100.0, 0.0], [100.0, 60.0]]\nspeed = 1.0')
     assert "waypoints" in text
     path.write_text(text, encoding="utf-8")
-    for command in (["check", str(path)], ["run", str(path), "--out", str(tmp_path / "o")]):
-        completed = run_cli(command)
-        assert completed.code == 2
-        assert completed.err == (f"handpos: error: {path}: [trajectory] kind: kind = "
-                                 "\"waypoints\" is not wired to the simulator yet\n")
+    assert run_cli(["check", str(path)]).code == 1  # (13), as the paper's case
+    completed = run_cli(["run", str(path), "--out", str(tmp_path / "o")])
+    assert completed.code == 0, completed.err
+    table = np.loadtxt(tmp_path / "o" / "trajectory.csv", delimiter=",", skiprows=1)
+    assert table.shape[1] == 21

@@ -848,23 +848,39 @@ def test_gauss_markov_current_actuators_plant_noise_values() -> None:
     assert Scenario.from_toml_str(s.to_toml_str()) == s
 
 
-@pytest.mark.parametrize(("data", "where"), [
-    (lambda: waypoints(), "[trajectory] kind: kind = \"waypoints\""),
-    (lambda: gauss_markov(), "[current] kind: kind = \"gauss_markov\""),
-    (lambda: with_table("actuators", {"thrust": [0, 10]}), "[actuators]: actuator limits"),
-    (lambda: with_table("plant", {"mass_scale": 1.2}), "[plant]: a plant that differs"),
-    (lambda: with_table("noise", {"heading_deg": 0.5}), "[noise]: measurement noise"),
-])
-def test_build_refuses_what_is_not_wired_to_the_simulator_yet(
-    data: Callable[[], Any], where: str
-) -> None:
-    s = Scenario.from_dict(data(), source="new.toml")
-    for call in (s.build, s.check, s.run):
-        with pytest.raises(ScenarioError) as info:
-            call()
-        assert str(info.value).startswith(f"new.toml: {where}")
-        assert str(info.value).endswith("is not wired to the simulator yet")
-        assert info.value.table == where[1:].split("]")[0]
+def short(data: dict[str, Any], duration: float = 60.0) -> dict[str, Any]:
+    data = copy.deepcopy(data)
+    data["simulation"]["duration"] = duration
+    return data
+
+
+def test_the_new_tables_reach_the_simulator() -> None:
+    """Each new table changes what the native simulator does, as the table says: the recorded
+    columns show it (computed again here from the table's values)."""
+    base = Scenario.from_dict(short(paper_dict())).run()
+    # [actuators]: the applied inputs are the commands clamped to the limits.
+    limited = Scenario.from_dict(short(with_table("actuators", {"thrust": [0, 10],
+                                                               "rudder_deg": [-25, 25]}))).run()
+    np.testing.assert_array_equal(limited["thrust"], np.clip(limited["thrust_cmd"], 0, 10))
+    rudder = math.radians(25)
+    np.testing.assert_array_equal(limited["rudder"], np.clip(limited["rudder_cmd"], -rudder, rudder))
+    assert (limited["thrust_cmd"] < 0).any()
+    # [current] gauss_markov: the true current drifts about the mean, the same for the seed.
+    drifting = Scenario.from_dict(short(gauss_markov())).run()
+    again = Scenario.from_dict(short(gauss_markov())).run()
+    np.testing.assert_array_equal(drifting["current_x"], again["current_x"])
+    assert np.ptp(drifting["current_x"]) > 0
+    np.testing.assert_array_equal(base["current_x"], np.full(len(base), base["current_x"][0]))
+    # [plant]: a heavier plant than the model moves differently.
+    heavier = Scenario.from_dict(short(with_table("plant", {"mass_scale": 1.2}))).run()
+    assert not np.array_equal(heavier["x"], base["x"])
+    # [noise]: the controller sees noise, so its commands differ from the exact run's.
+    noisy = Scenario.from_dict(short(with_table("noise", {"heading_deg": 0.5, "seed": 3}))).run()
+    assert not np.array_equal(noisy["thrust_cmd"], base["thrust_cmd"])
+    # [trajectory] waypoints: the legs are flown in order.
+    wp = Scenario.from_dict(waypoints())
+    flown = wp.run()
+    assert (np.diff(flown["leg"]) >= 0).all() and flown["leg"][-1] > 0
 
 
 def test_defaults_of_the_new_tables_build_as_before() -> None:
