@@ -7,7 +7,7 @@
 use nalgebra::{SVector, Vector2, Vector6};
 
 use crate::actuators::{Actuators, Saturation};
-use crate::controller::{ControlOutput, Controller};
+use crate::controller::{ControlOutput, Controller, Mode};
 use crate::environment::Current;
 use crate::error::{finite, finite_time, positive, Error};
 use crate::integration::hold_step;
@@ -160,6 +160,25 @@ struct Flight<T: Real> {
     path: WaypointPath<T>,
     leg: usize,
     leg_start_s: f64,
+    /// In tracking, when the reference leaves the active leg (s; infinite on the last leg):
+    /// the step needs no geometry before then.
+    leg_end_s: f64,
+}
+
+impl<T: Real> Flight<T> {
+    fn new(path: WaypointPath<T>, leg: usize, leg_start_s: f64) -> Self {
+        let leg_end_s = Self::end_of(&path, leg, leg_start_s);
+        Self { path, leg, leg_start_s, leg_end_s }
+    }
+
+    fn end_of(path: &WaypointPath<T>, leg: usize, leg_start_s: f64) -> f64 {
+        let waypoints = path.waypoints();
+        if leg >= waypoints.last_leg() {
+            f64::INFINITY
+        } else {
+            leg_start_s + waypoints.leg_duration_s(leg).unwrap_or(f64::INFINITY)
+        }
+    }
 }
 
 /// A [`Plant`] (which may differ from the controller's model) and a [`Controller`], stepped at
@@ -288,7 +307,7 @@ impl<T: Real> Simulator<T> {
                 path.switch_distance_m(),
             );
             controller.set_line(waypoints.line_from(leg, leg_start_s)?, t0_s)?;
-            flight = Some(Flight { path, leg, leg_start_s });
+            flight = Some(Flight::new(path, leg, leg_start_s));
         }
         let output = controller.update(t0_s, &measured)?;
         let (applied_f, saturation) = world.actuators.apply(&output.f);
@@ -634,6 +653,9 @@ impl<T: Real> Simulator<T> {
         let Some(flight) = &mut self.flight else {
             return Ok(false);
         };
+        if self.controller.mode() == Mode::Tracking && t_s < flight.leg_end_s {
+            return Ok(false);
+        }
         let waypoints = flight.path.waypoints();
         let (leg, leg_start_s) = waypoints.next_leg(
             self.controller.mode(),
@@ -649,6 +671,7 @@ impl<T: Real> Simulator<T> {
         self.controller.set_line(waypoints.line_from(leg, leg_start_s)?, t_s)?;
         flight.leg = leg;
         flight.leg_start_s = leg_start_s;
+        flight.leg_end_s = Flight::end_of(&flight.path, leg, leg_start_s);
         Ok(true)
     }
 
