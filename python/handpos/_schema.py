@@ -303,7 +303,8 @@ class PlantModel(_Table):
                                     "model's.")
     rudder_lift: Literal["constant", "speed_squared"] = Field(
         default="constant", description='"constant": the rudder column of B as given; '
-        '"speed_squared": scaled by (u_r / u_d)^2, as a lift force.')
+        '"speed_squared": scaled by u_r |u_r| (m^2/s^2), as fin lift is: equal to the '
+        'model at 1 m/s, zero at rest, reversed astern.')
 
 
 class NoiseModel(_Table):
