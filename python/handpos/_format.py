@@ -117,6 +117,12 @@ def run_table(summary: Mapping[str, Any]) -> list[str]:
          number(summary["final_along_track_error_m"])],
         ["cross-track error [m]", "0", number(summary["final_cross_track_error_m"])],
     ]
+    # Mission rows: only when they say something (limits given; a settling time recorded).
+    if summary.get("actuators") is not None:
+        rows.append(["time at an actuator limit [s]", "", number(summary.get("saturated_time_s"))])
+    if "settling_time_s" in summary:
+        rows.append(["settling time (errors < 0.5 m) [s]", "",
+                     number(summary.get("settling_time_s"))])
     lines.extend("  " + line for line in table(rows, [False, True, True]))
     lines.append("  (predicted current = the true current, which the estimate should reach)")
     lines.append("  " + verdict_line(summary))

@@ -9,7 +9,10 @@
   cross-track error is drawn, and the estimate is that of the current across the line, the
   only part path following estimates;
 * ``inputs.png`` - model inputs tau_u, tau_r of eq. (3d, 3f) and the physical inputs thrust and
-  rudder (Fig. 5).
+  rudder (Fig. 5); with actuator limits, the limits, the commands beside the applied inputs
+  and the time at a limit shaded.
+
+A run that followed waypoints has them (and its legs) on ``path.png``.
 
 Each ``*_figure`` function takes a :class:`~handpos.result.Result` and returns a Figure;
 :func:`write_figures` saves all four atomically. A line never gets more than about
@@ -45,6 +48,7 @@ __all__ = [
     "hull_outline",
     "inputs_figure",
     "path_figure",
+    "saturation_intervals",
     "states_figure",
     "write_figures",
 ]
@@ -56,6 +60,8 @@ DPI = 150
 OUTLINES = 12  # hull outlines drawn along the path
 HULL_FRACTION = 0.04  # hull length drawn, as a fraction of the larger side of the plot
 TRANSIENT_S = 10.0  # inputs.png shows at most this much of the start separately
+MAX_SPANS = 200
+"""Shaded intervals of saturation per axes, at most: closer ones are merged."""
 MAX_POINTS = 4000
 """Points per plotted line, at most (about): twice the pixel columns of the widest axes at DPI
 (12 in at 150 dpi is 1800 px), as a min/max pair per column."""
@@ -164,8 +170,24 @@ def hull_outline(
     return east, north
 
 
+def _draw_waypoints(ax: Axes, summary: Mapping[str, Any]) -> None:
+    """The waypoints of ``summary["waypoints_m"]`` (markers) and the legs between them."""
+    points = summary.get("waypoints_m")
+    if not isinstance(points, list) or not points:
+        return
+    north = np.array([_float_or_nan(p[0]) for p in points])
+    east = np.array([_float_or_nan(p[1]) for p in points])
+    ax.plot(east, north, color="tab:green", linewidth=0.8, zorder=1, label="legs")
+    ax.plot(east, north, linestyle="none", marker="D", markersize=6, color="tab:green",
+            markeredgecolor="black", zorder=4, label="waypoints")
+    for i, (e, nn) in enumerate(zip(east, north)):
+        ax.annotate(f"WP{i}", (e, nn), textcoords="offset points", xytext=(5, 5),
+                    fontsize="small", color="tab:green")
+
+
 def _draw_path(ax: Axes, result: Result, stop: int, title: str) -> None:
     """Paths up to sample ``stop`` (exclusive) on east/north axes with hull outlines."""
+    _draw_waypoints(ax, result.summary)
     x, y, psi = result["x"][:stop], result["y"][:stop], result["psi"][:stop]
     hx, hy = result["hx"][:stop], result["hy"][:stop]
     ref_x, ref_y = result["ref_x"][:stop], result["ref_y"][:stop]
@@ -313,31 +335,101 @@ def _transient_end(t: FloatArray) -> int:
     return max(2, min(int(np.searchsorted(t, t[0] + window_s, side="right")), len(t) - 1))
 
 
+def saturation_intervals(
+    t: npt.ArrayLike, saturated: npt.ArrayLike, max_spans: int = MAX_SPANS
+) -> list[tuple[float, float]]:
+    """The runs of consecutive ``saturated`` samples as intervals ``(start, end)`` of ``t``,
+    increasing: a run spans from its first sample to the sample after its last (to its last
+    sample at the end of the run). Intervals closer than 0.2 % of the run are merged, and then
+    the closest ones until at most ``max_spans`` are left (so a chattering input is one
+    shaded stretch, not thousands of slivers)."""
+    times = np.asarray(t, dtype=np.float64)
+    flags = np.asarray(saturated, dtype=bool)
+    n = len(times)
+    if n == 0 or not flags.any():
+        return []
+    edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    first = np.flatnonzero(edges == 1)
+    after = np.flatnonzero(edges == -1)  # index after the run's last sample
+    starts = times[first]
+    ends = times[np.minimum(after, n - 1)]
+    gaps = starts[1:] - ends[:-1]
+    separators = np.flatnonzero(gaps >= 0.002 * float(times[-1] - times[0]))
+    if len(separators) >= max_spans:  # keep the max_spans - 1 widest gaps
+        widest = np.argsort(gaps[separators], kind="stable")[::-1][:max_spans - 1]
+        separators = np.sort(separators[widest])
+    keep = separators
+    span_starts = np.concatenate([[starts[0]], starts[keep + 1]])
+    span_ends = np.concatenate([ends[keep], [ends[-1]]])
+    return [(float(a), float(b)) for a, b in zip(span_starts, span_ends)]
+
+
+def _differs(applied: FloatArray, commanded: FloatArray) -> bool:
+    return not np.array_equal(applied, commanded, equal_nan=True)
+
+
 def inputs_figure(result: Result) -> Figure:
     """Model inputs tau (eq. 3d, 3f) and physical inputs f = [thrust, rudder] (Fig. 5).
 
     Left column: the initial transient (its peaks dwarf the rest); right column: the rest of
-    the run with the predicted steady state."""
+    the run with the predicted steady state. With actuator limits (``summary["actuators"]``)
+    the thrust and rudder panels draw them, the commands (thin, dashed) where they differ
+    from the inputs applied, and shade the time that input was at a limit (the tau panels:
+    the time any input was)."""
     t = result["t"]
     summary = result.summary
+    actuators = summary.get("actuators")
+    limits = actuators if isinstance(actuators, Mapping) else {}
+    sat: dict[str, Any] = {}
+    if "thrust_sat" in result and "rudder_sat" in result:
+        sat["thrust"] = result["thrust_sat"] != 0
+        sat["rudder"] = result["rudder_sat"] != 0
+        sat["tau_u"] = sat["tau_r"] = sat["thrust"] | sat["rudder"]
     steady = _steady_state(summary)
     split = _transient_end(t)
     figure = _new_figure(11.0, 10.0)
     axes = figure.subplots(4, 2, sharex="col")
     panels = (
-        ("tau_u", steady.get("tau_u"), 1.0, "$\\tau_u$", "$\\tau_u$ [m/s$^2$]"),
-        ("tau_r", steady.get("tau_r"), 1.0, "$\\tau_r$", "$\\tau_r$ [rad/s$^2$]"),
-        ("thrust", steady.get("thrust_N"), 1.0, "thrust $T_u$", "$T_u$ [N]"),
-        ("rudder", steady.get("rudder_rad"), math.degrees(1.0), "rudder $T_r$", "$T_r$ [deg]"),
+        ("tau_u", steady.get("tau_u"), 1.0, "$\\tau_u$", "$\\tau_u$ [m/s$^2$]", None),
+        ("tau_r", steady.get("tau_r"), 1.0, "$\\tau_r$", "$\\tau_r$ [rad/s$^2$]", None),
+        ("thrust", steady.get("thrust_N"), 1.0, "thrust $T_u$", "$T_u$ [N]", "thrust_n"),
+        ("rudder", steady.get("rudder_rad"), math.degrees(1.0), "rudder $T_r$", "$T_r$ [deg]",
+         "rudder_rad"),
     )
-    for row, (column, predicted, scale, label, ylabel) in enumerate(panels):
+    for row, (column, predicted, scale, label, ylabel, limit_key) in enumerate(panels):
         values = result[column] * scale
         level = _float_or_nan(predicted) * scale
+        commanded = None
+        if limit_key is not None and f"{column}_cmd" in result:
+            commanded = result[f"{column}_cmd"] * scale
+            if not _differs(values, commanded):
+                commanded = None
+        limit = limits.get(limit_key) if limit_key is not None else None
         for col, part in enumerate((slice(0, split), slice(max(split - 1, 0), len(t)))):
             ax = axes[row, col]
-            _plot(ax, t[part], values[part], label=label)
+            if column in sat:
+                spans = saturation_intervals(t[part], sat[column][part])
+                for i, (start, end) in enumerate(spans):
+                    ax.axvspan(start, end, color="tab:red", alpha=0.15, linewidth=0,
+                               label=None if i else "at a limit" if limit_key else
+                               "an input at a limit")
+            if commanded is not None:
+                _plot(ax, t[part], commanded[part], color="tab:gray", linestyle="--",
+                      linewidth=0.8, label="commanded (may leave the axes)")
+            _plot(ax, t[part], values[part], label=label + (" applied" if commanded is not None
+                                                            else ""))
             ax.axhline(level, color="black", linestyle="--", linewidth=1.0,
                        label="predicted steady state")
+            if isinstance(limit, list) and len(limit) == 2:
+                low, high = (_float_or_nan(b) * scale for b in limit)
+                for i, bound in enumerate((low, high)):
+                    ax.axhline(bound, color="tab:red", linewidth=1.0,
+                               linestyle="-.", label=None if i else "actuator limits")
+                # The applied input stays within the limits: scale to them, so that a
+                # command far outside (hundreds of N in the approach) does not flatten it.
+                if math.isfinite(low) and math.isfinite(high):
+                    margin = 0.15 * (high - low)
+                    ax.set_ylim(low - margin, high + margin)
             _finish(ax, "time t [s]" if row == len(panels) - 1 else None, ylabel)
     if len(t):
         axes[0, 0].set_title(f"initial transient, t = 0 to {float(t[split - 1]):.3g} s")

@@ -32,9 +32,12 @@ from handpos._handpos import RUN_KEYS
 if TYPE_CHECKING:
     from handpos._handpos import Simulator
 
-__all__ = ["CSV_COLUMNS", "Result", "to_json_safe"]
+__all__ = ["CSV_COLUMNS", "SETTLING_TOLERANCE_M", "Result", "mission_summary", "to_json_safe"]
 
 FloatArray = npt.NDArray[np.float64]
+
+SETTLING_TOLERANCE_M = 0.5
+"""``settling_time_s``: the errors must stay below this (m) from then on."""
 
 CSV_COLUMNS: tuple[str, ...] = tuple(RUN_KEYS[:21])
 """Columns of ``trajectory.csv``: the first 21 of the native ``RUN_KEYS``, in that order.
@@ -71,6 +74,94 @@ def _finite_or_none(value: float) -> float | None:
 def _wrap_deg(angle_rad: float) -> float:
     """Angle in degrees wrapped to [-180, 180]."""
     return math.degrees(math.remainder(angle_rad, math.tau))
+
+
+def _limits(limits: Sequence[float] | None) -> list[float] | None:
+    return None if limits is None else [float(limits[0]), float(limits[1])]
+
+
+def _sample_spacing_s(t: FloatArray) -> float:
+    """The spacing of the recorded samples: the median step of ``t`` (``record_every`` times
+    dt; the last, shorter piece of a run that does not end on the grid does not change it)."""
+    steps = np.diff(t)
+    return float(np.median(steps)) if steps.size else 0.0
+
+
+def mission_summary(
+    data: Mapping[str, FloatArray],
+    *,
+    mode: str,
+    thrust_limits_n: Sequence[float] | None = None,
+    rudder_limits_rad: Sequence[float] | None = None,
+    waypoints_m: Sequence[Sequence[float]] | None = None,
+) -> dict[str, Any]:
+    """The summary's mission keys, computed from the recorded columns only (any Result):
+
+    * ``saturated_time_s``: the samples with an input at a limit (``thrust_sat`` or
+      ``rudder_sat`` not 0) times the sample spacing. With ``record_every`` = k each recorded
+      sample stands for k steps, so this is the time at a limit to within k dt (saturation
+      that starts and ends between two recorded samples is not seen). ``None`` when the
+      saturation was not recorded (a Result with the CSV columns only);
+    * ``legs``: one entry per leg of the waypoint path in leg order (one for a line):
+      ``leg``, ``start_s`` (its first recorded t), ``max_cross_track_error_m`` (largest
+      |cross_track_error| on it) and ``final_cross_track_error_m`` (its last value on it);
+      a leg never reached has nulls;
+    * ``current_estimate_error_m_s``: the final estimate minus the mean of the true current
+      (``current_x``, ``current_y``) over the run. With a model mismatch in the plant the
+      estimate also absorbs the model's error, so this is how far the estimate is from the
+      true current, not an error of the estimator;
+    * ``settling_time_s``: the first recorded t from which |cross_track_error| (and in
+      tracking |along_track_error|) stays below :data:`SETTLING_TOLERANCE_M` to the end of
+      the run; ``None`` if it never does;
+    * ``actuators``: ``{"thrust_n": [min, max] or None, "rudder_rad": ...}``, or ``None``
+      without limits; ``waypoints_m``: the path's points ``[x, y]``, or ``None`` for a line.
+    """
+    t = data["t"]
+    n = len(t)
+    cross = data["cross_track_error"]
+    summary: dict[str, Any] = {
+        "saturated_time_s": None,
+        "settling_time_s": None,
+        "current_estimate_error_m_s": [None, None],
+        "actuators": None,
+        "waypoints_m": None,
+        "legs": [],
+    }
+    if thrust_limits_n is not None or rudder_limits_rad is not None:
+        summary["actuators"] = {"thrust_n": _limits(thrust_limits_n),
+                                "rudder_rad": _limits(rudder_limits_rad)}
+    if waypoints_m is not None:
+        summary["waypoints_m"] = [[float(p[0]), float(p[1])] for p in waypoints_m]
+    if "thrust_sat" in data and "rudder_sat" in data:
+        saturated = (data["thrust_sat"] != 0) | (data["rudder_sat"] != 0)
+        summary["saturated_time_s"] = int(np.count_nonzero(saturated)) * _sample_spacing_s(t)
+    if n and "current_x" in data and "current_y" in data:
+        summary["current_estimate_error_m_s"] = [
+            float(data["current_x_est"][-1]) - float(np.mean(data["current_x"])),
+            float(data["current_y_est"][-1]) - float(np.mean(data["current_y"])),
+        ]
+    # Settling: NaN compares False, so a non-finite error counts as outside.
+    inside = np.abs(cross) < SETTLING_TOLERANCE_M
+    if mode == "tracking":
+        inside &= np.abs(data["along_track_error"]) < SETTLING_TOLERANCE_M
+    if n and inside[-1]:
+        outside = np.flatnonzero(~inside)
+        summary["settling_time_s"] = float(t[outside[-1] + 1] if outside.size else t[0])
+    # Legs: the recorded `leg`, or leg 0 throughout when it was not recorded.
+    leg = data["leg"] if "leg" in data else np.zeros(n)
+    count = 1 if waypoints_m is None else max(len(waypoints_m) - 1, 1)
+    if n:
+        count = max(count, int(np.nanmax(leg)) + 1 if np.isfinite(leg).any() else 1)
+    for i in range(count):
+        on_leg = np.flatnonzero(leg == i)
+        entry: dict[str, Any] = {"leg": i, "start_s": None, "max_cross_track_error_m": None,
+                                 "final_cross_track_error_m": None}
+        if on_leg.size:
+            entry["start_s"] = float(t[on_leg[0]])
+            entry["max_cross_track_error_m"] = float(np.max(np.abs(cross[on_leg])))
+            entry["final_cross_track_error_m"] = float(cross[on_leg[-1]])
+        summary["legs"].append(entry)
+    return summary
 
 
 class Result:
@@ -130,6 +221,9 @@ class Result:
         divergence_t_s: float | None = None,
         verdict: Mapping[str, Any] | None = None,
         steps: int | None = None,
+        thrust_limits_n: Sequence[float] | None = None,
+        rudder_limits_rad: Sequence[float] | None = None,
+        waypoints_m: Sequence[Sequence[float]] | None = None,
         copy: bool = True,
     ) -> Result:
         """Build a Result and its summary from recorded data and the condition report.
@@ -140,7 +234,9 @@ class Result:
         ``verdict`` is ``handpos._handpos.judge_convergence``'s dict; the summary's
         ``converged`` is its verdict (``False`` for a diverged or interrupted run, ``None``
         when no verdict was given). ``steps`` is the steps simulated (default: the samples
-        less one, right only when every step was recorded).
+        less one, right only when every step was recorded). ``thrust_limits_n`` and
+        ``rudder_limits_rad`` (``[min, max]``) and ``waypoints_m`` go into the summary as
+        they are; the mission keys computed from the columns are :func:`mission_summary`'s.
         """
         result = cls(data, {}, copy=copy)
         steady_state = dict(report["steady_state"])
@@ -189,6 +285,9 @@ class Result:
             summary["final_cross_track_error_m"] = _finite_or_none(last["cross_track_error"])
             summary["final_along_track_error_m"] = _finite_or_none(last["along_track_error"])
             summary["final_time_s"] = _finite_or_none(last["t"])
+        summary.update(mission_summary(
+            result._data, mode=mode, thrust_limits_n=thrust_limits_n,
+            rudder_limits_rad=rudder_limits_rad, waypoints_m=waypoints_m))
         result._summary = to_json_safe(summary)
         return result
 

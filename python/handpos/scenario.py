@@ -25,7 +25,7 @@ import math
 import numbers
 import os
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -479,12 +479,17 @@ def simulate(
     name: str = "simulator",
     record_every: int = 1,
     progress: Callable[[float], object] | None = None,
+    thrust_limits_n: Sequence[float] | None = None,
+    rudder_limits_rad: Sequence[float] | None = None,
+    waypoints_m: Sequence[Sequence[float]] | None = None,
 ) -> Result:
     """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives:
     the recorded columns, the condition report (with the sampled loop's conditions in hold
     sampling), the verdict judged on the window before the planned end (so a run stopped early
     has not converged), and the divergence or interruption, whose partial data is kept.
-    :meth:`handpos.Result.from_simulator` and :meth:`Scenario.run` both come here."""
+    :meth:`handpos.Result.from_simulator` and :meth:`Scenario.run` both come here; the
+    actuator limits and the waypoints, which the simulator does not tell, are only written
+    into the summary (:meth:`Result.from_run`)."""
     from handpos import _handpos as native
 
     controller = simulator.controller
@@ -526,6 +531,9 @@ def simulate(
         divergence_t_s=outcome.divergence_t_s,
         verdict=cast(Mapping[str, Any], verdict),
         steps=reached,
+        thrust_limits_n=thrust_limits_n,
+        rudder_limits_rad=rudder_limits_rad,
+        waypoints_m=waypoints_m,
         copy=False,  # the native run's arrays belong to nobody else
     )
 
@@ -903,5 +911,9 @@ class Scenario:
         far kept); a DivergenceError keeps its partial data (``result.diverged``,
         ``result.error``). Other errors, and exceptions of ``progress``, propagate."""
         _, _, simulator = self.build()
+        trajectory = self.trajectory
+        waypoints = trajectory.points_m if isinstance(trajectory, WaypointsConfig) else None
         return simulate(simulator, self.simulation.duration_s, name=self.name,
-                        record_every=self.simulation.record_every, progress=progress)
+                        record_every=self.simulation.record_every, progress=progress,
+                        thrust_limits_n=self.actuators.thrust_n,
+                        rudder_limits_rad=self.actuators.rudder_rad, waypoints_m=waypoints)
