@@ -496,10 +496,13 @@ def simulate(
     current = (float(simulator.current_m_s[0]), float(simulator.current_m_s[1]))
     dt_s = simulator.dt_s
     sampling = simulator.sampling
-    report = controller.check(current, dt_s=dt_s if sampling == "hold" else None)
     t_start_s = simulator.t_s
     outcome = run_recorded(simulator, duration_s, record_every=record_every, progress=progress,
                            divergence_error=native.DivergenceError)
+    # On a waypoint path the steady state a run must reach is the last leg's: the report and
+    # the predicted heading are those of the leg active at the end (for a line, the same).
+    # The current is the one at the start, the mean of a drifting one.
+    report = simulator.controller.check(current, dt_s=dt_s if sampling == "hold" else None)
     data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
     columns = {k: np.asarray(data[k], dtype=np.float64)
                for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}

@@ -881,6 +881,10 @@ def test_the_new_tables_reach_the_simulator() -> None:
     wp = Scenario.from_dict(waypoints())
     flown = wp.run()
     assert (np.diff(flown["leg"]) >= 0).all() and flown["leg"][-1] > 0
+    # Judged against the last leg's steady state (course 90 deg here), it has converged.
+    assert flown.converged is True, flown.summary["convergence"]
+    assert flown.summary["predicted_heading_deg"] == pytest.approx(
+        90.0 + flown.summary["crab_angle_deg"], abs=1e-9)
 
 
 def test_defaults_of_the_new_tables_build_as_before() -> None:
