@@ -73,12 +73,17 @@ def report(name: str, threshold: float) -> None:
           f"{fmt(settling_time(t, cte, threshold), '.2f')} s")
     print(f"  final errors: along {ate[-1]:+.4f} m, cross {cte[-1]:+.4f} m; largest |cross| "
           f"over the last 10 %: {np.abs(cte[tail]).max():.4f} m")
-    print(f"  current estimate, final:         ({est[0]:+.4f}, {est[1]:+.4f}) m/s")
+    print(f"  current estimate, final:          ({est[0]:+.4f}, {est[1]:+.4f}) m/s")
     print(f"  current estimate, last 10 % mean: ({est_tail[0]:+.4f}, {est_tail[1]:+.4f}) m/s")
-    print(f"  true current, mean:              ({true_mean[0]:+.4f}, {true_mean[1]:+.4f}) m/s"
+    print(f"  true current, mean of the run:    ({true_mean[0]:+.4f}, {true_mean[1]:+.4f}) m/s"
           f" (true at the end ({result['current_x'][-1]:+.4f}, {result['current_y'][-1]:+.4f}))")
-    diff = est_tail - true_mean
-    print(f"  estimate - true (last 10 % mean): ({diff[0]:+.4f}, {diff[1]:+.4f}) m/s, "
+    true_tail = np.array([result["current_x"][tail].mean(), result["current_y"][tail].mean()])
+    print(f"  true current, last 10 % mean:     ({true_tail[0]:+.4f}, {true_tail[1]:+.4f}) m/s")
+    diff = est - true_mean
+    print(f"  final estimate - mean true current: ({diff[0]:+.4f}, {diff[1]:+.4f}) m/s, "
+          f"|.| = {np.hypot(*diff):.4f} m/s")
+    diff = est_tail - true_tail
+    print(f"  estimate - true, both over the last 10 %: ({diff[0]:+.4f}, {diff[1]:+.4f}) m/s, "
           f"|.| = {np.hypot(*diff):.4f} m/s")
     legs = result["leg"]
     if np.ptp(legs) > 0:
