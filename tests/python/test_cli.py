@@ -8,6 +8,7 @@ import io
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -493,7 +494,10 @@ def test_scenarios_lists_the_shipped_ones_with_their_description() -> None:
     completed = run_cli(["scenarios"])
     assert completed.code == 0 and completed.err == ""
     lines = completed.out.splitlines()
-    assert any(line.startswith("paper  The case study of the paper's Sec. VII") for line in lines)
+    # Names are padded to the longest one, so match any run of spaces after the name.
+    assert any(re.match(r"paper +The case study of the paper's Sec\. VII", line) for line in lines)
+    for name in ("lauv-realistic", "lauv-survey"):
+        assert any(re.match(rf"{name} +\S", line) for line in lines), name
     assert len(lines) == len(handpos.scenario.shipped_scenarios())
 
 
@@ -515,7 +519,7 @@ def test_unknown_name_lists_the_shipped_scenarios(command: str, tmp_path: Path) 
     completed = run_cli([command, "papr", *(["--out", str(tmp_path)] if command == "run" else [])])
     assert completed.code == 2
     assert completed.err == ("handpos: error: papr: neither a scenario file nor a shipped "
-                             "scenario (shipped: paper)\n")
+                             "scenario (shipped: lauv-realistic, lauv-survey, paper)\n")
     assert_no_traceback(completed)
 
 
