@@ -110,7 +110,7 @@ def report(name: str, threshold: float) -> None:
         wrap = lambda a: (math.degrees(a) + 180.0) % 360.0 - 180.0  # noqa: E731
         print(f"  final heading {wrap(float(result['psi'][-1])):.3f} deg; the last leg's "
               f"crab-angle heading {wrap(predicted):.3f} deg (the verdict predicts "
-              f"{summary['predicted_heading_deg']:.3f} deg, the first leg's)")
+              f"{summary['predicted_heading_deg']:.3f} deg, the last leg's)")
     verdict = summary.get("convergence") or {}
     print(f"  verdict: {'converged' if result.converged else 'not converged'}"
           + ("" if result.converged else
