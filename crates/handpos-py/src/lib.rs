@@ -925,7 +925,8 @@ impl PySimulator {
                 while done < chunk {
                     let n = (chunk - done).min(TIME_CHECK_STEPS);
                     sim.run(n, |s| {
-                        if s.step % record_every == 0 {
+                        // Every step when record_every = 1, without a division per step.
+                        if record_every == 1 || s.step % record_every == 0 {
                             rec.push(s);
                         }
                     })?;
