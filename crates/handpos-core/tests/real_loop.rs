@@ -3,35 +3,18 @@
 
 mod common;
 
+use common::HeldPlant as Plant;
+
 use common::{paper_controller, paper_initial, paper_simulator, CURRENT};
-use handpos_core::nalgebra::{Vector2, Vector3, Vector6};
-use handpos_core::rk4::rk4_step;
+use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{Controller, Gains, Line, Mode, Sampling, Simulator, Vessel, VesselState};
 
-const DT_S: f64 = 0.01;
+const DT_S: f64 = Plant::DT_S;
 
 fn current() -> Vector2<f64> {
     Vector2::new(CURRENT[0], CURRENT[1])
 }
 
-/// A plant the controller does not own, integrated with RK4 at `DT_S` with the input held.
-struct Plant {
-    vessel: Vessel<f64>,
-    y: Vector6<f64>,
-}
-
-impl Plant {
-    fn new(state: VesselState<f64>) -> Self {
-        Self { vessel: Vessel::lauv().unwrap(), y: state.to_vector() }
-    }
-    fn state(&self) -> VesselState<f64> {
-        VesselState::from_vector(&self.y)
-    }
-    fn advance(&mut self, f: &Vector2<f64>) {
-        let (v, c) = (&self.vessel, current());
-        self.y = rk4_step(|_, y| v.derivative(y, f, &c), 0.0, &self.y, DT_S);
-    }
-}
 
 /// The paper's case study flown by `ctrl` against `Plant` from `t0_s` for `steps` steps;
 /// returns the plant, the controller and the last output.

@@ -3,8 +3,11 @@
 //! of a `Mission` against a plant integrated here (RK4 at 0.01 s, input held), LAUV, l = 1 m,
 //! kp 0.5, kv 10, kI 0.007, current (-0.05, 0.16) m/s.
 
-use handpos_core::nalgebra::{Vector2, Vector3, Vector6};
-use handpos_core::rk4::rk4_step;
+mod common;
+
+use common::HeldPlant as Plant;
+
+use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::verdict::wrap_pi;
 use handpos_core::{ControlOutput, Error, Gains, LegSpeeds, Mission, Mode, Vessel, VesselState, Waypoints};
 
@@ -33,7 +36,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const DT_S: f64 = 0.01;
+const DT_S: f64 = Plant::DT_S;
 const L_M: f64 = 1.0;
 const CURRENT: [f64; 2] = [-0.05, 0.16];
 
@@ -41,24 +44,6 @@ fn current() -> Vector2<f64> {
     Vector2::new(CURRENT[0], CURRENT[1])
 }
 
-/// A plant the mission does not own: `Vessel::derivative` by RK4 at `DT_S`, input held.
-struct Plant {
-    vessel: Vessel<f64>,
-    y: Vector6<f64>,
-}
-
-impl Plant {
-    fn new(state: VesselState<f64>) -> Self {
-        Self { vessel: Vessel::lauv().unwrap(), y: state.to_vector() }
-    }
-    fn state(&self) -> VesselState<f64> {
-        VesselState::from_vector(&self.y)
-    }
-    fn advance(&mut self, f: &Vector2<f64>) {
-        let (v, c) = (&self.vessel, current());
-        self.y = rk4_step(|_, y| v.derivative(y, f, &c), 0.0, &self.y, DT_S);
-    }
-}
 
 /// The vessel with its hand position at `hand_m`, heading `heading_rad`, surging at `u_m_s`.
 fn state_with_hand_at(hand_m: Vector2<f64>, heading_rad: f64, u_m_s: f64) -> VesselState<f64> {

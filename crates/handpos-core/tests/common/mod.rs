@@ -1,7 +1,7 @@
 //! The paper's case study (Section VII), shared by the integration tests.
 #![allow(dead_code)]
 
-use handpos_core::nalgebra::{Vector2, Vector3};
+use handpos_core::nalgebra::{Vector2, Vector3, Vector6};
 use handpos_core::{Controller, Gains, Line, Mode, Real, Sampling, Simulator, Vessel, VesselState};
 
 /// Case study: LAUV, l = 1 m, kv = 10, kp = 0.5, kI = 0.007, u_d = 1 m/s along x, current
@@ -69,4 +69,28 @@ pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
         Err(_) => RngSeed::Fixed(2016),
     };
     Config { cases, rng_seed: seed, failure_persistence: None, ..Config::default() }
+}
+
+/// A plant the controller does not own, as an autopilot's tests would fly it: the LAUV's
+/// `Vessel::derivative` by RK4 at 0.01 s with the input held, in the paper's current.
+pub struct HeldPlant {
+    vessel: Vessel<f64>,
+    y: Vector6<f64>,
+}
+
+impl HeldPlant {
+    pub const DT_S: f64 = 0.01;
+
+    pub fn new(state: VesselState<f64>) -> Self {
+        Self { vessel: Vessel::lauv().unwrap(), y: state.to_vector() }
+    }
+
+    pub fn state(&self) -> VesselState<f64> {
+        VesselState::from_vector(&self.y)
+    }
+
+    pub fn advance(&mut self, f: &Vector2<f64>) {
+        let (v, c) = (&self.vessel, Vector2::new(CURRENT[0], CURRENT[1]));
+        self.y = handpos_core::rk4::rk4_step(|_, y| v.derivative(y, f, &c), 0.0, &self.y, Self::DT_S);
+    }
 }
