@@ -287,7 +287,7 @@ def write_csv(file: _BinaryWriter, columns: Sequence[FloatArray], header: Sequen
     ``file``. Ctrl-C stops it between two blocks (KeyboardInterrupt)."""
 
 RUN_KEYS: list[str]
-"""Keys of the dict returned by ``Simulator.run``; the first 21 are the CSV columns."""
+"""Keys of the dict returned by ``Simulator.run`` (each a column view of one ``(samples, 31)`` array); the first 21 are the CSV columns."""
 
 @final
 class Simulator:

@@ -1,10 +1,10 @@
 //! Column-wise recording of a run, handed to Python as numpy arrays without a copy.
 
 use handpos_core::Sample;
-use numpy::IntoPyArray;
+use numpy::{IntoPyArray, PyArrayMethods};
 use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PySlice};
 
 /// The columns of `Simulator.run`; the first 21 are trajectory.csv's. `thrust` and `rudder`
 /// are the inputs applied (clamped by the actuators), `thrust_cmd` and `rudder_cmd` the
@@ -103,22 +103,21 @@ fn address_space_limit() -> Option<u64> {
     line["Max address space".len()..].split_whitespace().next()?.parse().ok()
 }
 
-/// Samples are gathered row by row in a small block, then moved into the columns a block at a
-/// time: a row is one store of 31 floats, where pushing to 31 vectors checked 31 capacities
-/// per sample (recording cost more than the step itself: 290 against 130 ns a step).
-const BLOCK_ROWS: usize = 256; // 62 KiB: the block stays in cache while it is moved
-
+/// A recording is one row-major table, a row of 31 floats a sample: recording a sample is one
+/// store, where pushing to 31 vectors checked 31 capacities per sample (recording cost more
+/// than the step itself: 290 against 130 ns a step). Python gets the table as one
+/// `(samples, 31)` numpy array that owns this buffer, and each key a column view of it
+/// (strided, no copy).
 pub struct Recorder {
-    columns: [Vec<f64>; RUN_KEYS.len()],
-    block: Vec<[f64; RUN_KEYS.len()]>,
+    rows: Vec<[f64; RUN_KEYS.len()]>,
     last_step: Option<u64>,
 }
 
 impl Recorder {
-    /// An empty recording for up to `rows` samples (more grow the columns as needed).
+    /// An empty recording for up to `rows` samples (more grow the table as needed).
     pub fn with_capacity(rows: u64) -> Self {
-        let rows = usize::try_from(rows).unwrap_or(usize::MAX).min(1 << 26);
-        Self { columns: core::array::from_fn(|_| Vec::with_capacity(rows)), block: Vec::new(), last_step: None }
+        let rows = usize::try_from(rows).unwrap_or(usize::MAX).min(1 << 22);
+        Self { rows: Vec::with_capacity(rows), last_step: None }
     }
 
     /// An empty recording with room for exactly `rows` samples, reserved up front with a
@@ -134,14 +133,9 @@ impl Recorder {
             ))
         };
         let n = usize::try_from(rows).map_err(|_| fail())?;
-        let mut columns: [Vec<f64>; RUN_KEYS.len()] = core::array::from_fn(|_| Vec::new());
-        for col in columns.iter_mut() {
-            // The columns reserved so far are freed when `columns` is dropped.
-            col.try_reserve_exact(n).map_err(|_| fail())?;
-        }
-        let mut block = Vec::new();
-        block.try_reserve_exact(n.min(BLOCK_ROWS)).map_err(|_| fail())?;
-        Ok(Self { columns, block, last_step: None })
+        let mut table = Vec::new();
+        table.try_reserve_exact(n).map_err(|_| fail())?;
+        Ok(Self { rows: table, last_step: None })
     }
 
     /// Marks `step` as recorded without recording it: a later `finish` will not add it.
@@ -189,30 +183,22 @@ impl Recorder {
             f64::from(s.saturation.thrust.sign()),
             f64::from(s.saturation.rudder.sign()),
         ];
-        if self.block.len() == BLOCK_ROWS {
-            self.flush();
-        }
-        self.block.push(row);
+        self.rows.push(row);
         self.last_step = Some(s.step);
     }
 
-    /// Moves the block's rows into the columns (reserved already: no reallocation).
-    fn flush(&mut self) {
-        for (c, col) in self.columns.iter_mut().enumerate() {
-            col.extend(self.block.iter().map(|row| row[c]));
-        }
-        self.block.clear();
-    }
-
+    /// The recording as a dict of column views of one `(samples, 31)` array.
     pub fn into_dict(mut self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-        self.flush();
+        // A run stopped early gives back the memory reserved for the rest.
+        if self.rows.len() < self.rows.capacity() / 2 {
+            self.rows.shrink_to_fit();
+        }
+        let samples = self.rows.len();
+        let table = self.rows.into_flattened().into_pyarray(py).reshape([samples, RUN_KEYS.len()])?;
+        let every = PySlice::full(py);
         let d = PyDict::new(py);
-        for (key, mut col) in RUN_KEYS.iter().zip(self.columns) {
-            // A run stopped early gives back the memory reserved for the rest.
-            if col.len() < col.capacity() / 2 {
-                col.shrink_to_fit();
-            }
-            d.set_item(*key, col.into_pyarray(py))?;
+        for (c, key) in RUN_KEYS.iter().enumerate() {
+            d.set_item(*key, table.as_any().get_item((&every, c))?)?;
         }
         Ok(d)
     }
