@@ -3,7 +3,7 @@
 //! paper's linear model, a plant may have quadratic damping and fins whose force grows with the
 //! square of the speed, as real hulls and fins do.
 
-use nalgebra::{Vector2, Vector3, Vector6};
+use nalgebra::{Vector2, Vector6};
 
 use crate::error::{finite, Error};
 use crate::vessel::Vessel;
@@ -121,13 +121,16 @@ impl<T: Real> Plant<T> {
             // At the given origin, x_P behind the pivot point: v_O = v_P - x_P r.
             let x_p = self.vessel.pivot_offset_m();
             let v_o = v - x_p * r;
-            let tau_o = Vector3::new(q.x_uu * u.abs() * u, q.y_vv * v_o.abs() * v_o, q.n_rr * r.abs() * r);
+            let (x, y) = (q.x_uu * u.abs() * u, q.y_vv * v_o.abs() * v_o);
             // tau_P = T' tau_O: the sway force at the origin makes a moment -x_P Y about P.
-            let tau_p = Vector3::new(tau_o.x, tau_o.y, tau_o.z - x_p * tau_o.y);
-            let accel = self.vessel.mass_inv() * tau_p;
-            d[3] += accel.x;
-            d[4] += accel.y;
-            d[5] += accel.z;
+            let n = q.n_rr * r.abs() * r - x_p * y;
+            // M^-1 tau_P in scalars, without the products by the zeros of eq. (2) (as
+            // `Vessel::derivative_trig`: a 3x3 product through nalgebra's vectors cost the
+            // step its store-to-load forwarding).
+            let mi = self.vessel.mass_inv();
+            d[3] += mi[(0, 0)] * x;
+            d[4] += mi[(1, 1)] * y + mi[(1, 2)] * n;
+            d[5] += mi[(2, 1)] * y + mi[(2, 2)] * n;
         }
         d
     }
