@@ -241,23 +241,7 @@ impl<T: Real> Vessel<T> {
         let mut t = Matrix3::identity();
         t[(1, 2)] = -pivot_offset_m;
         let tt = t.transpose();
-        let mut mass_p = tt * mass * t;
-        // Exact symmetry (T' M T is symmetric in exact arithmetic; keep it so in floats).
-        let m23 = (mass_p[(1, 2)] + mass_p[(2, 1)]) * c(0.5);
-        mass_p[(1, 2)] = m23;
-        mass_p[(2, 1)] = m23;
-        let mut damping_p = tt * damping * t;
-        let mut actuation_p = tt * actuation;
-        // The zeros of eq. (2), exact: the checks above let entries through up to 1e-12 of
-        // their neighbours (a model rounded by hand), and the plant skips these entries.
-        for &(row, col) in &STRUCTURAL_ZEROS {
-            mass_p[(row, col)] = T::zero();
-            damping_p[(row, col)] = T::zero();
-        }
-        for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
-            actuation_p[(row, col)] = T::zero();
-        }
-        Self::assemble(mass_p, damping_p, actuation_p, pivot_offset_m)
+        Self::assemble(tt * mass * t, tt * damping * t, tt * actuation, pivot_offset_m)
     }
 
     /// A vessel from the model at its pivot point exactly as [`Vessel::mass`],
@@ -285,18 +269,7 @@ impl<T: Real> Vessel<T> {
             unsigned[(i, i)] = unsigned[(i, i)].abs();
         }
         Self::from_matrices(mass, unsigned, actuation, Frame::Pivot)?;
-        let (mut mass_p, mut damping_p, mut actuation_p) = (mass, damping, actuation);
-        let m23 = (mass_p[(1, 2)] + mass_p[(2, 1)]) * c(0.5);
-        mass_p[(1, 2)] = m23;
-        mass_p[(2, 1)] = m23;
-        for &(row, col) in &STRUCTURAL_ZEROS {
-            mass_p[(row, col)] = T::zero();
-            damping_p[(row, col)] = T::zero();
-        }
-        for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
-            actuation_p[(row, col)] = T::zero();
-        }
-        Self::assemble(mass_p, damping_p, actuation_p, pivot_offset_m)
+        Self::assemble(mass, damping, actuation, pivot_offset_m)
     }
 
     /// The same vessel with its mass matrix times `mass_scale` and its damping times
@@ -311,11 +284,24 @@ impl<T: Real> Vessel<T> {
     /// The vessel of a model already at its pivot point, with exact zeros and symmetry: the
     /// inverse mass, the coefficients and their checks.
     fn assemble(
-        mass_p: Matrix3<T>,
-        damping_p: Matrix3<T>,
-        actuation_p: Matrix3x2<T>,
+        mut mass_p: Matrix3<T>,
+        mut damping_p: Matrix3<T>,
+        mut actuation_p: Matrix3x2<T>,
         pivot_offset_m: T,
     ) -> Result<Self, Error> {
+        // Exact symmetry (T' M T is symmetric in exact arithmetic; keep it so in floats).
+        let m23 = (mass_p[(1, 2)] + mass_p[(2, 1)]) * c(0.5);
+        mass_p[(1, 2)] = m23;
+        mass_p[(2, 1)] = m23;
+        // The zeros of eq. (2), exact: the checks let entries through up to 1e-12 of their
+        // neighbours (a model rounded by hand), and the plant skips these entries.
+        for &(row, col) in &STRUCTURAL_ZEROS {
+            mass_p[(row, col)] = T::zero();
+            damping_p[(row, col)] = T::zero();
+        }
+        for &(row, col) in &[(0, 1), (1, 0), (2, 0)] {
+            actuation_p[(row, col)] = T::zero();
+        }
         // (Its entries at the zeros of M are never read: the plant uses the blocks only.)
         let mass_inv = mass_p
             .try_inverse()
