@@ -263,7 +263,8 @@ impl<'a, T: Real> Waypoints<'a, T> {
         (point_m - self.points_m[leg]).dot(&d) / d.norm()
     }
 
-    fn line(&self, leg: usize, start_s: f64) -> Result<Line<T>, Error> {
+    /// The line of leg `leg` whose reference passes its first waypoint at `start_s`.
+    pub(crate) fn line(&self, leg: usize, start_s: f64) -> Result<Line<T>, Error> {
         Line::new(self.points_m[leg], self.course(leg), self.speed(leg))?.with_time_origin(start_s)
     }
 
@@ -316,11 +317,6 @@ impl<'a, T: Real> Waypoints<'a, T> {
             }
         }
         Ok(switch_distance_m)
-    }
-
-    /// The line of leg `leg` whose reference passes its first waypoint at `start_s`.
-    pub(crate) fn line_from(&self, leg: usize, start_s: f64) -> Result<Line<T>, Error> {
-        self.line(leg, start_s)
     }
 
     /// From leg `leg`, which starts at `start_s`, the leg active at `t_s` and its start time

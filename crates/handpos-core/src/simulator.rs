@@ -306,7 +306,7 @@ impl<T: Real> Simulator<T> {
                 controller.hand_distance_m(),
                 path.switch_distance_m(),
             );
-            controller.set_line(waypoints.line_from(leg, leg_start_s)?, t0_s)?;
+            controller.set_line(waypoints.line(leg, leg_start_s)?, t0_s)?;
             flight = Some(Flight::new(path, leg, leg_start_s));
         }
         let output = controller.update(t0_s, &measured)?;
@@ -668,7 +668,7 @@ impl<T: Real> Simulator<T> {
         if leg == flight.leg {
             return Ok(false);
         }
-        self.controller.set_line(waypoints.line_from(leg, leg_start_s)?, t_s)?;
+        self.controller.set_line(waypoints.line(leg, leg_start_s)?, t_s)?;
         flight.leg = leg;
         flight.leg_start_s = leg_start_s;
         flight.leg_end_s = Flight::end_of(&flight.path, leg, leg_start_s);
