@@ -1,39 +1,15 @@
-//! A counting global allocator shows that stepping allocates nothing (this test binary has the
-//! allocator to itself). Only allocations made by the test's own thread while it measures are
-//! counted: the test harness's other threads allocate when they like (CI saw 4 such
-//! allocations in one run), and they are not the code under test.
+//! A counting global allocator (tests/alloc_count) shows that stepping allocates nothing: in
+//! the paper's world, and in one with every part beyond it.
 
+mod alloc_count;
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-use handpos_core::nalgebra::Vector2;
-use handpos_core::{Mode, Sampling};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-thread_local! {
-    // const-initialised, so reading it never allocates.
-    static MEASURING: Cell<bool> = const { Cell::new(false) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if MEASURING.with(Cell::get) {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+use alloc_count::allocations_during;
+use handpos_core::nalgebra::{Vector2, Vector3};
+use handpos_core::{
+    ActuatorLimits, Actuators, Current, GaussMarkovCurrent, LegSpeeds, Mode, NavigationNoise, Plant,
+    QuadraticDamping, RandomStream, RudderLift, Sampling, Sensors, Simulator, Vessel, VesselState, WaypointPath, World,
+};
 
 #[test]
 fn stepping_and_updating_allocate_nothing() {
@@ -46,23 +22,68 @@ fn stepping_and_updating_allocate_nothing() {
             // known) is not taken for a per-step allocation.
             sim.step().unwrap();
             ctrl.update(-1.0, &state).unwrap();
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
-            MEASURING.with(|m| m.set(true));
-            let mut sum = 0.0;
-            for i in 0..1000 {
-                sum += sim.step().unwrap().output.tau.x;
-                sum += ctrl.update(i as f64 * 0.01, &state).unwrap().tau.x as f64;
-            }
-            let _ = handpos_core::check_conditions(&ctrl, Vector2::new(-0.05, 0.16)).unwrap();
-            let sampled = handpos_core::check_conditions_sampled(&ctrl, Vector2::new(-0.05, 0.16), 0.01).unwrap();
-            let mut monitor = handpos_core::verdict::ConvergenceMonitor::new(
-                Default::default(), mode, sampled.steady_state.heading_rad, 0.0, 1.0).unwrap();
-            monitor.observe(0.95, Vector2::zeros(), 0.0, 0.0);
+            let (allocations, (sum, sampled, monitor)) = allocations_during(|| {
+                let mut sum = 0.0;
+                for i in 0..1000 {
+                    sum += sim.step().unwrap().output.tau.x;
+                    sum += ctrl.update(i as f64 * 0.01, &state).unwrap().tau.x as f64;
+                }
+                let _ = handpos_core::check_conditions(&ctrl, Vector2::new(-0.05, 0.16)).unwrap();
+                let sampled = handpos_core::check_conditions_sampled(&ctrl, Vector2::new(-0.05, 0.16), 0.01).unwrap();
+                let mut monitor = handpos_core::verdict::ConvergenceMonitor::new(
+                    Default::default(), mode, sampled.steady_state.heading_rad, 0.0, 1.0).unwrap();
+                monitor.observe(0.95, Vector2::zeros(), 0.0, 0.0);
+                (sum, sampled, monitor)
+            });
             assert!(sampled.conditions().len() == 14 && monitor.verdict().samples_judged == 1);
-            MEASURING.with(|m| m.set(false));
-            let after = ALLOCATIONS.load(Ordering::SeqCst);
             assert!(sum.is_finite());
-            assert_eq!(after - before, 0, "{sampling:?} {mode:?}: {} allocations in 1000 steps", after - before);
+            assert_eq!(allocations, 0, "{sampling:?} {mode:?}: {allocations} allocations in 1000 steps");
         }
+    }
+}
+
+#[test]
+fn a_step_in_a_world_beyond_the_papers_allocates_nothing() {
+    // Limits with anti-windup, quadratic drag and fin lift, a drifting current, noise and a
+    // lawnmower path: every part the step can take, in tracking and path following.
+    let points = [(0.0, 0.0), (100.0, 0.0), (100.0, 40.0), (0.0, 40.0)].map(|(x, y)| Vector2::new(x, y));
+    for mode in [Mode::Tracking, Mode::PathFollowing] {
+        let vessel = Vessel::<f64>::lauv().unwrap();
+        let plant =
+            Plant::new(vessel, Some(QuadraticDamping { x_uu: -2.4, y_vv: -80.0, n_rr: -9.1 }), RudderLift::SpeedSquared).unwrap();
+        let current = Vector2::new(-0.05, 0.16);
+        let drift = GaussMarkovCurrent::new(current, 300.0, 0.02, 0.17, RandomStream::new(1, 0)).unwrap();
+        let noise = NavigationNoise::new(0.1, 0.002, 0.005, 0.001, RandomStream::new(1, 1)).unwrap();
+        let limits = ActuatorLimits::new([0.0, 10.0], [-0.4363, 0.4363]).unwrap();
+        let world = World::paper(current)
+            .unwrap()
+            .with_current(Current::GaussMarkov(drift))
+            .with_actuators(Actuators::Limited(limits), true)
+            .with_sensors(Sensors::Noisy(noise));
+        let path = WaypointPath::new(&points, LegSpeeds::Uniform(1.0), 0.0, 5.0).unwrap();
+        let mut sim = Simulator::in_world(
+            plant,
+            common::paper_controller::<f64>(1.0, mode),
+            world,
+            Some(path),
+            // Under way near the path: from rest 50 m off it (the case study's start), path
+            // following with fins that lift with u_r |u_r| and no reverse thrust asks for
+            // thrust below 0 and never gets going.
+            VesselState { position_m: Vector2::new(-1.0, 5.0), heading_rad: 0.0, velocity: Vector3::new(1.0, 0.0, 0.0) },
+            0.01,
+            Sampling::Hold,
+            0.0,
+        )
+        .unwrap();
+        sim.step().unwrap();
+        // 30,000 steps: past the first corner in both modes.
+        let (allocations, leg) = allocations_during(|| {
+            for _ in 0..30_000 {
+                sim.step().unwrap();
+            }
+            sim.sample().leg
+        });
+        assert!(leg >= 1, "{mode:?}: no leg change in the measured steps");
+        assert_eq!(allocations, 0, "{mode:?}: {allocations} allocations in 30,000 steps");
     }
 }

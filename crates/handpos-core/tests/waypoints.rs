@@ -3,38 +3,15 @@
 //! of a `Mission` against a plant integrated here (RK4 at 0.01 s, input held), LAUV, l = 1 m,
 //! kp 0.5, kv 10, kI 0.007, current (-0.05, 0.16) m/s.
 
+mod alloc_count;
 mod common;
 
+use alloc_count::allocations_during;
 use common::HeldPlant as Plant;
 
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::verdict::wrap_pi;
 use handpos_core::{ControlOutput, Error, Gains, LegSpeeds, Mission, Mode, Vessel, VesselState, Waypoints};
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-/// Counts the allocations of the thread that is measuring (as tests/no_alloc.rs does: the
-/// harness's other threads allocate when they like).
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    static MEASURING: Cell<bool> = const { Cell::new(false) };
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if MEASURING.with(Cell::get) {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 const DT_S: f64 = Plant::DT_S;
 const L_M: f64 = 1.0;
@@ -481,16 +458,15 @@ fn flying_a_mission_allocates_nothing() {
         // From just before the first corner, so that the measured steps change legs.
         let mut plant = Plant::new(state_with_hand_at(Vector2::new(190.0, 0.0), 0.0, 1.0));
         m.update(189.0, &plant.state()).unwrap();
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
-        MEASURING.with(|c| c.set(true));
-        for k in 0..6_000 {
-            let (out, _) = m.update(190.0 + k as f64 * DT_S, &plant.state()).unwrap();
-            plant.advance(&out.f);
-        }
-        let _ = m.predicted_steady_heading_rad(current()).unwrap();
-        let _ = path.leg_at_time(500.0).unwrap();
-        MEASURING.with(|c| c.set(false));
+        let (allocations, ()) = allocations_during(|| {
+            for k in 0..6_000 {
+                let (out, _) = m.update(190.0 + k as f64 * DT_S, &plant.state()).unwrap();
+                plant.advance(&out.f);
+            }
+            let _ = m.predicted_steady_heading_rad(current()).unwrap();
+            let _ = path.leg_at_time(500.0).unwrap();
+        });
         assert!(m.leg() >= 1, "{mode:?}: no switch in the measured steps");
-        assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0, "{mode:?}");
+        assert_eq!(allocations, 0, "{mode:?}");
     }
 }
