@@ -22,9 +22,10 @@ fn lauv_limits() -> Actuators<f64> {
     Actuators::Limited(ActuatorLimits::new([0.0, 10.0], [-25f64.to_radians(), 25f64.to_radians()]).unwrap())
 }
 
-fn limited_run(anti_windup: bool, seconds: f64) -> (Simulator<f64>, Vec<(f64, Vector2<f64>, Vector2<f64>, f64)>) {
-    let world = World::paper(current()).unwrap().with_actuators(lauv_limits(), anti_windup);
-    let mut sim = Simulator::in_world(
+/// The case study (LAUV, paper gains, tracking, hold at 0.01 s, from the paper's start) in
+/// `world`.
+fn case_study_in(world: World<f64>) -> Simulator<f64> {
+    Simulator::in_world(
         Plant::linear(Vessel::lauv().unwrap()),
         paper_controller(1.0, Mode::Tracking),
         world,
@@ -34,7 +35,12 @@ fn limited_run(anti_windup: bool, seconds: f64) -> (Simulator<f64>, Vec<(f64, Ve
         Sampling::Hold,
         0.0,
     )
-    .unwrap();
+    .unwrap()
+}
+
+fn limited_run(anti_windup: bool, seconds: f64) -> (Simulator<f64>, Vec<(f64, Vector2<f64>, Vector2<f64>, f64)>) {
+    let world = World::paper(current()).unwrap().with_actuators(lauv_limits(), anti_windup);
+    let mut sim = case_study_in(world);
     let mut log = Vec::new();
     sim.run(sim.steps_for(seconds).unwrap(), |s| log.push((s.t_s, s.output.f, s.applied_f, s.output.error_m.y)))
         .unwrap();
@@ -139,17 +145,7 @@ fn a_drifting_current_is_reproducible_from_its_seed() {
         let gm = GaussMarkovCurrent::new(current(), 60.0, 0.03, 10f64.to_radians(), RandomStream::new(seed, 0)).unwrap();
         let noise = NavigationNoise::new(0.5, 0.5f64.to_radians(), 0.02, 0.2f64.to_radians(), RandomStream::new(seed, 1)).unwrap();
         let world = World::paper(current()).unwrap().with_current(Current::GaussMarkov(gm)).with_sensors(Sensors::Noisy(noise));
-        let mut sim = Simulator::in_world(
-            Plant::linear(Vessel::lauv().unwrap()),
-            paper_controller(1.0, Mode::Tracking),
-            world,
-            None,
-            paper_initial(),
-            0.01,
-            Sampling::Hold,
-            0.0,
-        )
-        .unwrap();
+        let mut sim = case_study_in(world);
         let mut states = Vec::new();
         sim.run(60_000, |s| {
             if s.step % 1000 == 0 {
