@@ -361,7 +361,8 @@ impl Reducer {
 
     #[inline(always)]
     fn observe(&mut self, s: &Sample<f64>) {
-        let (e, f, tau) = (s.output.error_m, s.applied_f, s.output.tau);
+        // The true error (the vehicle, not its measurement): a run is judged on what it did.
+        let (e, f, tau) = (s.error_m, s.applied_f, s.output.tau);
         let (psi, r) = (s.state.heading_rad, s.state.velocity.z);
         self.observe_parts(s.t_s, s.leg, [e.x, e.y], psi, r, [f.x, f.y], [tau.x, tau.y], s.saturation.any());
     }
@@ -418,8 +419,8 @@ impl Reducer {
             steps_run: s.step - start_step,
             t_end_s: s.t_s,
             settling_time_s: self.settled_since.unwrap_or(f64::NAN),
-            final_along_m: s.output.error_m.x,
-            final_cross_m: s.output.error_m.y,
+            final_along_m: s.error_m.x,
+            final_cross_m: s.error_m.y,
             final_heading_error_deg: wrap_pi(s.state.heading_rad - heading).to_degrees(),
             final_yaw_rate_deg_s: s.state.velocity.z.to_degrees(),
             samples_judged: verdict.samples_judged,
@@ -637,4 +638,50 @@ pub fn run(simulators: &[Simulator<f64>], duration_s: f64, options: &Options, co
 /// The available cores (1 if they cannot be read).
 pub fn default_workers() -> usize {
     std::thread::available_parallelism().map_or(1, NonZeroUsize::get)
+}
+
+/// One run judged step by step exactly as [`run`] judges each of its runs: the reduction a row
+/// is made of, for a caller that steps the simulator itself (`Simulator.run` of the Python
+/// bindings, which records samples too). Feeding it every step of a run gives the row and the
+/// verdict the batch gives for the same simulator and duration, whatever the caller records.
+#[derive(Debug, Clone)]
+pub struct RunJudge {
+    reducer: Reducer,
+    start_step: u64,
+}
+
+impl RunJudge {
+    /// A judge of `sim` run for `duration_s` from its present sample (as [`run`] plans it:
+    /// [`Simulator::steps_for`] steps, the window the last `criterion.window_fraction` of
+    /// them, against the predicted heading of each leg that can be the last). A run from step
+    /// 0 is judged on its starting sample too: hand that to [`RunJudge::observe`] first.
+    pub fn new(sim: &Simulator<f64>, duration_s: f64, criterion: ConvergenceCriterion<f64>) -> Result<Self, Error> {
+        let plan = plan(sim, duration_s, criterion)?;
+        Ok(Self { reducer: Reducer::new(plan, sim.autopilot().mode()), start_step: sim.sample().step })
+    }
+
+    /// The steps the run is planned for.
+    pub fn planned_steps(&self) -> u64 {
+        self.reducer.plan.steps
+    }
+
+    /// The first time judged (s).
+    pub fn window_start_s(&self) -> f64 {
+        self.reducer.plan.window_start_s
+    }
+
+    /// One sample of the run.
+    #[inline(always)]
+    pub fn observe(&mut self, sample: &Sample<f64>) {
+        self.reducer.observe(sample);
+    }
+
+    /// The row of the run as `sim` now stands (its last good sample), stopped by `stop` if it
+    /// ended early, and the verdict of the leg active at the end (radians, as the core gives
+    /// it; the row's angles are degrees).
+    pub fn outcome(&self, sim: &Simulator<f64>, stop: Option<Error>) -> (Row, handpos_core::verdict::Verdict<f64>) {
+        let index = sim.sample().leg.saturating_sub(self.reducer.plan.first_leg).min(self.reducer.plan.monitors.len().saturating_sub(1));
+        let verdict = self.reducer.plan.monitors[index].verdict();
+        (self.reducer.row(sim, self.start_step, stop), verdict)
+    }
 }

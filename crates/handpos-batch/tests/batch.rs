@@ -101,13 +101,13 @@ fn by_hand(mut sim: Simulator<f64>, duration_s: f64) -> Expected {
     let mode = sim.autopilot().mode();
     let mut monitor = ConvergenceMonitor::new(ConvergenceCriterion::default(), mode, heading, 0.0, steps as f64 * sim.dt_s()).unwrap();
     for s in &samples {
-        monitor.observe(s.t_s, s.output.error_m, s.state.heading_rad, s.state.velocity.z);
+        monitor.observe(s.t_s, s.error_m, s.state.heading_rad, s.state.velocity.z);
     }
     let verdict = monitor.verdict();
     let inside: Vec<bool> = samples
         .iter()
         .map(|s| {
-            let e = s.output.error_m;
+            let e = s.error_m;
             e.y.abs() < SETTLING_TOLERANCE_M && (mode == Mode::PathFollowing || e.x.abs() < SETTLING_TOLERANCE_M)
         })
         .collect();

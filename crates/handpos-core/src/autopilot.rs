@@ -6,7 +6,7 @@
 use nalgebra::Vector2;
 
 use crate::actuators::Saturation;
-use crate::conditions::{check_conditions, check_ilos_conditions};
+use crate::conditions::{check_conditions, check_ilos_conditions, ConditionReport};
 use crate::controller::{ControlOutput, Controller, Mode};
 use crate::error::Error;
 use crate::ilos::IlosController;
@@ -93,11 +93,51 @@ impl<T: Real> Autopilot<T> {
     /// the course where `|V_perp| >= u_d` and no heading holds the line: a run judged against
     /// it does not converge, as a single run's verdict says, instead of failing).
     pub fn predicted_heading_rad(&self, current_m_s: Vector2<T>) -> Result<T, Error> {
-        let report = match self {
-            Autopilot::HandPosition(c) => check_conditions(c, current_m_s)?,
-            Autopilot::Ilos(c) => check_ilos_conditions(c, current_m_s)?,
-        };
-        Ok(report.steady_state.heading_rad)
+        Ok(self.check(current_m_s)?.steady_state.heading_rad)
+    }
+
+    /// The continuous-time conditions and steady state on the present line in the constant
+    /// current `current_m_s` (NED, m/s): [`check_conditions`] or [`check_ilos_conditions`].
+    pub fn check(&self, current_m_s: Vector2<T>) -> Result<ConditionReport<T>, Error> {
+        match self {
+            Autopilot::HandPosition(c) => check_conditions(c, current_m_s),
+            Autopilot::Ilos(c) => check_ilos_conditions(c, current_m_s),
+        }
+    }
+
+    /// Back to the state after construction: zero integral states, no previous update.
+    pub fn reset(&mut self) {
+        match self {
+            Autopilot::HandPosition(c) => c.reset(),
+            Autopilot::Ilos(c) => c.reset(),
+        }
+    }
+
+    /// Sets the integral states as [`Autopilot::integral`] reports them (line frame; only
+    /// `y_int = integral.y` for ILOS).
+    pub fn set_integral_states(&mut self, integral: Vector2<T>) -> Result<(), Error> {
+        match self {
+            Autopilot::HandPosition(c) => c.set_integral_m_s(integral),
+            Autopilot::Ilos(c) => c.set_integral_s(integral.y),
+        }
+    }
+
+    /// A bumpless start from a known current (NED, m/s): the integral states it has at steady
+    /// state ([`Controller::set_current_estimate_m_s`], [`IlosController::set_current_estimate_m_s`]).
+    pub fn set_current_estimate_m_s(&mut self, current_m_s: Vector2<T>) -> Result<(), Error> {
+        match self {
+            Autopilot::HandPosition(c) => c.set_current_estimate_m_s(current_m_s),
+            Autopilot::Ilos(c) => c.set_current_estimate_m_s(current_m_s),
+        }
+    }
+
+    /// The point steered (NED, m) and its error in the line frame (`[along, cross]`, m) at
+    /// `t_s` for `state` ([`Controller::position_error`], [`IlosController::position_error`]).
+    pub fn position_error(&self, t_s: f64, state: &VesselState<T>) -> (Vector2<T>, Vector2<T>) {
+        match self {
+            Autopilot::HandPosition(c) => c.position_error(t_s, state),
+            Autopilot::Ilos(c) => c.position_error(state),
+        }
     }
 
     /// The longest interval between updates that is integrated (s).

@@ -56,7 +56,7 @@ pub struct Condition<T: Real> {
 }
 
 impl<T: Real> Condition<T> {
-    fn new(
+    pub(crate) fn new(
         name: &'static str,
         equation: &'static str,
         description: &'static str,
@@ -75,7 +75,7 @@ impl<T: Real> Condition<T> {
 
     /// The same with `holds` decided by a test more exact than `value < bound` (the sampled
     /// radii, which round to 1 for tiny steps).
-    fn decided(self, holds: bool) -> Self {
+    pub(crate) fn decided(self, holds: bool) -> Self {
         Self { holds, ..self }
     }
 }
@@ -150,11 +150,12 @@ pub struct ConditionReport<T: Real> {
 }
 
 /// See [`ConditionReport::CAPACITY`].
-const CAPACITY: usize = 14;
+const CAPACITY: usize = 24;
 
 impl<T: Real> ConditionReport<T> {
-    /// The most conditions a report holds: the 12 of [`check_conditions`] plus the 2 sampled
-    /// ones of [`check_conditions_sampled`].
+    /// The most conditions a report holds: room for the 12 of [`check_conditions`], the
+    /// sampled ones of [`check_conditions_sampled`] and [`crate::sampled::check_sampled`], the
+    /// pre-flight ones ([`crate::sampled::add_preflight`]) and more to come.
     pub const CAPACITY: usize = CAPACITY;
 
     /// The conditions of this report, in a fixed order.
@@ -202,7 +203,7 @@ impl<T: Real> ConditionReport<T> {
 
     /// Appends `condition` (dropped if the report were full, which the fixed lists of this
     /// module never make it).
-    fn push(&mut self, condition: Condition<T>) {
+    pub(crate) fn push(&mut self, condition: Condition<T>) {
         if let Some(slot) = self.storage.get_mut(self.len) {
             *slot = condition;
             self.len += 1;

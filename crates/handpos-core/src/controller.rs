@@ -464,6 +464,14 @@ impl<T: Real> Controller<T> {
         self.last = Some((t_s, output.integral_rate_m));
     }
 
+    /// The hand position `h = p + l (cos psi, sin psi)` (NED, m) of `state` and its error
+    /// `h - p_d(t_s)` in the line frame (`[along, cross]`, m): what [`ControlOutput`] reports,
+    /// for a state the controller was not given (the true state, beside the measured one).
+    pub fn position_error(&self, t_s: f64, state: &VesselState<T>) -> (Vector2<T>, Vector2<T>) {
+        let q = self.coordinates(self.line.elapsed(t_s), state, state.heading_rad.sin_cos());
+        (state.position_m + self.line.vector_to_ned(&q.hand_offset), q.error)
+    }
+
     /// The control law at time `t_s` for `state` and integral states `integral_m_s` (line
     /// frame): eq. (6) coordinates, eq. (12) or (34) outer loop, eq. (9) linearization.
     #[inline]

@@ -330,6 +330,13 @@ impl<T: Real> IlosController<T> {
         Ok(out)
     }
 
+    /// The point steered (the pivot, NED, m) and its error `[0, y_e]` in the line frame (m), as
+    /// [`ControlOutput`] reports them, for a state the controller was not given.
+    pub fn position_error(&self, state: &VesselState<T>) -> (Vector2<T>, Vector2<T>) {
+        let cross = self.line.to_line_frame(&state.position_m).y;
+        (state.position_m, Vector2::new(T::zero(), cross))
+    }
+
     /// The law at `state` for the integral state `integral` (`[_, y_int]`, s), as a pure
     /// function (what the continuous-time loop integrates).
     #[inline]

@@ -99,6 +99,13 @@ pub struct Sample<T: Real> {
     pub state: VesselState<T>,
     /// The state the controller was given: `state`, or `state` with navigation noise.
     pub measured: VesselState<T>,
+    /// The point the controller steers (`h`; the pivot for ILOS) of the true `state`, NED (m).
+    /// With noise, `output.hand_position_m` is that of the measured state.
+    pub hand_position_m: Vector2<T>,
+    /// The error of that point against the reference, line frame `[along, cross]` (m), of the
+    /// true `state`: what a run is judged on. With noise, `output.error_m` is the measured one
+    /// the controller acted on.
+    pub error_m: Vector2<T>,
     /// Control output at the measured state; `output.f` is the commanded input.
     pub output: ControlOutput<T>,
     /// The input applied: `output.f` clamped by the actuators (`[thrust N, rudder rad]`).
@@ -221,6 +228,23 @@ fn check_times<T: Real>(dt_s: T, t0_s: f64) -> Result<f64, Error> {
     Ok(dt_f64)
 }
 
+/// The steered point and its error of the true `state` at `t_s`: the output's own when the
+/// controller saw the true state (exact navigation), else recomputed from `state` on the line
+/// the output was computed for.
+#[inline(always)]
+fn truth<T: Real>(
+    sensors: &Sensors<T>,
+    controller: &Autopilot<T>,
+    t_s: f64,
+    state: &VesselState<T>,
+    output: &ControlOutput<T>,
+) -> (Vector2<T>, Vector2<T>) {
+    match sensors {
+        Sensors::Exact => (output.hand_position_m, output.error_m),
+        _ => controller.position_error(t_s, state),
+    }
+}
+
 /// The error for a non-finite controller output of step `step`: the divergence it is.
 fn as_divergence(step: u64, t_s: f64) -> impl Fn(Error) -> Error {
     move |e| match e {
@@ -317,7 +341,20 @@ impl<T: Real> Simulator<T> {
         }
         let leg = flight.as_ref().map_or(0, |f| f.leg);
         let current_m_s = world.current.velocity_m_s();
-        let sample = Sample { step: 0, t_s: t0_s, state: initial, measured, output, applied_f, saturation, current_m_s, leg };
+        let (hand_position_m, error_m) = truth(&world.sensors, &controller, t0_s, &initial, &output);
+        let sample = Sample {
+            step: 0,
+            t_s: t0_s,
+            state: initial,
+            measured,
+            hand_position_m,
+            error_m,
+            output,
+            applied_f,
+            saturation,
+            current_m_s,
+            leg,
+        };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
         Ok(Self {
             plant,
@@ -391,6 +428,8 @@ impl<T: Real> Simulator<T> {
             t_s,
             state,
             measured: state,
+            hand_position_m: output.hand_position_m,
+            error_m: output.error_m,
             output,
             applied_f: output.f,
             saturation: Saturation::NONE,
@@ -668,8 +707,21 @@ impl<T: Real> Simulator<T> {
         self.world.current.advance(self.dt_s);
         let current_m_s = self.world.current.velocity_m_s();
         let leg = self.flight.as_ref().map_or(0, |f| f.leg);
+        let (hand_position_m, error_m) = truth(&self.world.sensors, &self.controller, t_next, &state, &output);
         // Only now, with the step accepted: a failed step leaves the sample as it was.
-        self.sample = Sample { step, t_s: t_next, state, measured, output, applied_f, saturation, current_m_s, leg };
+        self.sample = Sample {
+            step,
+            t_s: t_next,
+            state,
+            measured,
+            hand_position_m,
+            error_m,
+            output,
+            applied_f,
+            saturation,
+            current_m_s,
+            leg,
+        };
         self.position_carry = carry;
         Ok(&self.sample)
     }

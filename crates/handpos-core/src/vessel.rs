@@ -381,6 +381,18 @@ impl<T: Real> Vessel<T> {
         self.pivot_offset_m
     }
 
+    /// The vessel a controller believes in: the pivot-point model whose coefficients are `k`
+    /// (the pivot offset, which the coefficients do not keep, is 0). A controller keeps only
+    /// its [`Coefficients`]; this rebuilds the model they stand for, for a check that flies it
+    /// ([`crate::sampled_loop`]) or for saving the controller.
+    pub fn believed(k: &Coefficients<T>) -> Result<Self, Error> {
+        let z = T::zero();
+        let mass = Matrix3::new(k.m11, z, z, z, k.m22, k.m23, z, k.m23, k.m33);
+        let damping = Matrix3::new(k.d11, z, z, z, k.d22, k.d23, z, k.d32, k.d33);
+        let actuation = Matrix3x2::new(k.b11, z, z, k.b22, z, k.b32);
+        Self::from_pivot_model(mass, damping, actuation, z)
+    }
+
     /// The coefficients of eq. (3) and Appendix I.
     pub fn coefficients(&self) -> &Coefficients<T> {
         &self.coefficients

@@ -283,7 +283,8 @@ fn the_report_is_a_slice_of_12_continuous_or_14_sampled_conditions() {
         let sampled = check_conditions_sampled(&c, current, 0.1).unwrap();
         assert_eq!(continuous.conditions().len(), 12);
         assert_eq!(sampled.conditions().len(), 14);
-        assert_eq!(handpos_core::ConditionReport::<f32>::CAPACITY, 14);
+        // Room for the whole loop's and the pre-flight's conditions too.
+        assert!(handpos_core::ConditionReport::<f32>::CAPACITY >= 14 + 1 + 2);
         assert_eq!(&sampled.conditions()[..12], continuous.conditions());
         let names: Vec<_> = sampled.conditions()[12..].iter().map(|c| c.name).collect();
         assert_eq!(names, ["sampled_x", "sampled_y"]);

@@ -94,3 +94,20 @@ impl HeldPlant {
         self.y = handpos_core::rk4::rk4_step(|_, y| v.derivative(y, f, &c), 0.0, &self.y, Self::DT_S);
     }
 }
+
+/// A 55 kg rudder-steered USV, given about its centre (not its pivot point), for tests that
+/// must hold for a vessel other than the LAUV. Its numbers are a plausible small craft's, not
+/// a published model's: M = M_RB + M_A (m = 55 kg, X_udot = -5, Y_vdot = -45,
+/// Iz - N_rdot = 25 kg m^2), D = -[[X_u, 0, 0], [0, Y_v, Y_r], [0, N_v, N_r]] with the LAUV's
+/// signs, and a rudder making 60 N of sway force per rad at u = 1 m/s, 1 m behind the centre.
+/// Limits for it: thrust 0 to 60 N, rudder +-30 deg.
+pub fn usv<T: Real>() -> Vessel<T> {
+    use handpos_core::nalgebra::{Matrix3, Matrix3x2};
+    use handpos_core::Frame;
+    let mass = Matrix3::new(c(60.0), c(0.0), c(0.0), c(0.0), c(100.0), c(0.0), c(0.0), c(0.0), c(25.0));
+    let damping = Matrix3::new(c(8.0), c(0.0), c(0.0), c(0.0), c(50.0), c(-8.0), c(0.0), c(4.0), c(25.0));
+    let actuation = Matrix3x2::new(c(1.0), c(0.0), c(0.0), c(60.0), c(0.0), c(-60.0));
+    Vessel::from_matrices(mass, damping, actuation, Frame::Centre).expect("the test USV is a valid vessel")
+}
+pub const USV_THRUST_N: [f64; 2] = [0.0, 60.0];
+pub const USV_RUDDER_DEG: f64 = 30.0;
