@@ -162,9 +162,21 @@ def _hint(condition: Mapping[str, Any], report: Any) -> str:
     if name.startswith("sampled_"):
         dt = report.get("largest_stable_dt_s")
         if dt is not None:
-            return ("the hold-sampled outer loop needs a shorter step: the condition holds for "
+            return ("the sampled loop needs a shorter step: the sampled conditions hold for "
                     f"dt < {_number(dt, '.4g')} s")
-        return "no step makes the hold-sampled outer loop stable with these gains"
+        return "no step makes the sampled loop stable with these gains"
+    if name.startswith("preflight_"):
+        seen = report.get("preflight") or {}
+        if name == "preflight_envelope" and seen.get("left_envelope"):
+            step, t_s, what, value = seen["left_envelope"]
+            return (f"the start flown on its own left the envelope at step {step} "
+                    f"(t = {_number(t_s, '.6g')} s): {what} = {_number(value, '.4g')}; "
+                    "a run from this start diverges: shorten dt, lengthen l or soften the gains")
+        if name == "preflight_inputs":
+            return (f"the {seen.get('switching_input') or 'input'} switched between its limits "
+                    f"{seen.get('limit_switches')} times in the second half of the "
+                    f"{_number(seen.get('duration_s'), '.4g')} s flown: a limit cycle "
+                    "(shorten dt, soften the gains, or filter the navigation noise)")
     return ""
 
 

@@ -40,7 +40,11 @@ SETTLING_TOLERANCE_M = 0.5
 """``settling_time_s``: the errors must stay below this (m) from then on."""
 
 CSV_COLUMNS: tuple[str, ...] = tuple(RUN_KEYS[:21])
-"""Columns of ``trajectory.csv``: the first 21 of the native ``RUN_KEYS``, in that order.
+"""The columns every Result has, the first of ``trajectory.csv``: the first 21 of the native
+``RUN_KEYS``, in that order; the file then has every other column the Result has
+(:attr:`Result.columns`). ``x`` to ``r``, ``hx``, ``hy`` and the errors are the true vehicle's;
+with navigation noise the same computed from what the controller measured are ``hx_meas``,
+``hy_meas``, ``cross_track_error_meas``, ``along_track_error_meas``.
 Units: t [s]; x, y, hx, hy, ref_x, ref_y [m, NED]; psi [rad]; u_r, v_r [m/s]; r [rad/s];
 tau_u [m/s^2]; tau_r [rad/s^2] (the inputs of eq. 3d/3f); thrust [N]; rudder [rad] (the inputs
 applied, after the actuator limits); current_*_est [m/s, NED]; cross/along_track_error [m,
@@ -335,8 +339,8 @@ class Result:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        """The columns of ``trajectory.csv``."""
-        return CSV_COLUMNS
+        """The columns of ``trajectory.csv``: every recorded key, :data:`CSV_COLUMNS` first."""
+        return CSV_COLUMNS + tuple(k for k in self._data if k not in CSV_COLUMNS)
 
     @property
     def summary(self) -> dict[str, Any]:
@@ -394,7 +398,7 @@ class Result:
 
     # ----------------------------------------------------------------------------- output
     def write_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``trajectory.csv`` atomically: the header :data:`CSV_COLUMNS`, then one row per
+        """Write ``trajectory.csv`` atomically: the header :attr:`columns`, then one row per
         sample, every float as ``repr`` writes it (the shortest decimal that reads back to
         the same float64; ``nan``, ``inf``, ``-inf``). The rows are formatted natively and
         streamed to the temporary file in blocks of 1 MiB; Ctrl-C stops the write between
@@ -402,9 +406,10 @@ class Result:
         from handpos._handpos import write_csv
 
         target = Path(path)
-        columns = [self._data[c] for c in CSV_COLUMNS]
+        names = list(self.columns)
+        columns = [self._data[c] for c in names]
         with _atomic_file(target, text=False) as handle:
-            write_csv(handle, columns, list(CSV_COLUMNS))
+            write_csv(handle, columns, names)
         return target
 
     def write_summary(self, path: str | os.PathLike[str]) -> Path:

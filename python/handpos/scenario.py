@@ -509,7 +509,8 @@ def _toml_value(value: object) -> str:
 # ------------------------------------------------------------------------------ running
 class _Runnable(Protocol):
     def run(self, duration_s: float, record_every: int = 1,
-            progress: Callable[[float], object] | None = None) -> dict[str, FloatArray]: ...
+            progress: Callable[[float], object] | None = None, *,
+            criterion: Mapping[str, float] | None = None) -> dict[str, FloatArray]: ...
 
 
 @dataclass
@@ -529,6 +530,7 @@ def run_recorded(
     record_every: int = 1,
     progress: Callable[[float], object] | None = None,
     divergence_error: type[Exception] | None = None,
+    criterion: Mapping[str, float] | None = None,
 ) -> _Outcome:
     """Advance ``simulator`` by ``duration_s`` in one call of its ``run``, which records
     straight into the arrays returned (no chunks to join). ``progress(fraction)`` is called
@@ -538,7 +540,10 @@ def run_recorded(
     """
     outcome = _Outcome(data={})
     try:
-        outcome.data = dict(simulator.run(duration_s, record_every, progress))
+        if criterion is None:
+            outcome.data = dict(simulator.run(duration_s, record_every, progress))
+        else:
+            outcome.data = dict(simulator.run(duration_s, record_every, progress, criterion=criterion))
     except KeyboardInterrupt as err:
         outcome.interrupted = True
         outcome.data = dict(getattr(err, "partial", None) or {})
@@ -559,10 +564,27 @@ def run_recorded(
     return outcome
 
 
-def _judged_mode(mode: str) -> Mode:
-    """The mode a run is judged in: ILOS is path following (of the pivot point, whose
-    cross-track error the run records; the position along the line is free)."""
-    return "path_following" if mode == "ilos" else cast(Mode, mode)
+PREFLIGHT_S = 60.0
+"""How long ``check`` flies the start of a scenario (s), or the whole run if it is shorter:
+long enough for a loop that a step too long makes blow up (within a few steps) or an input
+that switches between its limits (a limit cycle, counted in the second half) to show."""
+
+
+def preflight_duration_s(duration_s: float, dt_s: float) -> float:
+    """The pre-flight's length for a run of ``duration_s``: :data:`PREFLIGHT_S`, or the run if
+    shorter (at least one step)."""
+    return max(min(PREFLIGHT_S, duration_s), dt_s)
+
+
+def with_preflight(report: Mapping[str, Any], preflight: Mapping[str, Any]) -> dict[str, Any]:
+    """``report`` with the pre-flight conditions (and its ``preflight`` entry) of another report
+    of the same simulator, ``preflight`` (``Simulator.check(preflight_s=...)``) added."""
+    merged = dict(report)
+    extra = [c for c in preflight["conditions"] if str(c["name"]).startswith("preflight")]
+    merged["conditions"] = [*report["conditions"], *extra]
+    merged["ok"] = bool(report["ok"]) and all(bool(c["holds"]) for c in extra)
+    merged["preflight"] = preflight.get("preflight")
+    return merged
 
 
 def simulate(
@@ -592,25 +614,21 @@ def simulate(
     dt_s = simulator.dt_s
     sampling = simulator.sampling
     t_start_s = simulator.t_s
+    # The start, flown on a copy before the run (what `handpos check` flies).
+    preflight = simulator.check(preflight_s=preflight_duration_s(duration_s, dt_s))
+    # Every step judged as it is taken, on the true state (the batch's judge): the verdict
+    # does not depend on what is recorded.
     outcome = run_recorded(simulator, duration_s, record_every=record_every, progress=progress,
-                           divergence_error=native.DivergenceError)
+                           divergence_error=native.DivergenceError, criterion={})
     # On a waypoint path the steady state a run must reach is the last leg's: the report and
     # the predicted heading are those of the leg active at the end (for a line, the same).
-    # The current is the one at the start, the mean of a drifting one.
-    report = simulator.controller.check(current, dt_s=dt_s if sampling == "hold" else None)
+    # The current is the mean one (a drifting current's configured mean).
+    report = with_preflight(simulator.check(), preflight)
     data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
-    columns = {k: np.asarray(data[k], dtype=np.float64)
-               for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
-    planned_steps = round(duration_s / dt_s)
-    verdict = native.judge_convergence(
-        columns["t"], columns["along_track_error"], columns["cross_track_error"],
-        columns["psi"], columns["r"], mode=_judged_mode(controller.mode),
-        predicted_heading_rad=float(report["steady_state"]["heading_rad"]),
-        t_start_s=t_start_s, t_end_s=t_start_s + planned_steps * dt_s,
-    )
+    verdict = simulator.last_verdict
     # The summary's `steps`: up to the last recorded sample (the row count gives them only
     # when every step is recorded).
-    t = columns["t"]
+    t = np.asarray(data["t"], dtype=np.float64)
     reached = round((float(t[-1]) - t_start_s) / dt_s) if len(t) else 0
     return Result.from_run(
         data,
@@ -1027,16 +1045,18 @@ class Scenario:
                 self._fail(table, err)
         self._fail("simulation", err)
 
-    def check(self) -> ConditionReport:
+    def check(self, *, preflight_s: float | None = None) -> ConditionReport:
         """Conditions of Theorem 1 / Corollary 1 (of the ILOS theorem for ``mode = "ilos"``)
-        and the predicted steady state; with ``sampling = "hold"`` also those of the sampled
-        outer loop at ``[simulation] dt`` (hand-position modes)."""
-        _, controller, _ = self.build()
-        return self._check(controller)
-
-    def _check(self, controller: Controller | IlosController) -> ConditionReport:
-        dt_s = self.simulation.dt_s if self.simulation.sampling == "hold" else None
-        return controller.check(self.current.velocity_m_s, dt_s=dt_s)
+        and the predicted steady state, in the mean current; the sampled loop at
+        ``[simulation] dt`` with this vessel, plant and sampling (``sampled_loop``; in hold
+        sampling also the outer loop's ``sampled_x``, ``sampled_y``); and the start flown for
+        ``preflight_s`` (default :data:`PREFLIGHT_S` or the whole run if shorter) in this
+        world, limits and noise included (``preflight_envelope``, ``preflight_inputs``): the
+        report ``summary.json`` holds."""
+        _, _, simulator = self.build()
+        if preflight_s is None:
+            preflight_s = preflight_duration_s(self.simulation.duration_s, self.simulation.dt_s)
+        return cast("ConditionReport", simulator.check(preflight_s=preflight_s))
 
     def run(self, progress: Callable[[float], object] | None = None) -> Result:
         """Simulate ``[simulation] duration`` and return the recorded Result (every

@@ -255,10 +255,7 @@ pub fn matrix_rows_of<const C: usize>(m: &handpos_core::nalgebra::SMatrix<f64, 3
 /// coefficients are the non-zero entries of its matrices (eq. 2), and a vessel rebuilt from
 /// them has the same coefficients bit for bit (they are computed from the same numbers).
 pub fn believed_vessel(k: &Coefficients<f64>) -> Result<Vessel<f64>, handpos_core::Error> {
-    let mass = Matrix3::new(k.m11, 0.0, 0.0, 0.0, k.m22, k.m23, 0.0, k.m23, k.m33);
-    let damping = Matrix3::new(k.d11, 0.0, 0.0, 0.0, k.d22, k.d23, 0.0, k.d32, k.d33);
-    let actuation = Matrix3x2::new(k.b11, 0.0, 0.0, k.b22, 0.0, k.b32);
-    Vessel::from_pivot_model(mass, damping, actuation, 0.0)
+    Vessel::believed(k)
 }
 
 /// The value under `key` of a state dict named `name`, or a ConfigError naming both.

@@ -1,6 +1,6 @@
 //! The ILOS baseline controller (`handpos_core::ilos`) as `handpos.IlosController`.
 
-use handpos_core::{check_ilos_conditions, IlosController, IlosGains, Line, Vessel};
+use handpos_core::{check_ilos_conditions, Autopilot, IlosController, IlosGains, Line, Vessel};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
@@ -179,8 +179,8 @@ impl PyIlosController {
 
     /// The conditions of the ILOS theorem (Borhaug et al. 2008, Caharija et al. 2016) in
     /// ``current_m_s`` and the predicted steady state, as the dict of ``Controller.check``.
-    /// ``dt_s`` is accepted for the same call as ``Controller.check``; ILOS has no sampled
-    /// condition here, so it adds nothing.
+    /// With ``dt_s``, also ``sampled_loop``: the whole loop on the controller's own model, hold
+    /// sampling at that step, linearised at its equilibrium (as ``Controller.check``).
     #[pyo3(signature = (current_m_s, dt_s = None))]
     fn check<'py>(
         &self,
@@ -188,11 +188,12 @@ impl PyIlosController {
         current_m_s: &Bound<'_, PyAny>,
         dt_s: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        if let Some(dt) = dt_s {
-            convert::dt_s(dt)?;
-        }
         let current = finite_floats::<2>(current_m_s, "current_m_s")?;
-        report_dict(py, &check_ilos_conditions(&self.0, current.into()).map_err(to_pyerr)?)
+        let report = match dt_s {
+            None => check_ilos_conditions(&self.0, current.into()),
+            Some(dt) => crate::sampled_report(&Autopilot::Ilos(self.0.clone()), current.into(), convert::dt_s(dt)?),
+        };
+        report_dict(py, &report.map_err(to_pyerr)?)
     }
 
     /// Pickling and ``copy.deepcopy``: the constructor's arguments and the state

@@ -16,9 +16,9 @@ mod record;
 mod world;
 
 use handpos_core::nalgebra::Vector2;
-use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor};
+use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor, Verdict};
 use handpos_core::{
-    check_conditions, check_conditions_sampled, Actuators, Autopilot, World, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
+    check_conditions, Actuators, Autopilot, World, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
     Sampling, Simulator, Vessel,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -536,7 +536,7 @@ impl PyController {
         let current = finite_floats::<2>(current_m_s, "current_m_s")?;
         let report = match dt_s {
             None => check_conditions(&self.0, current.into()),
-            Some(dt) => check_conditions_sampled(&self.0, current.into(), convert::dt_s(dt)?),
+            Some(dt) => sampled_report(&Autopilot::HandPosition(self.0.clone()), current.into(), convert::dt_s(dt)?),
         };
         report_dict(py, &report.map_err(to_pyerr)?)
     }
@@ -551,6 +551,18 @@ fn update_error(e: handpos_core::Error, t_s: f64, state: &handpos_core::VesselSt
         }
         other => to_pyerr(other),
     }
+}
+
+/// The report of `check(current, dt_s)` for a controller alone: the whole sampled loop on the
+/// vessel the controller believes (its own model), hold sampling.
+fn sampled_report(autopilot: &Autopilot<f64>, current: Vector2<f64>, dt_s: f64) -> Result<ConditionReport<f64>, handpos_core::Error> {
+    let coefficients = match autopilot {
+        Autopilot::HandPosition(c) => *c.coefficients(),
+        Autopilot::Ilos(c) => *c.coefficients(),
+        _ => return autopilot.check(current),
+    };
+    let plant = handpos_core::Plant::linear(Vessel::believed(&coefficients)?);
+    handpos_core::check_sampled(&plant, autopilot, current, dt_s, Sampling::Hold)
 }
 
 fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound<'py, PyDict>> {
@@ -637,22 +649,69 @@ fn judge_convergence<'py>(
     for i in 0..n {
         monitor.observe(t[i], Vector2::new(along[i], cross[i]), psi[i], r[i]);
     }
-    let v = monitor.verdict();
+    verdict_dict(py, &monitor.verdict(), monitor.window_start_s(), &criterion)
+}
+
+/// The dict of `judge_convergence` and of `Simulator.last_verdict`.
+fn verdict_dict<'py>(
+    py: Python<'py>,
+    v: &Verdict<f64>,
+    window_start_s: f64,
+    criterion: &ConvergenceCriterion<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("converged", v.converged)?;
     d.set_item("failed", v.failed)?;
     d.set_item("samples_judged", v.samples_judged)?;
-    d.set_item("window_start_s", monitor.window_start_s())?;
+    d.set_item("window_start_s", window_start_s)?;
     d.set_item("worst_position_error_m", v.worst_position_error_m)?;
     d.set_item("worst_heading_error_rad", v.worst_heading_error_rad)?;
     d.set_item("worst_yaw_rate_rad_s", v.worst_yaw_rate_rad_s)?;
     let c = PyDict::new(py);
-    c.set_item("window_fraction", window_fraction)?;
-    c.set_item("position_tolerance_m", position_tolerance_m)?;
-    c.set_item("heading_tolerance_rad", heading_tolerance_rad)?;
-    c.set_item("yaw_rate_tolerance_rad_s", yaw_rate_tolerance_rad_s)?;
+    c.set_item("window_fraction", criterion.window_fraction)?;
+    c.set_item("position_tolerance_m", criterion.position_tolerance_m)?;
+    c.set_item("heading_tolerance_rad", criterion.heading_tolerance_rad)?;
+    c.set_item("yaw_rate_tolerance_rad_s", criterion.yaw_rate_tolerance_rad_s)?;
     d.set_item("criterion", c)?;
     Ok(d)
+}
+
+/// A convergence criterion from a dict with the keys of ``judge_convergence``'s tolerances
+/// (``window_fraction``, ``position_tolerance_m``, ``heading_tolerance_rad``,
+/// ``yaw_rate_tolerance_rad_s``), each optional (the defaults of the core).
+fn criterion_arg(obj: &Bound<'_, PyAny>) -> PyResult<ConvergenceCriterion<f64>> {
+    let Ok(d) = obj.cast::<PyDict>() else {
+        return Err(config_error(format!("criterion must be a dict of tolerances, got {}", describe(obj))));
+    };
+    let mut c = ConvergenceCriterion::default();
+    for (key, value) in d.iter() {
+        let key: String = key.extract().map_err(|_| config_error("criterion keys must be strings".into()))?;
+        let x: f64 = value
+            .extract()
+            .map_err(|_| config_error(format!("criterion {key} must be a number, got {}", describe(&value))))?;
+        match key.as_str() {
+            "window_fraction" => c.window_fraction = x,
+            "position_tolerance_m" => c.position_tolerance_m = x,
+            "heading_tolerance_rad" => c.heading_tolerance_rad = x,
+            "yaw_rate_tolerance_rad_s" => c.yaw_rate_tolerance_rad_s = x,
+            other => {
+                return Err(config_error(format!(
+                    "criterion has no key {other:?} (window_fraction, position_tolerance_m, heading_tolerance_rad, yaw_rate_tolerance_rad_s)"
+                )))
+            }
+        }
+    }
+    Ok(c)
+}
+
+/// The verdict of a judged run (`Simulator.run(..., criterion=...)`), kept for `last_verdict`.
+#[derive(Clone)]
+struct Judged {
+    row: handpos_batch::Row,
+    verdict: Verdict<f64>,
+    window_start_s: f64,
+    criterion: ConvergenceCriterion<f64>,
+    planned_steps: u64,
 }
 
 /// Fixed-step RK4 plant plus controller.
@@ -680,7 +739,7 @@ fn judge_convergence<'py>(
 /// forever; ``step`` or ``run`` called meanwhile raises RuntimeError. Distinct simulators are
 /// independent: running several in threads at once is safe.
 #[pyclass(name = "Simulator", module = "handpos._handpos")]
-struct PySimulator(Simulator<f64>);
+struct PySimulator(Simulator<f64>, Option<Judged>);
 
 #[pymethods]
 impl PySimulator {
@@ -734,7 +793,7 @@ impl PySimulator {
             .with_actuators(actuators, anti_windup)
             .with_sensors(world::sensors(noise)?);
         let path = world::path(waypoints)?;
-        Simulator::in_world(plant, controller, world, path, initial, dt_s, sampling, t0_s).map(Self).map_err(|e| match e {
+        Simulator::in_world(plant, controller, world, path, initial, dt_s, sampling, t0_s).map(|s| Self(s, None)).map_err(|e| match e {
             // The first controller output overflowed: name the inputs it came from.
             handpos_core::Error::Overflow { .. } => config_error(format!(
                 "{e} for t0_s = {t0_s:?} and initial_state = {:?}",
@@ -750,7 +809,7 @@ impl PySimulator {
             Ok(_) => Ok(()),
             Err(e) => {
                 // As from run(): `partial` is what this call recorded, the last good sample.
-                let mut rec = Recorder::with_capacity(1);
+                let mut rec = Recorder::with_capacity(1).for_sensors(&self.0.world().sensors);
                 rec.push(self.0.sample());
                 Err(divergence_or(py, e, rec)?)
             }
@@ -815,6 +874,68 @@ impl PySimulator {
         Ok(array2(slf.py(), &not_running(slf)?.0.current_m_s()))
     }
 
+    /// The verdict of the last ``run(..., criterion=...)`` (the dict of ``judge_convergence``,
+    /// plus ``settling_time_s`` (None when the errors never stay inside 0.5 m for the rest of
+    /// the run) and ``planned_steps``), judged on every step it took; None before such a run.
+    #[getter]
+    fn last_verdict<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let this = not_running(slf)?;
+        let Some(j) = &this.1 else { return Ok(None) };
+        let d = verdict_dict(slf.py(), &j.verdict, j.window_start_s, &j.criterion)?;
+        let settling = j.row.settling_time_s;
+        d.set_item("settling_time_s", settling.is_finite().then_some(settling))?;
+        d.set_item("planned_steps", j.planned_steps)?;
+        Ok(Some(d))
+    }
+
+    /// How many steps ``run(duration_s)`` takes: ``duration_s / dt_s`` rounded to the nearest
+    /// whole step (halves away from zero), at least one.
+    fn steps_for(slf: &Bound<'_, Self>, #[pyo3(from_py_with = convert::duration_s)] duration_s: f64) -> PyResult<u64> {
+        not_running(slf)?.0.steps_for(duration_s).map_err(to_pyerr)
+    }
+
+    /// The conditions of the controller flown, in the mean current, for this simulator as it
+    /// runs (the dict of ``Controller.check``): the continuous-time ones; the sampled outer
+    /// loop (``sampled_x``, ``sampled_y``, hand position in hold sampling); ``sampled_loop``,
+    /// the whole loop with this plant, step and sampling linearised at its equilibrium (local);
+    /// and with ``preflight_s`` the start flown for that long on a copy of this simulator, in
+    /// this world (``preflight_envelope``, ``preflight_inputs``), with what it saw under
+    /// ``preflight``.
+    #[pyo3(signature = (*, preflight_s = None))]
+    fn check<'py>(slf: &Bound<'py, Self>, preflight_s: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let this = not_running(slf)?;
+        let sim = &this.0;
+        let current = sim.world().current.mean_m_s();
+        let mut report = handpos_core::check_sampled(sim.plant(), sim.autopilot(), current, sim.dt_s(), sim.sampling())
+            .map_err(to_pyerr)?;
+        let mut seen = None;
+        if let Some(duration) = preflight_s {
+            let steps = sim.steps_for(duration).map_err(to_pyerr)?;
+            let mut copy = sim.clone();
+            let p = handpos_core::preflight(&mut copy, steps);
+            handpos_core::add_preflight(&mut report, &p);
+            seen = Some(p);
+        }
+        let d = report_dict(py, &report)?;
+        if let Some(p) = seen {
+            let pre = PyDict::new(py);
+            pre.set_item("steps_planned", p.steps_planned)?;
+            pre.set_item("steps_flown", p.steps_flown)?;
+            pre.set_item("duration_s", p.steps_flown as f64 * sim.dt_s())?;
+            match p.diverged {
+                Some((step, t_s, what, value)) => {
+                    pre.set_item("left_envelope", (step, t_s, what, value))?;
+                }
+                None => pre.set_item("left_envelope", py.None())?,
+            }
+            pre.set_item("limit_switches", p.limit_switches)?;
+            pre.set_item("switching_input", (!p.switching_input.is_empty()).then_some(p.switching_input))?;
+            d.set_item("preflight", pre)?;
+        }
+        Ok(d)
+    }
+
     /// ``"hold"`` or ``"continuous"``.
     #[getter]
     fn sampling(slf: &Bound<'_, Self>) -> PyResult<&'static str> {
@@ -843,7 +964,7 @@ impl PySimulator {
         let sample = convert::sample_from_state(&controller, sample)?;
         let carry = vector2(position_carry, "position_carry")?;
         Simulator::from_parts(plant, controller, current, dt_s, sampling, t0_s, envelope, sample, carry)
-            .map(Self)
+            .map(|s| Self(s, None))
             .map_err(to_pyerr)
     }
 
@@ -896,15 +1017,27 @@ impl PySimulator {
     /// from it, or a Ctrl-C, stops the run: it propagates carrying `partial` (the data
     /// recorded so far, ending on the last step taken). On divergence raises DivergenceError
     /// carrying the data recorded up to the last good step.
-    #[pyo3(signature = (duration_s, record_every = 1, progress = None))]
+    ///
+    /// With ``criterion`` (a dict of tolerances, ``{}`` for the defaults; the keys of
+    /// ``judge_convergence``) every step is judged as it is taken, exactly as ``run_batch``
+    /// judges a run (the true state, every step, whatever ``record_every`` records), and the
+    /// verdict is kept in ``last_verdict``, also when the run stops early.
+    #[pyo3(signature = (duration_s, record_every = 1, progress = None, *, criterion = None))]
     fn run<'py>(
         &mut self,
         py: Python<'py>,
         #[pyo3(from_py_with = convert::duration_s)] duration_s: f64,
         #[pyo3(from_py_with = convert::record_every)] record_every: u64,
         progress: Option<Bound<'py, PyAny>>,
+        criterion: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let steps = self.0.steps_for(duration_s).map_err(to_pyerr)?;
+        let criterion = criterion.filter(|c| !c.is_none()).map(criterion_arg).transpose()?;
+        let mut judge = match criterion {
+            Some(c) => Some((handpos_batch::RunJudge::new(&self.0, duration_s, c).map_err(to_pyerr)?, c)),
+            None => None,
+        };
+        self.1 = None;
         let progress = progress.filter(|p| !p.is_none());
         if let Some(p) = &progress
             && !p.is_callable()
@@ -925,24 +1058,37 @@ impl PySimulator {
                 record::gib(rows.saturating_mul(record::BYTES_PER_ROW)),
             )));
         }
-        let mut rec = Recorder::try_with_capacity(rows)?;
-        let sim = &mut self.0;
+        let mut rec = Recorder::try_with_capacity(rows)?.for_sensors(&self.0.world().sensors);
+        let (sim, judged) = (&mut self.0, &mut self.1);
         if include_start {
             rec.push(sim.sample());
+            if let Some((j, _)) = judge.as_mut() {
+                j.observe(sim.sample());
+            }
         } else {
             rec.skip(start);
         }
+        // The verdict of the steps taken so far, kept on every way out of the run.
+        let keep = |judged: &mut Option<Judged>, judge: &Option<(handpos_batch::RunJudge, ConvergenceCriterion<f64>)>, sim: &Simulator<f64>, stop: Option<handpos_core::Error>| {
+            *judged = judge.as_ref().map(|(j, criterion)| {
+                let (row, verdict) = j.outcome(sim, stop);
+                Judged { row, verdict, window_start_s: j.window_start_s(), criterion: *criterion, planned_steps: j.planned_steps() }
+            });
+        };
         let mut left = steps;
         while left > 0 {
             // The GIL is released for at most SIGNAL_CHECK_STEPS steps or about 0.1 s, then
             // taken back to let Python handle a pending signal and to report progress.
             let chunk = left.min(SIGNAL_CHECK_STEPS);
-            let stepped = py.detach(|| {
+            let stepped: Result<u64, handpos_core::Error> = py.detach(|| {
                 let began = Instant::now();
                 let mut done = 0;
                 while done < chunk {
                     let n = (chunk - done).min(TIME_CHECK_STEPS);
                     sim.run(n, |s| {
+                        if let Some((j, _)) = judge.as_mut() {
+                            j.observe(s);
+                        }
                         // Every step when record_every = 1, without a division per step.
                         if record_every == 1 || s.step % record_every == 0 {
                             rec.push(s);
@@ -958,6 +1104,7 @@ impl PySimulator {
             match stepped {
                 Ok(done) => left -= done,
                 Err(e) => {
+                    keep(judged, &judge, sim, Some(e.clone()));
                     finish(&mut rec, sim);
                     return Err(divergence_or(py, e, rec)?);
                 }
@@ -965,14 +1112,17 @@ impl PySimulator {
             // KeyboardInterrupt, or an exception of the callback, keeps what was recorded,
             // as DivergenceError does.
             if let Err(stop) = py.check_signals() {
+                keep(judged, &judge, sim, None);
                 return Err(stopped(py, stop, rec, sim));
             }
             if let Some(p) = &progress
                 && let Err(stop) = p.call1(((steps - left) as f64 / steps as f64,))
             {
+                keep(judged, &judge, sim, None);
                 return Err(stopped(py, stop, rec, sim));
             }
         }
+        keep(judged, &judge, sim, None);
         finish(&mut rec, sim);
         rec.into_dict(py)
     }

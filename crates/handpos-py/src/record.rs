@@ -6,11 +6,14 @@ use pyo3::exceptions::PyMemoryError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySlice};
 
-/// The columns of `Simulator.run`; the first 21 are trajectory.csv's. `thrust` and `rudder`
+/// The columns of `Simulator.run` (trajectory.csv writes every one a Result has). `x` to `r`,
+/// `hx`, `hy` and the two errors are the true vehicle's; the last four, `*_meas`, are the same
+/// computed from the measured state the controller was given, and are returned only by a
+/// simulator with navigation noise (without it they are the true ones). `thrust` and `rudder`
 /// are the inputs applied (clamped by the actuators), `thrust_cmd` and `rudder_cmd` the
 /// controller's commands; `current_x`/`current_y` the true current, `leg` the active leg of a
 /// waypoint path, `thrust_sat`/`rudder_sat` +1 at the upper limit, -1 at the lower, 0 free.
-pub const RUN_KEYS: [&str; 31] = [
+pub const RUN_KEYS: [&str; 35] = [
     "t",
     "x",
     "y",
@@ -42,7 +45,14 @@ pub const RUN_KEYS: [&str; 31] = [
     "leg",
     "thrust_sat",
     "rudder_sat",
+    "hx_meas",
+    "hy_meas",
+    "cross_track_error_meas",
+    "along_track_error_meas",
 ];
+
+/// How many of [`RUN_KEYS`] a simulator with exact navigation returns (all but the `*_meas`).
+pub const EXACT_KEYS: usize = RUN_KEYS.len() - 4;
 
 /// Bytes one recorded sample takes (one f64 per column).
 pub const BYTES_PER_ROW: u64 = (RUN_KEYS.len() * 8) as u64;
@@ -103,21 +113,23 @@ fn address_space_limit() -> Option<u64> {
     line["Max address space".len()..].split_whitespace().next()?.parse().ok()
 }
 
-/// A recording is one row-major table, a row of 31 floats a sample: recording a sample is one
+/// A recording is one row-major table, a row of 35 floats a sample: recording a sample is one
 /// store, where pushing to 31 vectors checked 31 capacities per sample (recording cost more
 /// than the step itself: 290 against 130 ns a step). Python gets the table as one
-/// `(samples, 31)` numpy array that owns this buffer, and each key a column view of it
+/// `(samples, 35)` numpy array that owns this buffer, and each key a column view of it
 /// (strided, no copy).
 pub struct Recorder {
     rows: Vec<[f64; RUN_KEYS.len()]>,
     last_step: Option<u64>,
+    /// How many of RUN_KEYS `into_dict` returns.
+    keys: usize,
 }
 
 impl Recorder {
     /// An empty recording for up to `rows` samples (more grow the table as needed).
     pub fn with_capacity(rows: u64) -> Self {
         let rows = usize::try_from(rows).unwrap_or(usize::MAX).min(1 << 22);
-        Self { rows: Vec::with_capacity(rows), last_step: None }
+        Self { rows: Vec::with_capacity(rows), last_step: None, keys: RUN_KEYS.len() }
     }
 
     /// An empty recording with room for exactly `rows` samples, reserved up front with a
@@ -135,7 +147,14 @@ impl Recorder {
         let n = usize::try_from(rows).map_err(|_| fail())?;
         let mut table = Vec::new();
         table.try_reserve_exact(n).map_err(|_| fail())?;
-        Ok(Self { rows: table, last_step: None })
+        Ok(Self { rows: table, last_step: None, keys: RUN_KEYS.len() })
+    }
+
+    /// This recording for a simulator with `sensors`: without noise the `*_meas` columns
+    /// are left out of `into_dict` (they are the true ones).
+    pub fn for_sensors(mut self, sensors: &handpos_core::Sensors<f64>) -> Self {
+        self.keys = if matches!(sensors, handpos_core::Sensors::Exact) { EXACT_KEYS } else { RUN_KEYS.len() };
+        self
     }
 
     /// Marks `step` as recorded without recording it: a later `finish` will not add it.
@@ -158,8 +177,8 @@ impl Recorder {
             s.state.velocity.x,
             s.state.velocity.y,
             s.state.velocity.z,
-            o.hand_position_m.x,
-            o.hand_position_m.y,
+            s.hand_position_m.x,
+            s.hand_position_m.y,
             o.reference_m.x,
             o.reference_m.y,
             o.tau.x,
@@ -168,8 +187,8 @@ impl Recorder {
             s.applied_f.y,
             est_x,
             est_y,
-            o.error_m.y,
-            o.error_m.x,
+            s.error_m.y,
+            s.error_m.x,
             o.f.x,
             o.f.y,
             o.integral_m_s.x,
@@ -182,12 +201,18 @@ impl Recorder {
             s.leg as f64,
             f64::from(s.saturation.thrust.sign()),
             f64::from(s.saturation.rudder.sign()),
+            o.hand_position_m.x,
+            o.hand_position_m.y,
+            o.error_m.y,
+            o.error_m.x,
         ];
         self.rows.push(row);
         self.last_step = Some(s.step);
     }
 
-    /// The recording as a dict of column views of one `(samples, 31)` array.
+    /// The recording as a dict of column views of one `(samples, 35)` array: every key of
+    /// [`RUN_KEYS`], or the first [`EXACT_KEYS`] after [`Recorder::for_sensors`] with exact
+    /// navigation (whose measured columns would repeat the true ones).
     pub fn into_dict(mut self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
         // A run stopped early gives back the memory reserved for the rest.
         if self.rows.len() < self.rows.capacity() / 2 {
@@ -197,7 +222,7 @@ impl Recorder {
         let table = self.rows.into_flattened().into_pyarray(py).reshape([samples, RUN_KEYS.len()])?;
         let every = PySlice::full(py);
         let d = PyDict::new(py);
-        for (c, key) in RUN_KEYS.iter().enumerate() {
+        for (c, key) in RUN_KEYS.iter().enumerate().take(self.keys) {
             d.set_item(*key, table.as_any().get_item((&every, c))?)?;
         }
         Ok(d)
