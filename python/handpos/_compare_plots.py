@@ -6,7 +6,10 @@
   settling tolerance;
 * ``compare-inputs.png``: the applied thrust and rudder of the three runs with their limits;
 * ``compare.gif``: the three vessels side by side, one panel per controller (about
-  :data:`handpos.comparison.GIF_FRAMES` frames at a low dpi).
+  :data:`GIF_FRAMES` frames at a low dpi).
+
+It draws a :class:`Compared` (a :class:`handpos.comparison.Comparison`, which writes itself
+with this module; so this module does not import that one).
 """
 
 from __future__ import annotations
@@ -14,25 +17,49 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from handpos.plots import _finish, _new_figure, _plot, envelope_indices, hull_outline, write_drawn
-from handpos.scenario import WaypointsConfig
-
-if TYPE_CHECKING:
-    from handpos.comparison import Comparison
+from handpos.plots import (RecordedRun, _finish, _new_figure, _plot, envelope_indices,
+                           hull_outline, write_drawn)
+from handpos.result import SETTLING_TOLERANCE_M
+from handpos.scenario import Scenario, WaypointsConfig
 
 FloatArray = npt.NDArray[np.float64]
+
+COLOURS = {"tracking": "tab:blue", "path_following": "tab:orange", "ilos": "tab:green"}
+GIF_FRAMES = 120
+GIF_DPI = 60
+GIF_FPS = 20
+GIF_COLOURS = 32
+
+
+class Compared(Protocol):
+    """What the figures read of a comparison (:class:`handpos.comparison.Comparison`): the
+    scenario, each controller's run, its label, and the pivot cross-track errors."""
+
+    @property
+    def scenario(self) -> Scenario: ...
+
+    @property
+    def results(self) -> Mapping[str, RecordedRun]: ...
+
+    @property
+    def labels(self) -> Mapping[str, str]: ...
+
+    def cross_track_errors(self) -> Mapping[str, FloatArray]: ...
+
+
 LOG_FLOOR_M = 1e-9
 """|errors| below this are drawn at it on the log scale (an exact 0 has no logarithm)."""
 
 
-def _legs_ne(comparison: Comparison) -> tuple[FloatArray, FloatArray, bool]:
+def _legs_ne(comparison: Compared) -> tuple[FloatArray, FloatArray, bool]:
     """(north, east) of the path to draw and whether it is waypoints. For a line: from its
     start to the farthest the runs went along it."""
     trajectory = comparison.scenario.trajectory
@@ -52,7 +79,7 @@ def _legs_ne(comparison: Comparison) -> tuple[FloatArray, FloatArray, bool]:
             np.array([y0 + lo * math.sin(chi), y0 + hi * math.sin(chi)]), False)
 
 
-def _draw_legs(ax: Axes, comparison: Comparison, label: bool = True) -> None:
+def _draw_legs(ax: Axes, comparison: Compared, label: bool = True) -> None:
     north, east, waypoints = _legs_ne(comparison)
     ax.plot(east, north, color="0.45", linestyle="--", linewidth=1.0, zorder=1,
             label=("legs" if waypoints else "reference line") if label else None)
@@ -61,16 +88,15 @@ def _draw_legs(ax: Axes, comparison: Comparison, label: bool = True) -> None:
                 zorder=1, label="waypoints" if label else None)
 
 
-def path_figure(comparison: Comparison) -> Figure:
-    from handpos.comparison import COLOURS, LABELS
-
+def path_figure(comparison: Compared) -> Figure:
+    labels = comparison.labels
     figure = _new_figure(8.0, 7.0)
     ax = figure.subplots()
     _draw_legs(ax, comparison)
     for name, result in comparison.results.items():
         x, y = result["x"], result["y"]
         keep = envelope_indices(x, y)
-        ax.plot(y[keep], x[keep], color=COLOURS[name], linewidth=1.2, label=LABELS[name])
+        ax.plot(y[keep], x[keep], color=COLOURS[name], linewidth=1.2, label=labels[name])
     first = next(iter(comparison.results.values()))
     if len(first):
         ax.plot(first["y"][:1], first["x"][:1], "o", color="black", label="start (all three)")
@@ -81,15 +107,14 @@ def path_figure(comparison: Comparison) -> Figure:
     return figure
 
 
-def cross_track_figure(comparison: Comparison) -> Figure:
-    from handpos.comparison import COLOURS, LABELS, SETTLING_TOLERANCE_M
-
+def cross_track_figure(comparison: Compared) -> Figure:
+    labels = comparison.labels
     figure = _new_figure(9.0, 4.8)
     ax = figure.subplots()
     for name, cross in comparison.cross_track_errors().items():
         t = comparison.results[name]["t"]
         magnitude = np.maximum(np.abs(cross), LOG_FLOOR_M)
-        _plot(ax, t, magnitude, color=COLOURS[name], linewidth=1.0, label=LABELS[name])
+        _plot(ax, t, magnitude, color=COLOURS[name], linewidth=1.0, label=labels[name])
     ax.axhline(SETTLING_TOLERANCE_M, color="black", linestyle="--", linewidth=0.8,
                label=f"settling tolerance {SETTLING_TOLERANCE_M} m")
     ax.set_yscale("log")
@@ -100,9 +125,8 @@ def cross_track_figure(comparison: Comparison) -> Figure:
     return figure
 
 
-def inputs_figure(comparison: Comparison) -> Figure:
-    from handpos.comparison import COLOURS, LABELS
-
+def inputs_figure(comparison: Compared) -> Figure:
+    labels = comparison.labels
     actuators = comparison.scenario.actuators
     figure = _new_figure(9.0, 6.5)
     axes = figure.subplots(2, 1, sharex=True)
@@ -113,7 +137,7 @@ def inputs_figure(comparison: Comparison) -> Figure:
     ):
         for name, result in comparison.results.items():
             _plot(ax, result["t"], result[column] * scale, color=COLOURS[name],
-                  linewidth=0.8, alpha=0.75, label=LABELS[name])
+                  linewidth=0.8, alpha=0.75, label=labels[name])
         if limits is not None:
             for i, bound in enumerate(limits):
                 ax.axhline(float(bound) * scale, color="tab:red", linestyle="-.", linewidth=1.0,
@@ -129,7 +153,7 @@ def inputs_figure(comparison: Comparison) -> Figure:
     return figure
 
 
-def _extent(comparison: Comparison) -> tuple[float, float, float, float]:
+def _extent(comparison: Compared) -> tuple[float, float, float, float]:
     """(east min, east max, north min, north max) of every path and leg, with a margin."""
     north, east, _ = _legs_ne(comparison)
     es, ns = [east], [north]
@@ -144,7 +168,7 @@ def _extent(comparison: Comparison) -> tuple[float, float, float, float]:
     return ce - half, ce + half, cn - half, cn + half
 
 
-def write_gif(comparison: Comparison, target: Path, frames: int | None = None,
+def write_gif(comparison: Compared, target: Path, frames: int | None = None,
               dpi: int | None = None) -> Path:
     """The three vessels side by side, one panel each, each panel a window of the same size
     that follows its vessel (the whole paths are in ``compare-path.png``), written to a
@@ -154,12 +178,11 @@ def write_gif(comparison: Comparison, target: Path, frames: int | None = None,
     draws only the legs, trails, hulls and clock over that background (redrawing the whole figure, as
     matplotlib.animation's FuncAnimation with PillowWriter does, took about 0.1 s a frame
     here). Pillow writes the GIF as PillowWriter does (looping), every frame with one palette of
-    :data:`handpos.comparison.GIF_COLOURS` colours, undithered (the frames are flat colours)."""
+    :data:`GIF_COLOURS` colours, undithered (the frames are flat colours)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
-    from handpos.comparison import COLOURS, GIF_COLOURS, GIF_DPI, GIF_FPS, GIF_FRAMES, LABELS
-
+    labels = comparison.labels
     frames = GIF_FRAMES if frames is None else frames
     dpi = GIF_DPI if dpi is None else dpi
     names = list(comparison.results)
@@ -186,7 +209,7 @@ def write_gif(comparison: Comparison, target: Path, frames: int | None = None,
         ax.set_aspect("equal")
         ax.set_xticks([])
         ax.set_yticks([])
-        ax.set_title(LABELS[name], fontsize="small")
+        ax.set_title(labels[name], fontsize="small")
         artists.append((comparison.results[name], legs, trail, hull))
     clock = figure.suptitle("", animated=True, fontsize="small")
     canvas.draw()  # the background: everything but the animated artists
@@ -242,7 +265,7 @@ FIGURES = {
 }
 
 
-def write_figures(comparison: Comparison, out_dir: str | os.PathLike[str], *, gif: bool = True,
+def write_figures(comparison: Compared, out_dir: str | os.PathLike[str], *, gif: bool = True,
                   dpi: int = 110) -> list[Path]:
     folder = Path(out_dir)
     written = write_drawn(FIGURES, comparison, folder, dpi)

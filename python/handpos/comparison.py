@@ -68,7 +68,7 @@ import numpy.typing as npt
 
 from handpos._atomic import atomic_write_text, remove_stale_temps
 from handpos._format import number, table
-from handpos.result import Result, to_json_safe
+from handpos.result import SETTLING_TOLERANCE_M, Result, to_json_safe
 from handpos.scenario import (ControllerConfig, IlosConfig, InitialConfig, Scenario,
                               WaypointsConfig)
 
@@ -78,7 +78,6 @@ __all__ = ["COLUMNS", "CONTROLLERS", "Comparison", "FILES", "PAPER_GAINS",
 FloatArray = npt.NDArray[np.float64]
 
 CONTROLLERS: tuple[str, ...] = ("tracking", "path_following", "ilos")
-SETTLING_TOLERANCE_M = 0.5
 PAPER_GAINS = ControllerConfig(mode="tracking", hand_distance_m=1.0, kp=(0.5, 0.5),
                                kv=(10.0, 10.0), ki=(0.007, 0.007))
 """The paper's gains (Sec. VII), for a hand-position mode the scenario does not fly itself."""
@@ -113,11 +112,18 @@ FILES: tuple[str, ...] = ("comparison.csv", "comparison.json", "compare-path.png
                           "compare-cross-track.png", "compare-inputs.png", "compare.gif")
 LABELS = {"tracking": "hand-position tracking", "path_following": "hand-position path following",
           "ilos": "ILOS"}
-COLOURS = {"tracking": "tab:blue", "path_following": "tab:orange", "ilos": "tab:green"}
-GIF_FRAMES = 120
-GIF_DPI = 60
-GIF_FPS = 20
-GIF_COLOURS = 32
+_DRAWING = ("COLOURS", "GIF_FRAMES", "GIF_DPI", "GIF_FPS", "GIF_COLOURS")
+
+
+def __getattr__(name: str) -> Any:
+    """The drawing's constants (the colours, the GIF's frames, dpi, rate and palette), which
+    live in :mod:`handpos._compare_plots`, as they were importable from here: that module
+    imports matplotlib, which ``import handpos`` does not."""
+    if name in _DRAWING:
+        from handpos import _compare_plots
+
+        return getattr(_compare_plots, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ------------------------------------------------------------------------------ set-up
@@ -252,6 +258,11 @@ class Comparison:
 
     def row(self, controller: str) -> dict[str, Any]:
         return next(dict(r) for r in self.rows if r["controller"] == controller)
+
+    @property
+    def labels(self) -> dict[str, str]:
+        """Each controller's name as the table and the figures write it (:data:`LABELS`)."""
+        return {name: LABELS[name] for name in self.results}
 
     def cross_track_errors(self) -> dict[str, FloatArray]:
         """Each run's pivot cross-track error (m) at its recorded samples."""

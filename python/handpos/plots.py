@@ -14,7 +14,9 @@
 
 A run that followed waypoints has them (and its legs) on ``path.png``.
 
-Each ``*_figure`` function takes a :class:`~handpos.result.Result` and returns a Figure;
+Each ``*_figure`` function takes a recorded run (:class:`RecordedRun`: a
+:class:`~handpos.result.Result`, which this module does not import: it draws, the Result
+writes itself with it) and returns a Figure;
 :func:`write_figures` saves all four atomically. A line never gets more than about
 :data:`MAX_POINTS` points: longer series are thinned by :func:`envelope_indices`, which keeps
 the smallest and largest sample of every bin, so that no spike is lost.
@@ -27,7 +29,7 @@ import math
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -36,7 +38,6 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from handpos._atomic import atomic_write_bytes
-from handpos.result import Result
 
 __all__ = [
     "FIGURES",
@@ -55,6 +56,20 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.intp]
+
+
+class RecordedRun(Protocol):
+    """What the figures read of a run: its recorded columns by key and its summary (the
+    content of ``summary.json``), as :class:`handpos.Result` has them."""
+
+    def __getitem__(self, key: str) -> FloatArray: ...
+
+    def __contains__(self, key: object) -> bool: ...
+
+    def __len__(self) -> int: ...
+
+    @property
+    def summary(self) -> dict[str, Any]: ...
 
 DPI = 150
 OUTLINES = 12  # hull outlines drawn along the path
@@ -185,7 +200,7 @@ def _draw_waypoints(ax: Axes, summary: Mapping[str, Any]) -> None:
                     fontsize="small", color="tab:green")
 
 
-def _draw_path(ax: Axes, result: Result, stop: int, title: str) -> None:
+def _draw_path(ax: Axes, result: RecordedRun, stop: int, title: str) -> None:
     """Paths up to sample ``stop`` (exclusive) on east/north axes with hull outlines."""
     _draw_waypoints(ax, result.summary)
     x, y, psi = result["x"][:stop], result["y"][:stop], result["psi"][:stop]
@@ -236,7 +251,7 @@ def _draw_path(ax: Axes, result: Result, stop: int, title: str) -> None:
     _finish(ax, "east y [m]", "north x [m]")
 
 
-def path_figure(result: Result) -> Figure:
+def path_figure(result: RecordedRun) -> Figure:
     """Paths in the horizontal plane, NED drawn with east (y) to the right and north (x) up,
     equal aspect: the whole run, and its first quarter (the approach) enlarged."""
     n = len(result)
@@ -252,7 +267,7 @@ def path_figure(result: Result) -> Figure:
     return figure
 
 
-def states_figure(result: Result) -> Figure:
+def states_figure(result: RecordedRun) -> Figure:
     """Heading, yaw rate and relative velocities versus time (the paper's Fig. 3)."""
     t = result["t"]
     summary = result.summary
@@ -285,7 +300,7 @@ def states_figure(result: Result) -> Figure:
     return figure
 
 
-def errors_figure(result: Result) -> Figure:
+def errors_figure(result: RecordedRun) -> Figure:
     """Tracking errors of h in the line frame and the current estimate (the paper's Fig. 4).
 
     Tracking: the along- and cross-track errors, and the NED current estimate against the true
@@ -385,7 +400,7 @@ def _differs(applied: FloatArray, commanded: FloatArray) -> bool:
     return not np.array_equal(applied, commanded, equal_nan=True)
 
 
-def inputs_figure(result: Result) -> Figure:
+def inputs_figure(result: RecordedRun) -> Figure:
     """Model inputs tau (eq. 3d, 3f) and physical inputs f = [thrust, rudder] (Fig. 5).
 
     Left column: the initial transient (its peaks dwarf the rest); right column: the rest of
@@ -456,7 +471,7 @@ def inputs_figure(result: Result) -> Figure:
     return figure
 
 
-FIGURES: dict[str, Callable[[Result], Figure]] = {
+FIGURES: dict[str, Callable[[RecordedRun], Figure]] = {
     "path.png": path_figure,
     "states.png": states_figure,
     "errors.png": errors_figure,
@@ -492,7 +507,7 @@ def write_drawn(
 
 
 def write_figures(
-    result: Result, out_dir: str | os.PathLike[str], dpi: int = DPI
+    result: RecordedRun, out_dir: str | os.PathLike[str], dpi: int = DPI
 ) -> list[Path]:
     """Draw every figure of :data:`FIGURES` and write it atomically into ``out_dir``."""
     return write_drawn(FIGURES, result, out_dir, dpi)

@@ -28,6 +28,7 @@ import numpy.typing as npt
 
 from handpos._atomic import _atomic_file, atomic_write_text, remove_stale_temps
 from handpos._handpos import RUN_KEYS
+from handpos._running import run_fields
 
 if TYPE_CHECKING:
     from handpos._handpos import Simulator
@@ -306,10 +307,8 @@ class Result:
         and the verdict. A divergence or a Ctrl-C is kept in it (``diverged``,
         ``interrupted``, the data so far), as for a scenario. ``Simulator.run`` itself
         returns the raw columns, so that pieces concatenate with numpy."""
-        from handpos.scenario import simulate
-
-        return simulate(simulator, duration_s, name=name, record_every=record_every,
-                        progress=progress)
+        return cls.from_run(**run_fields(simulator, duration_s, record_every=record_every,
+                                         progress=progress), name=name)
 
     # ----------------------------------------------------------------------------- access
     def __getitem__(self, key: str) -> FloatArray:

@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, NoReturn, Protocol, cast
+from typing import TYPE_CHECKING, Any, Literal, NoReturn, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -37,6 +37,7 @@ from pydantic import ValidationError
 
 from handpos import _schema
 from handpos._schema import MAX_STEPS
+from handpos._running import run_fields, run_recorded
 from handpos.result import Result
 
 if TYPE_CHECKING:
@@ -507,64 +508,6 @@ def _toml_value(value: object) -> str:
 
 
 # ------------------------------------------------------------------------------ running
-class _Runnable(Protocol):
-    def run(self, duration_s: float, record_every: int = 1,
-            progress: Callable[[float], object] | None = None) -> dict[str, FloatArray]: ...
-
-
-@dataclass
-class _Outcome:
-    data: dict[str, FloatArray]
-    interrupted: bool = False
-    diverged: bool = False
-    error: str | None = None
-    divergence_step: int | None = None
-    divergence_t_s: float | None = None
-
-
-def run_recorded(
-    simulator: _Runnable,
-    duration_s: float,
-    *,
-    record_every: int = 1,
-    progress: Callable[[float], object] | None = None,
-    divergence_error: type[Exception] | None = None,
-) -> _Outcome:
-    """Advance ``simulator`` by ``duration_s`` in one call of its ``run``, which records
-    straight into the arrays returned (no chunks to join). ``progress(fraction)`` is called
-    by the native loop about every 0.1 s. Ctrl-C (in the run or in ``progress``) stops the
-    run and keeps what was recorded (the ``partial`` of its KeyboardInterrupt). A
-    ``divergence_error`` keeps its ``partial`` data too; any other exception propagates.
-    """
-    outcome = _Outcome(data={})
-    try:
-        outcome.data = dict(simulator.run(duration_s, record_every, progress))
-    except KeyboardInterrupt as err:
-        outcome.interrupted = True
-        outcome.data = dict(getattr(err, "partial", None) or {})
-    except Exception as err:
-        if divergence_error is None or not isinstance(err, divergence_error):
-            raise
-        outcome.data = dict(getattr(err, "partial", None) or {})
-        outcome.diverged = True
-        outcome.error = str(err)
-        step = getattr(err, "step", None)
-        t = getattr(err, "t_s", None)
-        outcome.divergence_step = int(step) if isinstance(step, int) else None
-        outcome.divergence_t_s = float(t) if isinstance(t, (int, float)) else None
-    if outcome.interrupted:
-        times = outcome.data.get("t")
-        reached = f"t = {float(times[-1]):.6g} s" if times is not None and len(times) else "start"
-        outcome.error = f"interrupted by the user at {reached}"
-    return outcome
-
-
-def _judged_mode(mode: str) -> Mode:
-    """The mode a run is judged in: ILOS is path following (of the pivot point, whose
-    cross-track error the run records; the position along the line is free)."""
-    return "path_following" if mode == "ilos" else cast(Mode, mode)
-
-
 def simulate(
     simulator: Simulator,
     duration_s: float,
@@ -576,64 +519,14 @@ def simulate(
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
 ) -> Result:
-    """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives:
-    the recorded columns, the condition report (with the sampled loop's conditions in hold
-    sampling), the verdict judged on the window before the planned end (so a run stopped early
-    has not converged), and the divergence or interruption, whose partial data is kept.
-    :meth:`handpos.Result.from_simulator` and :meth:`Scenario.run` both come here; the
-    actuator limits and the waypoints, which the simulator does not tell, are only written
-    into the summary (:meth:`Result.from_run`). An ILOS run (``controller.mode == "ilos"``)
-    is judged as path following of the pivot point, against the heading of its own
-    ``check()``, chi - asin(V_perp / u_d)."""
-    from handpos import _handpos as native
-
-    controller = simulator.controller
-    current = (float(simulator.current_m_s[0]), float(simulator.current_m_s[1]))
-    dt_s = simulator.dt_s
-    sampling = simulator.sampling
-    t_start_s = simulator.t_s
-    outcome = run_recorded(simulator, duration_s, record_every=record_every, progress=progress,
-                           divergence_error=native.DivergenceError)
-    # On a waypoint path the steady state a run must reach is the last leg's: the report and
-    # the predicted heading are those of the leg active at the end (for a line, the same).
-    # The current is the one at the start, the mean of a drifting one.
-    report = simulator.controller.check(current, dt_s=dt_s if sampling == "hold" else None)
-    data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
-    columns = {k: np.asarray(data[k], dtype=np.float64)
-               for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
-    planned_steps = round(duration_s / dt_s)
-    verdict = native.judge_convergence(
-        columns["t"], columns["along_track_error"], columns["cross_track_error"],
-        columns["psi"], columns["r"], mode=_judged_mode(controller.mode),
-        predicted_heading_rad=float(report["steady_state"]["heading_rad"]),
-        t_start_s=t_start_s, t_end_s=t_start_s + planned_steps * dt_s,
-    )
-    # The summary's `steps`: up to the last recorded sample (the row count gives them only
-    # when every step is recorded).
-    t = columns["t"]
-    reached = round((float(t[-1]) - t_start_s) / dt_s) if len(t) else 0
+    """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives
+    (:func:`handpos._running.run_fields`, as :meth:`handpos.Result.from_simulator` gives it);
+    the actuator limits and the waypoints, which the simulator does not tell, are only
+    written into the summary (:meth:`Result.from_run`)."""
     return Result.from_run(
-        data,
-        name=name,
-        report=cast(Mapping[str, Any], report),
-        true_current_m_s=current,
-        pivot_offset_m=simulator.vessel.pivot_offset_m,
-        mode=controller.mode,
-        dt_s=dt_s,
-        duration_s=duration_s,
-        sampling=sampling,
-        error=outcome.error,
-        diverged=outcome.diverged,
-        interrupted=outcome.interrupted,
-        divergence_step=outcome.divergence_step,
-        divergence_t_s=outcome.divergence_t_s,
-        verdict=cast(Mapping[str, Any], verdict),
-        steps=reached,
-        thrust_limits_n=thrust_limits_n,
-        rudder_limits_rad=rudder_limits_rad,
-        waypoints_m=waypoints_m,
-        copy=False,  # the native run's arrays belong to nobody else
-    )
+        **run_fields(simulator, duration_s, record_every=record_every, progress=progress),
+        name=name, thrust_limits_n=thrust_limits_n, rudder_limits_rad=rudder_limits_rad,
+        waypoints_m=waypoints_m)
 
 
 # ------------------------------------------------------------------------------ Scenario

@@ -1,0 +1,143 @@
+"""Running a simulator: one native call that records the run, and the verdict on it.
+
+The layer below :mod:`handpos.result`: it knows the native simulator and the convergence
+criterion, not the :class:`~handpos.Result` the pieces become (:meth:`Result.from_run`
+builds it from :func:`run_fields`, for :meth:`Result.from_simulator` and for
+:meth:`Scenario.run` alike).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
+
+import numpy as np
+import numpy.typing as npt
+
+if TYPE_CHECKING:
+    from handpos._handpos import Simulator
+
+__all__ = ["run_fields", "run_recorded"]
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class _Runnable(Protocol):
+    def run(self, duration_s: float, record_every: int = 1,
+            progress: Callable[[float], object] | None = None) -> dict[str, FloatArray]: ...
+
+
+@dataclass
+class _Outcome:
+    data: dict[str, FloatArray]
+    interrupted: bool = False
+    diverged: bool = False
+    error: str | None = None
+    divergence_step: int | None = None
+    divergence_t_s: float | None = None
+
+
+def run_recorded(
+    simulator: _Runnable,
+    duration_s: float,
+    *,
+    record_every: int = 1,
+    progress: Callable[[float], object] | None = None,
+    divergence_error: type[Exception] | None = None,
+) -> _Outcome:
+    """Advance ``simulator`` by ``duration_s`` in one call of its ``run``, which records
+    straight into the arrays returned (no chunks to join). ``progress(fraction)`` is called
+    by the native loop about every 0.1 s. Ctrl-C (in the run or in ``progress``) stops the
+    run and keeps what was recorded (the ``partial`` of its KeyboardInterrupt). A
+    ``divergence_error`` keeps its ``partial`` data too; any other exception propagates.
+    """
+    outcome = _Outcome(data={})
+    try:
+        outcome.data = dict(simulator.run(duration_s, record_every, progress))
+    except KeyboardInterrupt as err:
+        outcome.interrupted = True
+        outcome.data = dict(getattr(err, "partial", None) or {})
+    except Exception as err:
+        if divergence_error is None or not isinstance(err, divergence_error):
+            raise
+        outcome.data = dict(getattr(err, "partial", None) or {})
+        outcome.diverged = True
+        outcome.error = str(err)
+        step = getattr(err, "step", None)
+        t = getattr(err, "t_s", None)
+        outcome.divergence_step = int(step) if isinstance(step, int) else None
+        outcome.divergence_t_s = float(t) if isinstance(t, (int, float)) else None
+    if outcome.interrupted:
+        times = outcome.data.get("t")
+        reached = f"t = {float(times[-1]):.6g} s" if times is not None and len(times) else "start"
+        outcome.error = f"interrupted by the user at {reached}"
+    return outcome
+
+
+def _judged_mode(mode: str) -> Literal["tracking", "path_following"]:
+    """The mode a run is judged in: ILOS is path following (of the pivot point, whose
+    cross-track error the run records; the position along the line is free)."""
+    return "tracking" if mode == "tracking" else "path_following"
+
+
+def run_fields(
+    simulator: Simulator,
+    duration_s: float,
+    *,
+    record_every: int = 1,
+    progress: Callable[[float], object] | None = None,
+) -> dict[str, Any]:
+    """Run ``simulator`` on for ``duration_s`` and return the keyword arguments of
+    :meth:`handpos.Result.from_run` for it (all but ``name`` and what the simulator does not
+    tell: the actuator limits and the waypoints): the recorded columns, the condition report
+    (with the sampled loop's conditions in hold sampling), the verdict judged on the window
+    before the planned end (so a run stopped early has not converged), and the divergence or
+    interruption, whose partial data is kept. An ILOS run (``controller.mode == "ilos"``) is
+    judged as path following of the pivot point, against the heading of its own ``check()``,
+    chi - asin(V_perp / u_d)."""
+    from handpos import _handpos as native
+
+    controller = simulator.controller
+    current = (float(simulator.current_m_s[0]), float(simulator.current_m_s[1]))
+    dt_s = simulator.dt_s
+    sampling = simulator.sampling
+    t_start_s = simulator.t_s
+    outcome = run_recorded(simulator, duration_s, record_every=record_every, progress=progress,
+                           divergence_error=native.DivergenceError)
+    # On a waypoint path the steady state a run must reach is the last leg's: the report and
+    # the predicted heading are those of the leg active at the end (for a line, the same).
+    # The current is the one at the start, the mean of a drifting one.
+    report = simulator.controller.check(current, dt_s=dt_s if sampling == "hold" else None)
+    data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
+    columns = {k: np.asarray(data[k], dtype=np.float64)
+               for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
+    planned_steps = round(duration_s / dt_s)
+    verdict = native.judge_convergence(
+        columns["t"], columns["along_track_error"], columns["cross_track_error"],
+        columns["psi"], columns["r"], mode=_judged_mode(controller.mode),
+        predicted_heading_rad=float(report["steady_state"]["heading_rad"]),
+        t_start_s=t_start_s, t_end_s=t_start_s + planned_steps * dt_s,
+    )
+    # The summary's `steps`: up to the last recorded sample (the row count gives them only
+    # when every step is recorded).
+    t = columns["t"]
+    reached = round((float(t[-1]) - t_start_s) / dt_s) if len(t) else 0
+    return {
+        "data": data,
+        "report": cast(Mapping[str, Any], report),
+        "true_current_m_s": current,
+        "pivot_offset_m": simulator.vessel.pivot_offset_m,
+        "mode": controller.mode,
+        "dt_s": dt_s,
+        "duration_s": duration_s,
+        "sampling": sampling,
+        "error": outcome.error,
+        "diverged": outcome.diverged,
+        "interrupted": outcome.interrupted,
+        "divergence_step": outcome.divergence_step,
+        "divergence_t_s": outcome.divergence_t_s,
+        "verdict": cast(Mapping[str, Any], verdict),
+        "steps": reached,
+        "copy": False,  # the native run's arrays belong to nobody else
+    }
