@@ -136,8 +136,10 @@ def run_table(summary: Mapping[str, Any]) -> list[str]:
     if summary.get("actuators") is not None:
         rows.append(["time at an actuator limit [s]", "", number(summary.get("saturated_time_s"))])
     if "settling_time_s" in summary:
+        # None: the errors did not stay below 0.5 m for the verdict's window before the end.
+        settling = summary.get("settling_time_s")
         rows.append(["settling time (errors < 0.5 m) [s]", "",
-                     number(summary.get("settling_time_s"))])
+                     "never" if settling is None else number(settling)])
     lines.extend("  " + line for line in table(rows, [False, True, True]))
     if ilos:  # ILOS learns the current across the line only, in its integral state
         lines.append("  (ILOS steers the pivot point; the current across the line is what its "

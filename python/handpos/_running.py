@@ -113,12 +113,16 @@ def run_fields(
     columns = {k: np.asarray(data[k], dtype=np.float64)
                for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
     planned_steps = round(duration_s / dt_s)
+    t_end_s = t_start_s + planned_steps * dt_s
     verdict = native.judge_convergence(
         columns["t"], columns["along_track_error"], columns["cross_track_error"],
         columns["psi"], columns["r"], mode=_judged_mode(controller.mode),
         predicted_heading_rad=float(report["steady_state"]["heading_rad"]),
-        t_start_s=t_start_s, t_end_s=t_start_s + planned_steps * dt_s,
+        t_start_s=t_start_s, t_end_s=t_end_s,
     )
+    # The settling time must hold for the verdict's window, computed as the batch engine
+    # computes it (handpos_batch: window_fraction times the planned run), bit for bit.
+    window_s = float(verdict["criterion"]["window_fraction"]) * (t_end_s - t_start_s)
     # The summary's `steps`: up to the last recorded sample (the row count gives them only
     # when every step is recorded).
     t = columns["t"]
@@ -139,5 +143,6 @@ def run_fields(
         "divergence_t_s": outcome.divergence_t_s,
         "verdict": cast(Mapping[str, Any], verdict),
         "steps": reached,
+        "settling_window_s": window_s,
         "copy": False,  # the native run's arrays belong to nobody else
     }

@@ -25,7 +25,8 @@ geometry of the leg each run had active (for a line, the line). The rows, one pe
 
 * ``final_cross_track_error_m``: at the end of the run (m, to starboard of the leg);
 * ``settling_time_s``: the first t from which |pivot cross-track error| stays below
-  :data:`SETTLING_TOLERANCE_M` to the end (null if it never does);
+  :data:`SETTLING_TOLERANCE_M` to the end, for at least the verdict's window (as
+  summary.json's; null if it never does);
 * ``rms_cross_track_error_after_settling_m``: its RMS from the settling time on (null without);
 * ``final_along_track_error_m`` / ``along_track_timing_error_s``: tracking only (null
   otherwise): the final along-track error of h relative to the reference point (m), and it
@@ -68,7 +69,8 @@ import numpy.typing as npt
 
 from handpos._atomic import atomic_write_text, remove_stale_temps
 from handpos._format import number, table
-from handpos.result import SETTLING_TOLERANCE_M, Result, to_json_safe
+from handpos.result import (SETTLING_TOLERANCE_M, Result, clean_time, settling_time,
+                            to_json_safe)
 from handpos.scenario import (ControllerConfig, IlosConfig, InitialConfig, Scenario,
                               WaypointsConfig)
 
@@ -91,7 +93,8 @@ COLUMNS: tuple[str, ...] = (
 )
 UNITS: dict[str, str] = {
     "final_cross_track_error_m": "m, of the pivot point, to starboard of the active leg",
-    "settling_time_s": f"s, |pivot cross-track error| < {SETTLING_TOLERANCE_M} m from then on",
+    "settling_time_s": f"s, |pivot cross-track error| < {SETTLING_TOLERANCE_M} m from then on, "
+                       "for at least the verdict's window",
     "rms_cross_track_error_after_settling_m": "m, from the settling time on",
     "final_along_track_error_m": "m, h minus the reference point along the leg (tracking only)",
     "along_track_timing_error_s": "s, -final_along_track_error_m / leg speed: > 0 late "
@@ -213,10 +216,12 @@ def _row(name: str, result: Result, scenario: Scenario, coefficients: Mapping[st
         return row
     row["final_cross_track_error_m"] = float(cross[-1])
     inside = np.abs(cross) < SETTLING_TOLERANCE_M  # NaN counts as outside
-    if inside[-1]:
-        outside = np.flatnonzero(~inside)
-        first = int(outside[-1] + 1) if outside.size else 0
-        row["settling_time_s"] = float(t[first])
+    # Settled only when it then stays inside for the run's verdict window (as summary.json's).
+    window = summary.get("settling_window_s")
+    settled = settling_time(t, inside, float(window) if window is not None else 0.0)
+    if settled is not None:
+        first = int(np.flatnonzero(t >= settled)[0])
+        row["settling_time_s"] = clean_time(settled, float(summary.get("dt") or 0.0), float(t[0]))
         row["rms_cross_track_error_after_settling_m"] = float(np.sqrt(np.mean(cross[first:] ** 2)))
     if name == "tracking":
         _, _, speeds = _legs(scenario)

@@ -16,12 +16,13 @@ each file as it was or complete, and a new summary always describes the CSV next
 from __future__ import annotations
 
 from copy import deepcopy
+import decimal
 import json
 import math
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -33,12 +34,18 @@ from handpos._running import run_fields
 if TYPE_CHECKING:
     from handpos._handpos import Simulator
 
-__all__ = ["CSV_COLUMNS", "SETTLING_TOLERANCE_M", "Result", "mission_summary", "to_json_safe"]
+__all__ = ["CSV_COLUMNS", "SETTLING_TOLERANCE_M", "SETTLING_WINDOW_FRACTION", "Result",
+           "clean_time", "mission_summary", "settling_time", "to_json_safe"]
 
 FloatArray = npt.NDArray[np.float64]
 
 SETTLING_TOLERANCE_M = 0.5
 """``settling_time_s``: the errors must stay below this (m) from then on."""
+
+SETTLING_WINDOW_FRACTION = 0.1
+"""The default convergence criterion's ``window_fraction``: a run has settled only when its
+errors stay inside the band for at least this fraction of the planned run (the verdict's
+window), so that a run that enters the band at its last samples reports no settling time."""
 
 CSV_COLUMNS: tuple[str, ...] = tuple(RUN_KEYS[:21])
 """Columns of ``trajectory.csv``: the first 21 of the native ``RUN_KEYS``, in that order.
@@ -88,6 +95,37 @@ def _sample_spacing_s(t: FloatArray) -> float:
     return float(np.median(steps)) if steps.size else 0.0
 
 
+def _decimals(value: float) -> int:
+    """The decimals of ``value`` as written in the shortest form (0.02: 2, 1e-05: 5, 3.0: 0)."""
+    if not math.isfinite(value):
+        return 0
+    exponent = decimal.Decimal(repr(float(value))).normalize().as_tuple().exponent
+    return max(0, -int(exponent)) if isinstance(exponent, int) else 0
+
+
+def clean_time(value: float | None, dt_s: float, t0_s: float = 0.0) -> float | None:
+    """A time on the step grid ``t0 + k dt`` (or a count of steps times dt) without the
+    rounding noise of the float product or sum: rounded to the decimals of dt and t0 (a
+    sample at 223.81000000000003 s of 0.01 s steps is 223.81 s). Left as it is when the step
+    has no short decimal form (dt = 1/3 s); ``None`` stays ``None``."""
+    if value is None or not math.isfinite(value) or not dt_s > 0:
+        return value
+    places = max(_decimals(dt_s), _decimals(t0_s))
+    return float(round(value, places)) if places <= 12 else float(value)
+
+
+def settling_time(t: FloatArray, inside: npt.NDArray[np.bool_], window_s: float) -> float | None:
+    """The first time of the last stretch of samples ``inside`` the band that reaches the last
+    sample, when that stretch lasts at least ``window_s`` (the verdict's window), else
+    ``None``: a run that enters the band only at its end has not settled. (The batch engine,
+    ``handpos_batch``, applies the same rule as it steps.)"""
+    if not len(t) or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    since = float(t[outside[-1] + 1] if outside.size else t[0])
+    return since if float(t[-1]) - since >= window_s else None
+
+
 def mission_summary(
     data: Mapping[str, FloatArray],
     *,
@@ -95,11 +133,14 @@ def mission_summary(
     thrust_limits_n: Sequence[float] | None = None,
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
+    settling_window_s: float | None = None,
+    dt_s: float | None = None,
 ) -> dict[str, Any]:
     """The summary's mission keys, computed from the recorded columns only (any Result):
 
     * ``saturated_time_s``: the samples with an input at a limit (``thrust_sat`` or
-      ``rudder_sat`` not 0) times the sample spacing. With ``record_every`` = k each recorded
+      ``rudder_sat`` not 0) times the sample spacing, as a whole number of steps times dt
+      (``dt_s``; default: the spacing of the samples). With ``record_every`` = k each recorded
       sample stands for k steps, so this is the time at a limit to within k dt (saturation
       that starts and ends between two recorded samples is not seen). ``None`` when the
       saturation was not recorded (a Result with the CSV columns only);
@@ -113,16 +154,25 @@ def mission_summary(
       true current, not an error of the estimator;
     * ``settling_time_s``: the first recorded t from which |cross_track_error| (and in
       tracking |along_track_error|) stays below :data:`SETTLING_TOLERANCE_M` to the end of
-      the run; ``None`` if it never does;
+      the run, when it then stays there for at least ``settling_window_s`` (the verdict's
+      window; default :data:`SETTLING_WINDOW_FRACTION` of the recorded span), also given as
+      ``settling_window_s``; ``None`` if it never does (:func:`settling_time`);
     * ``actuators``: ``{"thrust_n": [min, max] or None, "rudder_rad": ...}``, or ``None``
       without limits; ``waypoints_m``: the path's points ``[x, y]``, or ``None`` for a line.
     """
     t = data["t"]
     n = len(t)
     cross = data["cross_track_error"]
+    t0 = float(t[0]) if n else 0.0
+    spacing = _sample_spacing_s(t)
+    if dt_s is None:  # the step, as the samples show it (12 digits: without the float noise)
+        dt_s = float(f"{spacing:.12g}")
+    if settling_window_s is None:
+        settling_window_s = SETTLING_WINDOW_FRACTION * (float(t[-1]) - t0 if n else 0.0)
     summary: dict[str, Any] = {
         "saturated_time_s": None,
         "settling_time_s": None,
+        "settling_window_s": settling_window_s,
         "current_estimate_error_m_s": [None, None],
         "actuators": None,
         "waypoints_m": None,
@@ -135,7 +185,10 @@ def mission_summary(
         summary["waypoints_m"] = [[float(p[0]), float(p[1])] for p in waypoints_m]
     if "thrust_sat" in data and "rudder_sat" in data:
         saturated = (data["thrust_sat"] != 0) | (data["rudder_sat"] != 0)
-        summary["saturated_time_s"] = int(np.count_nonzero(saturated)) * _sample_spacing_s(t)
+        # Each recorded sample stands for `every` steps: a whole number of steps, times dt.
+        every = max(round(spacing / dt_s), 1) if dt_s > 0 and spacing > 0 else 1
+        steps = int(np.count_nonzero(saturated)) * every
+        summary["saturated_time_s"] = clean_time(steps * dt_s, dt_s)
     if n and "current_x" in data and "current_y" in data:
         summary["current_estimate_error_m_s"] = [
             float(data["current_x_est"][-1]) - float(np.mean(data["current_x"])),
@@ -145,9 +198,7 @@ def mission_summary(
     inside = np.abs(cross) < SETTLING_TOLERANCE_M
     if mode == "tracking":
         inside &= np.abs(data["along_track_error"]) < SETTLING_TOLERANCE_M
-    if n and inside[-1]:
-        outside = np.flatnonzero(~inside)
-        summary["settling_time_s"] = float(t[outside[-1] + 1] if outside.size else t[0])
+    summary["settling_time_s"] = clean_time(settling_time(t, inside, settling_window_s), dt_s, t0)
     # Legs: the recorded `leg`, or leg 0 throughout when it was not recorded.
     leg = data["leg"] if "leg" in data else np.zeros(n)
     count = 1 if waypoints_m is None else max(len(waypoints_m) - 1, 1)
@@ -158,7 +209,7 @@ def mission_summary(
         entry: dict[str, Any] = {"leg": i, "start_s": None, "max_cross_track_error_m": None,
                                  "final_cross_track_error_m": None}
         if on_leg.size:
-            entry["start_s"] = float(t[on_leg[0]])
+            entry["start_s"] = clean_time(float(t[on_leg[0]]), dt_s, t0)
             entry["max_cross_track_error_m"] = float(np.max(np.abs(cross[on_leg])))
             entry["final_cross_track_error_m"] = float(cross[on_leg[-1]])
         summary["legs"].append(entry)
@@ -225,6 +276,7 @@ class Result:
         thrust_limits_n: Sequence[float] | None = None,
         rudder_limits_rad: Sequence[float] | None = None,
         waypoints_m: Sequence[Sequence[float]] | None = None,
+        settling_window_s: float | None = None,
         copy: bool = True,
     ) -> Result:
         """Build a Result and its summary from recorded data and the condition report.
@@ -237,7 +289,10 @@ class Result:
         when no verdict was given). ``steps`` is the steps simulated (default: the samples
         less one, right only when every step was recorded). ``thrust_limits_n`` and
         ``rudder_limits_rad`` (``[min, max]``) and ``waypoints_m`` go into the summary as
-        they are; the mission keys computed from the columns are :func:`mission_summary`'s.
+        they are; the mission keys computed from the columns are :func:`mission_summary`'s,
+        the settling time's window ``settling_window_s`` that of the verdict (its
+        ``window_fraction`` of ``duration_s``; :data:`SETTLING_WINDOW_FRACTION` without one).
+        Times are on the step grid (:func:`clean_time`).
         """
         result = cls(data, {}, copy=copy)
         steady_state = dict(report["steady_state"])
@@ -272,7 +327,8 @@ class Result:
             summary["converged"] = bool(verdict["converged"]) and not (diverged or interrupted)
             summary["convergence"] = dict(verdict)
         if divergence_step is not None:
-            summary["divergence"] = {"step": divergence_step, "t_s": divergence_t_s}
+            summary["divergence"] = {"step": divergence_step,
+                                     "t_s": clean_time(divergence_t_s, dt_s)}
         if len(result) > 0:
             last = {key: float(result[key][-1]) for key in CSV_COLUMNS}
             summary["final_heading_deg"] = _finite_or_none(_wrap_deg(last["psi"]))
@@ -285,10 +341,17 @@ class Result:
                     float(result["current_cross_est"][-1]))
             summary["final_cross_track_error_m"] = _finite_or_none(last["cross_track_error"])
             summary["final_along_track_error_m"] = _finite_or_none(last["along_track_error"])
-            summary["final_time_s"] = _finite_or_none(last["t"])
+            summary["final_time_s"] = _finite_or_none(
+                cast(float, clean_time(last["t"], dt_s, float(result["t"][0]))))
+        if settling_window_s is None:
+            fraction = SETTLING_WINDOW_FRACTION
+            if verdict is not None:
+                fraction = float(verdict.get("criterion", {}).get("window_fraction", fraction))
+            settling_window_s = fraction * float(duration_s)
         summary.update(mission_summary(
             result._data, mode=mode, thrust_limits_n=thrust_limits_n,
-            rudder_limits_rad=rudder_limits_rad, waypoints_m=waypoints_m))
+            rudder_limits_rad=rudder_limits_rad, waypoints_m=waypoints_m,
+            settling_window_s=settling_window_s, dt_s=float(dt_s)))
         result._summary = to_json_safe(summary)
         return result
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -98,12 +99,55 @@ def test_settling_time_in_tracking(limited: Result) -> None:
     expected = settling_by_loop(limited["t"], limited["cross_track_error"],
                                 limited["along_track_error"])
     assert expected is not None and expected > limited["t"][0]
-    assert limited.summary["settling_time_s"] == expected
+    # On the step grid, without the float noise of k dt (dt = 0.05 s: two decimals).
+    assert limited.summary["settling_time_s"] == pytest.approx(expected, abs=1e-9)
+    assert limited.summary["settling_time_s"] == round(expected, 2)
     after = limited["t"] >= expected
     assert np.abs(limited["cross_track_error"][after]).max() < 0.5
     before = np.flatnonzero(~after)[-1]
     assert max(abs(limited["cross_track_error"][before]),
                abs(limited["along_track_error"][before])) >= 0.5
+
+
+def test_a_settling_time_needs_the_verdicts_window_inside_the_band(limited: Result) -> None:
+    """A run that enters the 0.5 m band for good at t_in and ends 5 % of t_in later has been
+    inside for less than its verdict's window (10 % of the run): no settling time, "never" in
+    the table. Ended 50 % later, it has been inside for longer: settled at t_in."""
+    t_in = settling_by_loop(limited["t"], limited["cross_track_error"],
+                            limited["along_track_error"])
+    assert t_in is not None and 20.0 < t_in < 300.0
+    steps_in = round(t_in / 0.05)
+    for steps, settles in ((steps_in + steps_in // 20, False), (steps_in + steps_in // 2, True)):
+        data = paper_dict(steps * 0.05)
+        data["actuators"] = {"thrust": [0, 10], "rudder_deg": [-25, 25]}
+        result = Scenario.from_dict(data).run()
+        assert abs(result["cross_track_error"][-1]) < 0.5  # it ends inside the band
+        assert result.summary["settling_window_s"] == pytest.approx(0.1 * steps * 0.05)
+        if settles:
+            assert result.summary["settling_time_s"] == pytest.approx(t_in, abs=1e-9)
+        else:
+            assert result.summary["settling_time_s"] is None, (t_in, result.summary)
+            assert re.search(r"settling time .*\]\s+never$", result.table(), re.MULTILINE)
+
+
+def test_times_are_whole_steps_without_float_noise() -> None:
+    """0.1 * 7 is 0.7000000000000001 in floats, and a count of saturated samples times their
+    median spacing carried the spacing's noise (121.76999999988925 s): the summary's times are
+    the step grid's, rounded to the step's decimals."""
+    data = paper_dict(0.7)
+    data["simulation"]["dt"] = 0.1
+    assert 0.1 * 7 != 0.7
+    assert Scenario.from_dict(data).run().summary["final_time_s"] == 0.7
+    data = paper_dict(120.0)
+    data["simulation"]["dt"] = 0.02
+    data["actuators"] = {"thrust": [0, 10], "rudder_deg": [-25, 25]}
+    result = Scenario.from_dict(data).run()
+    saturated = int(np.count_nonzero((result["thrust_sat"] != 0) | (result["rudder_sat"] != 0)))
+    assert saturated > 100
+    assert result.summary["saturated_time_s"] == round(saturated * 0.02, 2)
+    every = Scenario.from_dict({**data, "simulation": {**data["simulation"], "record_every": 7}})
+    value = every.run().summary["saturated_time_s"]
+    assert value == round(value, 2) and value == pytest.approx(saturated * 0.02, abs=7 * 0.02 * 20)
 
 
 def test_settling_time_is_null_when_the_run_ends_outside() -> None:
@@ -121,7 +165,7 @@ def test_legs_of_a_waypoint_run(waypoint_run: Result) -> None:
     assert set(np.unique(leg)) == {0.0, 1.0}  # both legs flown
     for entry in legs:
         on = leg == entry["leg"]
-        assert entry["start_s"] == t[on][0]
+        assert entry["start_s"] == pytest.approx(t[on][0], abs=1e-9)
         assert entry["max_cross_track_error_m"] == np.abs(cross[on]).max()
         assert entry["final_cross_track_error_m"] == cross[on][-1]
     assert legs[1]["start_s"] > legs[0]["start_s"]

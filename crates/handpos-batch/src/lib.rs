@@ -171,7 +171,9 @@ pub struct Row {
     /// The time of the last good sample (s).
     pub t_end_s: f64,
     /// The first sample time from which `|cross|` (and in tracking `|along|`) stays below
-    /// [`SETTLING_TOLERANCE_M`] to the last sample (s); NaN if the last is outside.
+    /// [`SETTLING_TOLERANCE_M`] to the last sample (s), when it stays there for at least the
+    /// verdict's window (the criterion's `window_fraction` of the planned run); NaN if the
+    /// last sample is outside or the stretch inside is shorter.
     pub settling_time_s: f64,
     /// The along-track error at the last sample, active leg's frame (m).
     pub final_along_m: f64,
@@ -306,6 +308,9 @@ struct Plan {
     first_leg: usize,
     /// Where the monitors' window starts (the same for all: one planned run).
     window_start_s: f64,
+    /// How long the errors must stay inside the band for a settling time: the verdict's
+    /// window, `window_fraction` times the planned run (s).
+    settle_window_s: f64,
 }
 
 fn plan(sim: &Simulator<f64>, duration_s: f64, criterion: ConvergenceCriterion<f64>) -> Result<Plan, Error> {
@@ -326,7 +331,9 @@ fn plan(sim: &Simulator<f64>, duration_s: f64, criterion: ConvergenceCriterion<f
         headings.push(heading);
     }
     let window_start_s = monitors.first().map_or(f64::NEG_INFINITY, ConvergenceMonitor::window_start_s);
-    Ok(Plan { steps, monitors, headings, first_leg, window_start_s })
+    // As `simulate()` computes it in Python (python/handpos/_running.py), operation for operation.
+    let settle_window_s = criterion.window_fraction * (t_end - t_start);
+    Ok(Plan { steps, monitors, headings, first_leg, window_start_s, settle_window_s })
 }
 
 /// The streaming reduction of one run to its row.
@@ -398,6 +405,16 @@ impl Reducer {
         self.saturated += u64::from(saturated);
     }
 
+    /// The start of the last stretch inside the band, if it reaches the last sample (at
+    /// `t_last_s`) and lasts at least the verdict's window; else NaN (a run that enters the
+    /// band only at its end has not settled).
+    fn settling_time_s(&self, t_last_s: f64) -> f64 {
+        match self.settled_since {
+            Some(since) if t_last_s - since >= self.plan.settle_window_s => since,
+            _ => f64::NAN,
+        }
+    }
+
     fn row(&self, sim: &Simulator<f64>, start_step: u64, stop: Option<Error>) -> Row {
         let s = sim.sample();
         let index = s.leg.saturating_sub(self.plan.first_leg).min(self.plan.monitors.len().saturating_sub(1));
@@ -417,7 +434,7 @@ impl Reducer {
             diverged,
             steps_run: s.step - start_step,
             t_end_s: s.t_s,
-            settling_time_s: self.settled_since.unwrap_or(f64::NAN),
+            settling_time_s: self.settling_time_s(s.t_s),
             final_along_m: s.output.error_m.x,
             final_cross_m: s.output.error_m.y,
             final_heading_error_deg: wrap_pi(s.state.heading_rad - heading).to_degrees(),

@@ -111,9 +111,16 @@ fn by_hand(mut sim: Simulator<f64>, duration_s: f64) -> Expected {
             e.y.abs() < SETTLING_TOLERANCE_M && (mode == Mode::PathFollowing || e.x.abs() < SETTLING_TOLERANCE_M)
         })
         .collect();
+    // Settled: inside from then to the last sample, for at least the verdict's window.
+    let window_s = ConvergenceCriterion::<f64>::default().window_fraction * (steps as f64 * sim.dt_s());
     let settling_time_s = if *inside.last().unwrap() {
         let from = inside.iter().rposition(|i| !i).map_or(0, |i| i + 1);
-        samples[from].t_s
+        let since = samples[from].t_s;
+        if samples.last().unwrap().t_s - since >= window_s {
+            since
+        } else {
+            f64::NAN
+        }
     } else {
         f64::NAN
     };
@@ -167,6 +174,35 @@ fn rows_equal_an_independent_reduction_of_the_same_runs() {
     let row = short[0].as_ref().unwrap();
     assert!(!row.converged && row.failed == Failed::Position && row.settling_time_s.is_nan(), "{row:?}");
     assert_row_is(row, &by_hand(sims[0].clone(), 60.0), "short run");
+}
+
+#[test]
+fn a_settling_time_needs_the_verdicts_window_inside_the_band() {
+    // Where the paper's case (from 0 deg) enters the 0.5 m band for good: stepped by hand over
+    // 600 s, the start of the last stretch of samples inside it.
+    let dt = 0.05;
+    let mut sim = paper(0.0, dt, Mode::Tracking);
+    let mut inside = vec![true];
+    for _ in 0..12_000 {
+        let e = sim.step().unwrap().output.error_m;
+        inside.push(e.x.abs() < SETTLING_TOLERANCE_M && e.y.abs() < SETTLING_TOLERANCE_M);
+    }
+    let enter = inside.iter().rposition(|i| !i).unwrap() + 1;
+    assert!(enter > 100 && enter < 6_000, "enters the band at step {enter}");
+    let t_enter = enter as f64 * dt;
+    // A run that ends 5 % after that is inside for less than its window (10 % of the run):
+    // no settling time. One that ends 50 % after it has been inside for longer: t_enter.
+    for (steps, settles) in [(enter + enter / 20, false), (enter + enter / 2, true)] {
+        let duration = steps as f64 * dt;
+        let rows = run(&[paper(0.0, dt, Mode::Tracking)], duration, &options(1), &Control::default()).unwrap();
+        let row = rows[0].as_ref().unwrap();
+        assert!(row.final_cross_m.abs() < SETTLING_TOLERANCE_M, "ends inside the band: {row:?}");
+        if settles {
+            assert_eq!(row.settling_time_s, t_enter, "{duration} s run");
+        } else {
+            assert!(row.settling_time_s.is_nan(), "{duration} s run, in the band from {t_enter} s: {row:?}");
+        }
+    }
 }
 
 #[test]
