@@ -150,3 +150,29 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_runs() -> None:
     assert len(index) < len(sims) and list(index) == sorted(set(index))
     assert set(partial) == {"index", *native.BATCH_COLUMNS}
     assert partial["converged"].all()
+
+
+def test_a_settling_time_needs_the_verdicts_window_in_both_engines() -> None:
+    """The batch row and the single run apply one rule: a run that enters the 0.5 m band for
+    good at t_in and ends 5 % of t_in later has no settling time (NaN, None); ended 50 %
+    later, both report t_in."""
+    def scenario(steps: int) -> handpos.Scenario:
+        base = _scenario(0.0)
+        return dataclasses.replace(base, simulation=dataclasses.replace(
+            base.simulation, dt_s=0.05, duration_s=steps * 0.05))
+
+    long = scenario(12_000).run()
+    inside = (np.abs(long["cross_track_error"]) < 0.5) & (np.abs(long["along_track_error"]) < 0.5)
+    steps_in = int(np.flatnonzero(~inside)[-1]) + 1
+    assert 100 < steps_in < 6_000
+    t_in = float(long["t"][steps_in])
+    for steps, settles in ((steps_in + steps_in // 20, False), (steps_in + steps_in // 2, True)):
+        s = scenario(steps)
+        row = native.run_batch([_simulator(s)], s.simulation.duration_s, workers=1)
+        single = s.run().summary["settling_time_s"]
+        if settles:
+            assert row["settling_time_s"][0] == t_in
+            assert single == pytest.approx(t_in, abs=1e-9)
+        else:
+            assert math.isnan(row["settling_time_s"][0]), (t_in, row["settling_time_s"])
+            assert single is None
