@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from handpos import ConfigError
+from handpos import ConfigError, Result
 from handpos import scenario as scenario_module
 from handpos.scenario import (
     MAX_STEPS,
@@ -888,11 +888,22 @@ def test_the_new_tables_reach_the_simulator() -> None:
 
 
 def test_defaults_of_the_new_tables_build_as_before() -> None:
-    """An empty [actuators], [plant], [noise] and seeds alone change nothing native."""
+    """An [actuators] without limits (anti_windup alone), an empty [plant] and a [noise] with a
+    seed but no noise change nothing native: the run is the one without these tables, every
+    recorded column bit for bit. (The comparison sees a change: 1 cm of noise is one.)"""
+    base = paper_dict()
+    base["simulation"]["duration"] = 30.0
     data = with_table("actuators", {"anti_windup": False},
-                      with_table("noise", {"seed": 5}, with_table("plant", {})))
-    s = Scenario.from_dict(data)
-    s.build()
+                      with_table("noise", {"seed": 5}, with_table("plant", {}, base)))
+    before, after = Scenario.from_dict(base).run(), Scenario.from_dict(data).run()
+
+    def same(a: Result, b: Result) -> bool:
+        return list(a.keys()) == list(b.keys()) and all(
+            np.array_equal(a[k], b[k], equal_nan=True) for k in a.keys())
+
+    assert len(before) == 3001 and same(before, after)
+    noisy = with_table("noise", {"seed": 5, "position_m": 0.01}, base)
+    assert not same(before, Scenario.from_dict(noisy).run())
 
 
 # ------------------------------------------------------------------------------ JSON Schema

@@ -219,24 +219,46 @@ fn a_known_current_gives_a_bumpless_start_and_a_new_leg_keeps_it() {
     assert!(c.cross_current_estimate_m_s().abs() < 1e-12);
 }
 
+/// The lookahead bound's constants are as recalled from the papers and could not be checked
+/// against the printed theorem (docs/ERRATA.md), so its formula is not restated here. What is
+/// checked is what the bound means: a bound on Delta (the same whatever Delta is), which the
+/// condition compares Delta with; above it the theorem promises convergence from any start,
+/// to the steady state derived in this file's header; it grows with the current and with
+/// sigma, and there is none once sigma reaches u_d - V_max.
 #[test]
-fn the_ilos_conditions_are_the_papers_bounds_computed_from_the_model() {
-    let c = ilos(0.0, 1.0);
-    let k = *Vessel::<f64>::lauv().unwrap().coefficients();
-    let current = Vector2::new(-0.05, 0.16);
-    let report = handpos_core::check_ilos_conditions(&c, current).unwrap();
-    let v_max = (0.05f64 * 0.05 + 0.16 * 0.16).sqrt();
-    let (x, y) = (-k.x1 + k.x2, -k.y1 - k.y2);
-    let bound = x.abs() / y.abs() * 1.25 * (1.0 + 2.0 * v_max + 0.5) / (1.0 - v_max - 0.5);
-    let get = |name| *report.get(name).unwrap();
-    assert!((get("ilos_lookahead").bound - bound).abs() < 1e-12 * bound);
-    assert_eq!(get("ilos_lookahead").holds, 4.0 > bound);
-    assert!(get("ilos_sigma").holds && get("ilos_speed").holds && get("ilos_sway_damped").holds);
-    assert!((report.steady_state.heading_rad + (0.16f64).asin()).abs() < 1e-15);
-    // sigma beyond u_d - V_max breaks the sigma bound, and the lookahead bound with it.
+fn the_ilos_lookahead_condition_is_a_bound_above_which_ilos_converges() {
     let vessel = Vessel::<f64>::lauv().unwrap();
-    let gains = IlosGains { sigma_m_s: 0.9, ..IlosGains::lauv() };
-    let strong = IlosController::new(&vessel, *c.line(), gains).unwrap();
+    let line = Line::new(Vector2::new(0.0, 0.0), 0.0, 1.0).unwrap();
+    let with = |gains: IlosGains<f64>| IlosController::new(&vessel, line, gains).unwrap();
+    let current = Vector2::new(-0.05, 0.16);
+    let lookahead = |c: &IlosController<f64>, v: Vector2<f64>| {
+        let report = handpos_core::check_ilos_conditions(c, v).unwrap();
+        let condition = *report.get("ilos_lookahead").unwrap();
+        (condition.bound, condition.holds)
+    };
+    let (bound, _) = lookahead(&with(IlosGains::lauv()), current);
+    assert!(bound.is_finite() && bound > 0.0, "{bound}");
+    for (factor, holds) in [(1.0 + 1e-9, true), (1.0 - 1e-9, false)] {
+        let c = with(IlosGains { lookahead_m: bound * factor, ..IlosGains::lauv() });
+        assert_eq!(lookahead(&c, current), (bound, holds), "Delta = {factor} * bound");
+    }
+    // Just above the bound, from three starts: on the line at the derived heading.
+    let above = with(IlosGains { lookahead_m: bound * 1.01, ..IlosGains::lauv() });
+    let heading = -(cross_current(0.0, [current.x, current.y]) / 1.0).asin();
+    for (offset, psi0) in [(20.0, 30.0), (-40.0, 90.0), (5.0, -120.0)] {
+        let mut sim = simulator(above.clone(), lauv(), World::paper(current).unwrap(), start(0.0, offset, psi0), Sampling::Hold);
+        sim.run(12_000, |_| {}).unwrap();
+        let s = sim.sample();
+        assert!(line.to_line_frame(&s.state.position_m).y.abs() < 1e-6, "from {offset} m, {psi0} deg: {s:?}");
+        assert!(wrap_pi(s.state.heading_rad - heading).abs() < 1e-6, "from {offset} m, {psi0} deg: {s:?}");
+    }
+    // More current or more sigma asks for a longer lookahead; sigma at u_d - V_max, for none.
+    assert!(lookahead(&with(IlosGains::lauv()), current * 2.0).0 > bound);
+    assert!(lookahead(&with(IlosGains { sigma_m_s: 0.6, ..IlosGains::lauv() }), current).0 > bound);
+    let strong = with(IlosGains { sigma_m_s: 0.9, ..IlosGains::lauv() });
     let report = handpos_core::check_ilos_conditions(&strong, current).unwrap();
     assert!(!report.get("ilos_sigma").unwrap().holds && !report.get("ilos_lookahead").unwrap().holds);
+    let report = handpos_core::check_ilos_conditions(&with(IlosGains::lauv()), current).unwrap();
+    assert!(report.get("ilos_sigma").unwrap().holds && report.get("ilos_speed").unwrap().holds);
+    assert!(report.get("ilos_sway_damped").unwrap().holds);
 }
