@@ -1,14 +1,16 @@
 """The ``handpos`` command (also ``python -m handpos``).
 
-``handpos run [SCENARIO.toml | NAME] [--out DIR] [--strict] [--quiet] [--record-every N]``
+``handpos run [SCENARIO.toml | NAME] [--out DIR] [--force] [--strict] [--quiet] [--record-every N]``
     Simulate a scenario (default: the paper's case study), write ``trajectory.csv``,
-    ``summary.json`` and the figures to DIR (default ``./handpos-out/<name>``) and print the
+    ``summary.json`` and the figures to DIR (default ``./handpos-out/<name>``; a DIR holding
+    another scenario's run is refused unless ``--force``) and print the
     predicted steady state next to the reached one, and the verdict of the convergence
     criterion (``handpos_core::verdict``). A failed condition of Theorem 1 is a warning;
     ``--strict`` refuses to run instead, and exits 1 when the run did not converge.
-``handpos check [SCENARIO.toml | NAME]``
+``handpos check [SCENARIO.toml | NAME] [--json]``
     Print the conditions of Theorem 1 (Corollary 1 for path following) as a table, with those
-    of the sampled outer loop when the scenario samples with ``hold``.
+    of the sampled outer loop when the scenario samples with ``hold``; with ``--json``, the
+    condition report as ``summary.json`` holds it (``"report"``), and nothing else.
 ``handpos compare [SCENARIO.toml | NAME] [--out DIR] [--quiet] [--no-gif]``
     Fly the scenario with hand-position tracking, hand-position path following and ILOS from
     the same state (:func:`handpos.compare`); write ``comparison.csv``, ``comparison.json``,
@@ -38,6 +40,7 @@ what a shell reports for a program that a closed pipe stops, printed without a t
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import re
@@ -55,6 +58,7 @@ from handpos._format import table as _table
 from handpos._format import tidy as _tidy
 from handpos._format import time_text as _time
 from handpos._format import verdict_line as _verdict_line
+from handpos.result import report_json
 from handpos.scenario import Scenario, ScenarioError, json_schema_text, shipped_scenarios
 
 __all__ = ["main"]
@@ -109,10 +113,68 @@ def _prepare_out_dir(out_dir: Path) -> None:
                           f"{err.strerror or err}") from err
 
 
+def _other_run(out_dir: Path, name: str) -> str | None:
+    """Why ``out_dir`` holds the results of something else than scenario ``name`` (its
+    summary.json names another scenario, or is not a run's), else None (no summary.json, or
+    the same scenario's, which a rerun replaces)."""
+    summary = out_dir / "summary.json"
+    if not summary.is_file():
+        return None
+    try:
+        held = json.loads(summary.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return f"{summary} is not the summary of a handpos run"
+    other = held.get("name") if isinstance(held, dict) else None
+    if not isinstance(other, str) or "steps" not in held:
+        return f"{summary} is not the summary of a handpos run"
+    if other != name:
+        return f"it holds the run of another scenario, {other!r} ({summary})"
+    return None
+
+
 def _load(path: str | None, record_every: int | None = None) -> Scenario:
     if path is None:
         return Scenario.paper(record_every=record_every)
-    return Scenario.from_name(path, record_every=record_every)
+    scenario = Scenario.from_name(path, record_every=record_every)
+    for warning in unit_warnings(scenario):
+        _warn(warning)
+    return scenario
+
+
+RADIAN_LIMIT = 1.6
+"""A ``*_deg`` pair or list whose values are all below this in magnitude (and not all 0)
+reads as radians (pi/2 = 1.571): rudder limits of +-0.52 deg are +-30 deg in radians."""
+_RADIAN_CONSTANTS = {"pi/4": math.pi / 4, "pi/2": math.pi / 2, "3 pi/4": 3 * math.pi / 4,
+                     "pi": math.pi, "3 pi/2": 1.5 * math.pi, "2 pi": 2 * math.pi}
+
+
+def unit_warnings(scenario: Scenario) -> list[str]:
+    """Keys in degrees whose values look like radians: a list of ``*_deg`` values all below
+    :data:`RADIAN_LIMIT` in magnitude and not all 0 (``[actuators] rudder_deg = [-0.52,
+    0.52]``), or a single angle within 0.005 of pi/4, pi/2, ..., 2 pi and not a whole number
+    of degrees (``course_deg = 1.5708``). A warning, not an error: such values can be meant."""
+    found = []
+    for table, values in scenario.to_dict().items():
+        if not isinstance(values, dict):
+            continue
+        for key, value in values.items():
+            if not (key.endswith("_deg") or key.endswith("_deg_s")):
+                continue
+            where = f"[{table}] {key} = {value!r}"
+            if isinstance(value, list) and value:
+                numbers = [abs(float(v)) for v in value]
+                if all(v < RADIAN_LIMIT for v in numbers) and any(v > 0 for v in numbers):
+                    found.append(f"{where}: these look like radians (all below {RADIAN_LIMIT} "
+                                 "in magnitude) but the key is in degrees; as radians they "
+                                 f"would be {[round(math.degrees(float(v)), 3) for v in value]} "
+                                 "deg")
+            elif isinstance(value, (int, float)) and float(value) != round(float(value)):
+                for name, constant in _RADIAN_CONSTANTS.items():
+                    if abs(abs(float(value)) - constant) < 0.005:
+                        found.append(f"{where}: looks like radians ({name}) but the key is "
+                                     "in degrees; as radians it would be "
+                                     f"{round(math.degrees(float(value)), 3)} deg")
+    return found
 
 
 def _whole_number(text: str) -> int:
@@ -214,6 +276,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out is not None else (
         Path("handpos-out") / _safe_dir_name(scenario.name)
     )
+    other = None if args.force else _other_run(out_dir, scenario.name)
+    if other is not None:
+        _error(f"--out {out_dir}: {other}; not overwriting it with {scenario.name!r}: give "
+               "another --out, or --force to overwrite")
+        return EXIT_FAILED
     try:
         _prepare_out_dir(out_dir)  # before the run, not after minutes of it
     except OutputError as err:
@@ -260,6 +327,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_check(args: argparse.Namespace) -> int:
     scenario = _load(args.scenario)
     report = scenario.check()
+    if args.json:  # for a tool: the report as summary.json holds it, nothing else on stdout
+        print(json.dumps(report_json(report), indent=2, allow_nan=False))
+        return EXIT_FAILED if _failed_conditions(report) else EXIT_OK
     print(f"{scenario.name} ({scenario.controller.mode}): conditions of {_theorem(scenario)}")
     rows = [["condition", "paper", "value", "bound", "holds", "requirement"]]
     for c in report["conditions"]:
@@ -474,6 +544,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "following) fails, and exit 1 when the run does not converge")
     run.add_argument("--quiet", action="store_true",
                      help="print only warnings and errors")
+    run.add_argument("--force", action="store_true",
+                     help="write into --out even when it holds another scenario's run")
     run.add_argument("--record-every", type=_whole_number, metavar="N",
                      help="record every N-th step and the last (overrides [simulation] "
                      "record_every; default 1), for long runs")
@@ -483,6 +555,9 @@ def build_parser() -> argparse.ArgumentParser:
                                 "path following)")
     check.add_argument("scenario", nargs="?", metavar="SCENARIO",
                        help="scenario file, or the name of a shipped scenario (default: paper)")
+    check.add_argument("--json", action="store_true",
+                       help="print the condition report as JSON (summary.json's \"report\"), "
+                       "and nothing else")
     check.set_defaults(handler=_cmd_check)
 
     sweep = commands.add_parser("sweep", help="run a Monte-Carlo sweep of a scenario (locally or "

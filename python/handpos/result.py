@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from handpos._handpos import Simulator
 
 __all__ = ["CSV_COLUMNS", "SETTLING_TOLERANCE_M", "SETTLING_WINDOW_FRACTION", "Result",
-           "clean_time", "mission_summary", "settling_time", "to_json_safe"]
+           "clean_time", "mission_summary", "report_json", "settling_time", "to_json_safe"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -73,6 +73,14 @@ def to_json_safe(value: Any) -> Any:
     if value is None or isinstance(value, str):
         return value
     raise TypeError(f"cannot put {type(value).__name__} into summary.json")
+
+
+def report_json(report: Mapping[str, Any]) -> dict[str, Any]:
+    """The condition report (``Controller.check``, ``Scenario.check``) as summary.json holds
+    it under ``report``, and as ``handpos check --json`` prints it: JSON types only, ``None``
+    for a non-finite value."""
+    return cast(dict[str, Any], to_json_safe(
+        {**dict(report), "steady_state": dict(report["steady_state"])}))
 
 
 def _finite_or_none(value: float) -> float | None:
@@ -315,7 +323,7 @@ class Result:
             "pivot_offset_m": float(pivot_offset_m),
             # The condition report exactly as Controller.check / Scenario.check return it
             # (`ok`, the list `conditions`, `steady_state`, ...): one type everywhere.
-            "report": {**dict(report), "steady_state": steady_state},
+            "report": report_json(report),
             "converged": None,
             "convergence": None,
             "steps": max(len(result) - 1, 0) if steps is None else int(steps),

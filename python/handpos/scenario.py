@@ -566,6 +566,11 @@ class Scenario:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise ScenarioError(f"{source}: invalid TOML: {err}", source=source) from err
+        if not data:
+            raise ScenarioError(
+                f"{source}: the file is empty (no keys{', only comments' if text.strip() else ''}"
+                "): a scenario needs name and the tables [vessel], [controller], [trajectory], "
+                "[initial] and [simulation] (handpos scenarios lists examples)", source=source)
         simulation = data.get("simulation")
         if record_every is not None and isinstance(simulation, dict):
             simulation["record_every"] = record_every
