@@ -247,3 +247,26 @@ def test_compare_records_every_step_whatever_the_scenarios_record_every() -> Non
     for result in comparison.results.values():
         t = np.asarray(result["t"])
         assert np.allclose(np.diff(t), data["simulation"]["dt"])
+
+
+def test_a_run_that_enters_the_band_at_its_end_has_no_settling_time() -> None:
+    """The rows' settling time is summary.json's rule on the pivot's error: a run that enters
+    the 0.5 m band for good at t_in and ends 5 % of t_in later has been inside for less than
+    its verdict's window (10 % of the run): null, n/a in the table; ended 50 % later, t_in."""
+    flown = handpos.compare(Scenario.from_dict(short_paper(600.0)), figures=False)
+    cross = flown.cross_track_errors()["tracking"]
+    steps_in = int(np.flatnonzero(~(np.abs(cross) < 0.5))[-1]) + 1
+    t_in = float(flown.results["tracking"]["t"][steps_in])
+    assert 20.0 < t_in < 300.0
+    for steps, settles in ((steps_in + steps_in // 20, False), (steps_in + steps_in // 2, True)):
+        short = handpos.compare(Scenario.from_dict(short_paper(steps * 0.05)), figures=False)
+        row = short.row("tracking")
+        assert abs(short.cross_track_errors()["tracking"][-1]) < 0.5  # it ends inside
+        if settles:
+            assert row["settling_time_s"] == pytest.approx(t_in, abs=1e-9)
+            assert row["rms_cross_track_error_after_settling_m"] is not None
+        else:
+            assert row["settling_time_s"] is None, (t_in, row)
+            assert row["rms_cross_track_error_after_settling_m"] is None
+            line = next(x for x in short.table().splitlines() if "settling time" in x)
+            assert line.split("]")[-1].split()[0] == "n/a", line
