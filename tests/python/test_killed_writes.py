@@ -158,8 +158,9 @@ def test_killed_runs_leave_old_or_complete_files(tmp_path: Path) -> None:
         shutil.copytree(old_folder, kill.folder)
         kill.old_stats = {name: stat_of(kill.folder / name) for name in OUTPUTS}
         kill.process = subprocess.Popen(
+            # --force: the folder holds another scenario's run, which this one replaces.
             [sys.executable, "-m", "handpos", "run", str(new_scenario), "--out", str(kill.folder),
-             "--quiet"],
+             "--quiet", "--force"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
         )
 
