@@ -71,6 +71,11 @@ class RecordedRun(Protocol):
     @property
     def summary(self) -> dict[str, Any]: ...
 
+
+Result = RecordedRun
+"""The annotation of the drawing functions: a recorded run (:class:`RecordedRun`), of which
+:class:`handpos.Result` is one."""
+
 DPI = 150
 OUTLINES = 12  # hull outlines drawn along the path
 HULL_FRACTION = 0.04  # hull length drawn, as a fraction of the larger side of the plot
@@ -200,7 +205,7 @@ def _draw_waypoints(ax: Axes, summary: Mapping[str, Any]) -> None:
                     fontsize="small", color="tab:green")
 
 
-def _draw_path(ax: Axes, result: RecordedRun, stop: int, title: str) -> None:
+def _draw_path(ax: Axes, result: Result, stop: int, title: str) -> None:
     """Paths up to sample ``stop`` (exclusive) on east/north axes with hull outlines."""
     _draw_waypoints(ax, result.summary)
     x, y, psi = result["x"][:stop], result["y"][:stop], result["psi"][:stop]
@@ -251,7 +256,7 @@ def _draw_path(ax: Axes, result: RecordedRun, stop: int, title: str) -> None:
     _finish(ax, "east y [m]", "north x [m]")
 
 
-def path_figure(result: RecordedRun) -> Figure:
+def path_figure(result: Result) -> Figure:
     """Paths in the horizontal plane, NED drawn with east (y) to the right and north (x) up,
     equal aspect: the whole run, and its first quarter (the approach) enlarged."""
     n = len(result)
@@ -267,7 +272,7 @@ def path_figure(result: RecordedRun) -> Figure:
     return figure
 
 
-def states_figure(result: RecordedRun) -> Figure:
+def states_figure(result: Result) -> Figure:
     """Heading, yaw rate and relative velocities versus time (the paper's Fig. 3)."""
     t = result["t"]
     summary = result.summary
@@ -300,7 +305,7 @@ def states_figure(result: RecordedRun) -> Figure:
     return figure
 
 
-def errors_figure(result: RecordedRun) -> Figure:
+def errors_figure(result: Result) -> Figure:
     """Tracking errors of h in the line frame and the current estimate (the paper's Fig. 4).
 
     Tracking: the along- and cross-track errors, and the NED current estimate against the true
@@ -400,7 +405,7 @@ def _differs(applied: FloatArray, commanded: FloatArray) -> bool:
     return not np.array_equal(applied, commanded, equal_nan=True)
 
 
-def inputs_figure(result: RecordedRun) -> Figure:
+def inputs_figure(result: Result) -> Figure:
     """Model inputs tau (eq. 3d, 3f) and physical inputs f = [thrust, rudder] (Fig. 5).
 
     Left column: the initial transient (its peaks dwarf the rest); right column: the rest of
@@ -471,7 +476,7 @@ def inputs_figure(result: RecordedRun) -> Figure:
     return figure
 
 
-FIGURES: dict[str, Callable[[RecordedRun], Figure]] = {
+FIGURES: dict[str, Callable[[Result], Figure]] = {
     "path.png": path_figure,
     "states.png": states_figure,
     "errors.png": errors_figure,
@@ -507,7 +512,7 @@ def write_drawn(
 
 
 def write_figures(
-    result: RecordedRun, out_dir: str | os.PathLike[str], dpi: int = DPI
+    result: Result, out_dir: str | os.PathLike[str], dpi: int = DPI
 ) -> list[Path]:
     """Draw every figure of :data:`FIGURES` and write it atomically into ``out_dir``."""
     return write_drawn(FIGURES, result, out_dir, dpi)
