@@ -8,7 +8,7 @@ builds it from :func:`run_fields`, for :meth:`Result.from_simulator` and for
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
 
@@ -87,11 +87,15 @@ def run_fields(
     *,
     record_every: int = 1,
     progress: Callable[[float], object] | None = None,
+    thrust_limits_n: Sequence[float] | None = None,
+    rudder_limits_rad: Sequence[float] | None = None,
+    waypoints_m: Sequence[Sequence[float]] | None = None,
 ) -> dict[str, Any]:
     """Run ``simulator`` on for ``duration_s`` and return the keyword arguments of
-    :meth:`handpos.Result.from_run` for it (all but ``name`` and what the simulator does not
-    tell: the actuator limits and the waypoints): the recorded columns, the condition report
-    (with the sampled loop's conditions in hold sampling), the verdict judged on the window
+    :meth:`handpos.Result.from_run` for it, all but ``name`` (the body ``simulate`` in
+    :mod:`handpos.scenario` had; the actuator limits and the waypoints, which the simulator
+    does not tell, are passed through into the summary): the recorded columns, the condition
+    report (with the sampled loop's conditions in hold sampling), the verdict judged on the window
     before the planned end (so a run stopped early has not converged), and the divergence or
     interruption, whose partial data is kept. An ILOS run (``controller.mode == "ilos"``) is
     judged as path following of the pivot point, against the heading of its own ``check()``,
@@ -144,5 +148,8 @@ def run_fields(
         "verdict": cast(Mapping[str, Any], verdict),
         "steps": reached,
         "settling_window_s": window_s,
+        "thrust_limits_n": thrust_limits_n,
+        "rudder_limits_rad": rudder_limits_rad,
+        "waypoints_m": waypoints_m,
         "copy": False,  # the native run's arrays belong to nobody else
     }

@@ -524,9 +524,9 @@ def simulate(
     the actuator limits and the waypoints, which the simulator does not tell, are only
     written into the summary (:meth:`Result.from_run`)."""
     return Result.from_run(
-        **run_fields(simulator, duration_s, record_every=record_every, progress=progress),
-        name=name, thrust_limits_n=thrust_limits_n, rudder_limits_rad=rudder_limits_rad,
-        waypoints_m=waypoints_m)
+        **run_fields(simulator, duration_s, record_every=record_every, progress=progress,
+                     thrust_limits_n=thrust_limits_n, rudder_limits_rad=rudder_limits_rad,
+                     waypoints_m=waypoints_m), name=name)
 
 
 # ------------------------------------------------------------------------------ Scenario
