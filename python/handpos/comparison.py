@@ -25,7 +25,8 @@ geometry of the leg each run had active (for a line, the line). The rows, one pe
 
 * ``final_cross_track_error_m``: at the end of the run (m, to starboard of the leg);
 * ``settling_time_s``: the first t from which |pivot cross-track error| stays below
-  :data:`SETTLING_TOLERANCE_M` to the end (null if it never does);
+  :data:`SETTLING_TOLERANCE_M` to the end, for at least the verdict's window (as
+  summary.json's; null if it never does);
 * ``rms_cross_track_error_after_settling_m``: its RMS from the settling time on (null without);
 * ``final_along_track_error_m`` / ``along_track_timing_error_s``: tracking only (null
   otherwise): the final along-track error of h relative to the reference point (m), and it
@@ -68,7 +69,8 @@ import numpy.typing as npt
 
 from handpos._atomic import atomic_write_text, remove_stale_temps
 from handpos._format import number, table
-from handpos.result import Result, to_json_safe
+from handpos.result import (SETTLING_TOLERANCE_M, Result, clean_time, settling_time,
+                            to_json_safe)
 from handpos.scenario import (ControllerConfig, IlosConfig, InitialConfig, Scenario,
                               WaypointsConfig)
 
@@ -78,7 +80,6 @@ __all__ = ["COLUMNS", "CONTROLLERS", "Comparison", "FILES", "PAPER_GAINS",
 FloatArray = npt.NDArray[np.float64]
 
 CONTROLLERS: tuple[str, ...] = ("tracking", "path_following", "ilos")
-SETTLING_TOLERANCE_M = 0.5
 PAPER_GAINS = ControllerConfig(mode="tracking", hand_distance_m=1.0, kp=(0.5, 0.5),
                                kv=(10.0, 10.0), ki=(0.007, 0.007))
 """The paper's gains (Sec. VII), for a hand-position mode the scenario does not fly itself."""
@@ -92,7 +93,8 @@ COLUMNS: tuple[str, ...] = (
 )
 UNITS: dict[str, str] = {
     "final_cross_track_error_m": "m, of the pivot point, to starboard of the active leg",
-    "settling_time_s": f"s, |pivot cross-track error| < {SETTLING_TOLERANCE_M} m from then on",
+    "settling_time_s": f"s, |pivot cross-track error| < {SETTLING_TOLERANCE_M} m from then on, "
+                       "for at least the verdict's window",
     "rms_cross_track_error_after_settling_m": "m, from the settling time on",
     "final_along_track_error_m": "m, h minus the reference point along the leg (tracking only)",
     "along_track_timing_error_s": "s, -final_along_track_error_m / leg speed: > 0 late "
@@ -113,11 +115,18 @@ FILES: tuple[str, ...] = ("comparison.csv", "comparison.json", "compare-path.png
                           "compare-cross-track.png", "compare-inputs.png", "compare.gif")
 LABELS = {"tracking": "hand-position tracking", "path_following": "hand-position path following",
           "ilos": "ILOS"}
-COLOURS = {"tracking": "tab:blue", "path_following": "tab:orange", "ilos": "tab:green"}
-GIF_FRAMES = 120
-GIF_DPI = 60
-GIF_FPS = 20
-GIF_COLOURS = 32
+_DRAWING = ("COLOURS", "GIF_FRAMES", "GIF_DPI", "GIF_FPS", "GIF_COLOURS")
+
+
+def __getattr__(name: str) -> Any:
+    """The drawing's constants (the colours, the GIF's frames, dpi, rate and palette), which
+    live in :mod:`handpos._compare_plots`, as they were importable from here: that module
+    imports matplotlib, which ``import handpos`` does not."""
+    if name in _DRAWING:
+        from handpos import _compare_plots
+
+        return getattr(_compare_plots, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ------------------------------------------------------------------------------ set-up
@@ -207,10 +216,12 @@ def _row(name: str, result: Result, scenario: Scenario, coefficients: Mapping[st
         return row
     row["final_cross_track_error_m"] = float(cross[-1])
     inside = np.abs(cross) < SETTLING_TOLERANCE_M  # NaN counts as outside
-    if inside[-1]:
-        outside = np.flatnonzero(~inside)
-        first = int(outside[-1] + 1) if outside.size else 0
-        row["settling_time_s"] = float(t[first])
+    # Settled only when it then stays inside for the run's verdict window (as summary.json's).
+    window = summary.get("settling_window_s")
+    settled = settling_time(t, inside, float(window) if window is not None else 0.0)
+    if settled is not None:
+        first = int(np.flatnonzero(t >= settled)[0])
+        row["settling_time_s"] = clean_time(settled, float(summary.get("dt") or 0.0), float(t[0]))
         row["rms_cross_track_error_after_settling_m"] = float(np.sqrt(np.mean(cross[first:] ** 2)))
     if name == "tracking":
         _, _, speeds = _legs(scenario)
@@ -252,6 +263,11 @@ class Comparison:
 
     def row(self, controller: str) -> dict[str, Any]:
         return next(dict(r) for r in self.rows if r["controller"] == controller)
+
+    @property
+    def labels(self) -> dict[str, str]:
+        """Each controller's name as the table and the figures write it (:data:`LABELS`)."""
+        return {name: LABELS[name] for name in self.results}
 
     def cross_track_errors(self) -> dict[str, FloatArray]:
         """Each run's pivot cross-track error (m) at its recorded samples."""

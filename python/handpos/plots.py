@@ -14,7 +14,9 @@
 
 A run that followed waypoints has them (and its legs) on ``path.png``.
 
-Each ``*_figure`` function takes a :class:`~handpos.result.Result` and returns a Figure;
+Each ``*_figure`` function takes a recorded run (:class:`RecordedRun`: a
+:class:`~handpos.result.Result`, which this module does not import: it draws, the Result
+writes itself with it) and returns a Figure;
 :func:`write_figures` saves all four atomically. A line never gets more than about
 :data:`MAX_POINTS` points: longer series are thinned by :func:`envelope_indices`, which keeps
 the smallest and largest sample of every bin, so that no spike is lost.
@@ -27,7 +29,7 @@ import math
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -36,7 +38,6 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from handpos._atomic import atomic_write_bytes
-from handpos.result import Result
 
 __all__ = [
     "FIGURES",
@@ -55,6 +56,25 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 IndexArray = npt.NDArray[np.intp]
+
+
+class RecordedRun(Protocol):
+    """What the figures read of a run: its recorded columns by key and its summary (the
+    content of ``summary.json``), as :class:`handpos.Result` has them."""
+
+    def __getitem__(self, key: str) -> FloatArray: ...
+
+    def __contains__(self, key: object) -> bool: ...
+
+    def __len__(self) -> int: ...
+
+    @property
+    def summary(self) -> dict[str, Any]: ...
+
+
+Result = RecordedRun
+"""The annotation of the drawing functions: a recorded run (:class:`RecordedRun`), of which
+:class:`handpos.Result` is one."""
 
 DPI = 150
 OUTLINES = 12  # hull outlines drawn along the path

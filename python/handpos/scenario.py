@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, NoReturn, Protocol, cast
+from typing import TYPE_CHECKING, Any, Literal, NoReturn, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -37,6 +37,7 @@ from pydantic import ValidationError
 
 from handpos import _schema
 from handpos._schema import MAX_STEPS
+from handpos._running import preflight_duration_s, run_fields, run_recorded
 from handpos.result import Result
 
 if TYPE_CHECKING:
@@ -507,86 +508,6 @@ def _toml_value(value: object) -> str:
 
 
 # ------------------------------------------------------------------------------ running
-class _Runnable(Protocol):
-    def run(self, duration_s: float, record_every: int = 1,
-            progress: Callable[[float], object] | None = None, *,
-            criterion: Mapping[str, float] | None = None) -> dict[str, FloatArray]: ...
-
-
-@dataclass
-class _Outcome:
-    data: dict[str, FloatArray]
-    interrupted: bool = False
-    diverged: bool = False
-    error: str | None = None
-    divergence_step: int | None = None
-    divergence_t_s: float | None = None
-
-
-def run_recorded(
-    simulator: _Runnable,
-    duration_s: float,
-    *,
-    record_every: int = 1,
-    progress: Callable[[float], object] | None = None,
-    divergence_error: type[Exception] | None = None,
-    criterion: Mapping[str, float] | None = None,
-) -> _Outcome:
-    """Advance ``simulator`` by ``duration_s`` in one call of its ``run``, which records
-    straight into the arrays returned (no chunks to join). ``progress(fraction)`` is called
-    by the native loop about every 0.1 s. Ctrl-C (in the run or in ``progress``) stops the
-    run and keeps what was recorded (the ``partial`` of its KeyboardInterrupt). A
-    ``divergence_error`` keeps its ``partial`` data too; any other exception propagates.
-    """
-    outcome = _Outcome(data={})
-    try:
-        if criterion is None:
-            outcome.data = dict(simulator.run(duration_s, record_every, progress))
-        else:
-            outcome.data = dict(simulator.run(duration_s, record_every, progress, criterion=criterion))
-    except KeyboardInterrupt as err:
-        outcome.interrupted = True
-        outcome.data = dict(getattr(err, "partial", None) or {})
-    except Exception as err:
-        if divergence_error is None or not isinstance(err, divergence_error):
-            raise
-        outcome.data = dict(getattr(err, "partial", None) or {})
-        outcome.diverged = True
-        outcome.error = str(err)
-        step = getattr(err, "step", None)
-        t = getattr(err, "t_s", None)
-        outcome.divergence_step = int(step) if isinstance(step, int) else None
-        outcome.divergence_t_s = float(t) if isinstance(t, (int, float)) else None
-    if outcome.interrupted:
-        times = outcome.data.get("t")
-        reached = f"t = {float(times[-1]):.6g} s" if times is not None and len(times) else "start"
-        outcome.error = f"interrupted by the user at {reached}"
-    return outcome
-
-
-PREFLIGHT_S = 60.0
-"""How long ``check`` flies the start of a scenario (s), or the whole run if it is shorter:
-long enough for a loop that a step too long makes blow up (within a few steps) or an input
-that switches between its limits (a limit cycle, counted in the second half) to show."""
-
-
-def preflight_duration_s(duration_s: float, dt_s: float) -> float:
-    """The pre-flight's length for a run of ``duration_s``: :data:`PREFLIGHT_S`, or the run if
-    shorter (at least one step)."""
-    return max(min(PREFLIGHT_S, duration_s), dt_s)
-
-
-def with_preflight(report: Mapping[str, Any], preflight: Mapping[str, Any]) -> dict[str, Any]:
-    """``report`` with the pre-flight conditions (and its ``preflight`` entry) of another report
-    of the same simulator, ``preflight`` (``Simulator.check(preflight_s=...)``) added."""
-    merged = dict(report)
-    extra = [c for c in preflight["conditions"] if str(c["name"]).startswith("preflight")]
-    merged["conditions"] = [*report["conditions"], *extra]
-    merged["ok"] = bool(report["ok"]) and all(bool(c["holds"]) for c in extra)
-    merged["preflight"] = preflight.get("preflight")
-    return merged
-
-
 def simulate(
     simulator: Simulator,
     duration_s: float,
@@ -598,60 +519,14 @@ def simulate(
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
 ) -> Result:
-    """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives:
-    the recorded columns, the condition report (with the sampled loop's conditions in hold
-    sampling), the verdict judged on the window before the planned end (so a run stopped early
-    has not converged), and the divergence or interruption, whose partial data is kept.
-    :meth:`handpos.Result.from_simulator` and :meth:`Scenario.run` both come here; the
-    actuator limits and the waypoints, which the simulator does not tell, are only written
-    into the summary (:meth:`Result.from_run`). An ILOS run (``controller.mode == "ilos"``)
-    is judged as path following of the pivot point, against the heading of its own
-    ``check()``, chi - asin(V_perp / u_d)."""
-    from handpos import _handpos as native
-
-    controller = simulator.controller
-    current = (float(simulator.current_m_s[0]), float(simulator.current_m_s[1]))
-    dt_s = simulator.dt_s
-    sampling = simulator.sampling
-    t_start_s = simulator.t_s
-    # The start, flown on a copy before the run (what `handpos check` flies).
-    preflight = simulator.check(preflight_s=preflight_duration_s(duration_s, dt_s))
-    # Every step judged as it is taken, on the true state (the batch's judge): the verdict
-    # does not depend on what is recorded.
-    outcome = run_recorded(simulator, duration_s, record_every=record_every, progress=progress,
-                           divergence_error=native.DivergenceError, criterion={})
-    # On a waypoint path the steady state a run must reach is the last leg's: the report and
-    # the predicted heading are those of the leg active at the end (for a line, the same).
-    # The current is the mean one (a drifting current's configured mean).
-    report = with_preflight(simulator.check(), preflight)
-    data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
-    verdict = simulator.last_verdict
-    # The summary's `steps`: up to the last recorded sample (the row count gives them only
-    # when every step is recorded).
-    t = np.asarray(data["t"], dtype=np.float64)
-    reached = round((float(t[-1]) - t_start_s) / dt_s) if len(t) else 0
+    """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives
+    (:func:`handpos._running.run_fields`, as :meth:`handpos.Result.from_simulator` gives it);
+    the actuator limits and the waypoints, which the simulator does not tell, are only
+    written into the summary (:meth:`Result.from_run`)."""
     return Result.from_run(
-        data,
-        name=name,
-        report=cast(Mapping[str, Any], report),
-        true_current_m_s=current,
-        pivot_offset_m=simulator.vessel.pivot_offset_m,
-        mode=controller.mode,
-        dt_s=dt_s,
-        duration_s=duration_s,
-        sampling=sampling,
-        error=outcome.error,
-        diverged=outcome.diverged,
-        interrupted=outcome.interrupted,
-        divergence_step=outcome.divergence_step,
-        divergence_t_s=outcome.divergence_t_s,
-        verdict=cast(Mapping[str, Any], verdict),
-        steps=reached,
-        thrust_limits_n=thrust_limits_n,
-        rudder_limits_rad=rudder_limits_rad,
-        waypoints_m=waypoints_m,
-        copy=False,  # the native run's arrays belong to nobody else
-    )
+        **run_fields(simulator, duration_s, record_every=record_every, progress=progress,
+                     thrust_limits_n=thrust_limits_n, rudder_limits_rad=rudder_limits_rad,
+                     waypoints_m=waypoints_m), name=name)
 
 
 # ------------------------------------------------------------------------------ Scenario
@@ -691,6 +566,11 @@ class Scenario:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise ScenarioError(f"{source}: invalid TOML: {err}", source=source) from err
+        if not data:
+            raise ScenarioError(
+                f"{source}: the file is empty (no keys{', only comments' if text.strip() else ''}"
+                "): a scenario needs name and the tables [vessel], [controller], [trajectory], "
+                "[initial] and [simulation] (handpos scenarios lists examples)", source=source)
         simulation = data.get("simulation")
         if record_every is not None and isinstance(simulation, dict):
             simulation["record_every"] = record_every
@@ -1050,7 +930,7 @@ class Scenario:
         and the predicted steady state, in the mean current; the sampled loop at
         ``[simulation] dt`` with this vessel, plant and sampling (``sampled_loop``; in hold
         sampling also the outer loop's ``sampled_x``, ``sampled_y``); and the start flown for
-        ``preflight_s`` (default :data:`PREFLIGHT_S` or the whole run if shorter) in this
+        ``preflight_s`` (default 60 s, :data:`handpos._running.PREFLIGHT_S`, or the whole run if shorter) in this
         world, limits and noise included (``preflight_envelope``, ``preflight_inputs``): the
         report ``summary.json`` holds."""
         _, _, simulator = self.build()
