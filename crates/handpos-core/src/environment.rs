@@ -7,11 +7,37 @@ use crate::error::{finite, positive, Error};
 use crate::random::RandomStream;
 use crate::{c, to_f64, Real};
 
-/// A current drifting about its mean by first-order Gauss-Markov processes on its speed and
-/// its direction, `x' = -x / T + w`: each deviation is a stationary random process with
-/// standard deviation `sigma` and correlation time `T`, the usual model of slowly varying
-/// currents (Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control*, 2011,
-/// Sec. 8.3).
+/// A current drifting about its mean `m` (NED): its two components in the mean's frame wander
+/// by independent first-order Gauss-Markov processes, `x' = -x / T + w`, each a stationary
+/// random process with correlation time `T`, the usual model of slowly varying currents
+/// (Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control*, 2011, Sec. 8.3):
+///
+/// `V = m + a e + c n`, with `e` the unit vector of the mean's direction (north when `m = 0`),
+/// `n` the unit vector 90 deg clockwise of it (the direction's increase, seen from above),
+/// `a` the deviation along the mean (standard deviation `sigma_a` = the speed's sigma) and `c`
+/// the deviation across it (`sigma_c = |m| sigma_theta`, the direction's sigma in rad).
+///
+/// **The mean is the configured one, exactly.** Each deviation starts at 0 and obeys the
+/// linear recursion below, so `E[a_k] = e^(-k h/T) E[a_0] = 0` and `E[c_k] = 0` at every step,
+/// not only once stationary, whatever the sigmas: `E[V_k] = m`. The earlier model put the
+/// processes on the speed `s` and the direction `d` instead; with `d ~ N(0, sigma^2)`
+/// independent of `s`, `E[cos d] = e^(-sigma^2/2)` and `E[sin d] = 0`, so its mean was
+/// `e^(-sigma^2/2) m` (27 % short at sigma = 45 deg), and `s` could go negative. Scaling the
+/// speed's mean by `e^(+sigma^2/2)` would repair the mean only once `d` is stationary (a
+/// process started at `d = 0` has `Var d_k = sigma^2 (1 - e^(-2 k h/T))`), and keeping the
+/// speed >= 0 would need a reflection or a clamp whose shift of the mean has to be solved for
+/// numerically; the component model needs neither.
+///
+/// **The speed is physical**: it is `|V|`, never negative. A deviation `a < -|m|` turns the
+/// current against its mean direction (as a tidal current turns), it does not make a negative
+/// speed.
+///
+/// **The sigmas mean what they say to first order**: `|V| = sqrt((|m| + a)^2 + c^2) ~ |m| + a`
+/// and the direction `theta + atan2(c, |m| + a) ~ theta + c / |m|`, so for `sigma_a << |m|`
+/// and `sigma_theta << 1` the speed's standard deviation is `sigma_a` and the direction's
+/// `sigma_theta`; for large ones the components, not the polar parts, have these spreads.
+/// With `m = 0` the direction is undefined and the across deviation is 0: the current wanders
+/// along north only, by `sigma_a`.
 ///
 /// It is discretised exactly: over a step `h`,
 /// `x+ = e^(-h/T) x + sigma sqrt(1 - e^(-2h/T)) n` with `n ~ N(0, 1)`, so the statistics do not
@@ -19,21 +45,23 @@ use crate::{c, to_f64, Real};
 /// ([`GaussMarkovCurrent::advance`]). It starts at its mean (both deviations 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussMarkovCurrent<T: Real> {
-    mean_speed_m_s: T,
-    mean_direction_rad: T,
+    mean_m_s: Vector2<T>,
+    /// `e`: the unit vector along the mean (north for a zero mean).
+    along: Vector2<T>,
     time_constant_s: T,
-    speed_sigma_m_s: T,
-    direction_sigma_rad: T,
-    speed_deviation_m_s: T,
-    direction_deviation_rad: T,
+    along_sigma_m_s: T,
+    across_sigma_m_s: T,
+    along_deviation_m_s: T,
+    across_deviation_m_s: T,
     velocity_m_s: Vector2<T>,
     rng: RandomStream,
 }
 
 impl<T: Real> GaussMarkovCurrent<T> {
     /// About the mean `mean_m_s` (NED), with correlation time `time_constant_s` (> 0) and the
-    /// stationary standard deviations of the speed (m/s) and of the direction (rad), each
-    /// >= 0, drawing from `rng`.
+    /// standard deviations of the speed (m/s) and of the direction (rad), each >= 0 (to first
+    /// order; exactly, those of the components along and across the mean, the latter
+    /// `|mean| direction_sigma_rad`), drawing from `rng`.
     pub fn new(
         mean_m_s: Vector2<T>,
         time_constant_s: T,
@@ -53,29 +81,40 @@ impl<T: Real> GaussMarkovCurrent<T> {
                 return Err(Error::InvalidParameter { name, value: to_f64(sigma), expected: ">= 0" });
             }
         }
+        let speed = mean_m_s.norm();
+        let along = if speed > T::zero() { mean_m_s / speed } else { Vector2::new(T::one(), T::zero()) };
         Ok(Self {
-            mean_speed_m_s: mean_m_s.norm(),
-            mean_direction_rad: mean_m_s.y.atan2(mean_m_s.x),
+            mean_m_s,
+            along,
             time_constant_s,
-            speed_sigma_m_s,
-            direction_sigma_rad,
-            speed_deviation_m_s: T::zero(),
-            direction_deviation_rad: T::zero(),
+            along_sigma_m_s: speed_sigma_m_s,
+            across_sigma_m_s: speed * direction_sigma_rad,
+            along_deviation_m_s: T::zero(),
+            across_deviation_m_s: T::zero(),
             velocity_m_s: mean_m_s,
             rng,
         })
     }
 
-    /// The current now (NED, m/s): speed `mean + deviation` towards `mean direction +
-    /// deviation`.
+    /// The current now (NED, m/s): the mean plus the deviations along and across it.
     #[inline]
     pub fn velocity_m_s(&self) -> Vector2<T> {
         self.velocity_m_s
     }
 
-    /// The deviations of the speed (m/s) and of the direction (rad) from the mean.
-    pub fn deviations(&self) -> (T, T) {
-        (self.speed_deviation_m_s, self.direction_deviation_rad)
+    /// The mean (NED, m/s): the process's expectation at every step.
+    pub fn mean_m_s(&self) -> Vector2<T> {
+        self.mean_m_s
+    }
+
+    /// The deviations (m/s) from the mean along it and across it (90 deg clockwise).
+    pub fn deviations_m_s(&self) -> (T, T) {
+        (self.along_deviation_m_s, self.across_deviation_m_s)
+    }
+
+    /// The stationary standard deviations (m/s) of the deviations along and across the mean.
+    pub fn sigmas_m_s(&self) -> (T, T) {
+        (self.along_sigma_m_s, self.across_sigma_m_s)
     }
 
     /// Advances both processes by `dt_s` (> 0; the exact discretisation above). Out of line:
@@ -84,14 +123,13 @@ impl<T: Real> GaussMarkovCurrent<T> {
     pub fn advance(&mut self, dt_s: T) {
         let decay = (-dt_s / self.time_constant_s).exp();
         let spread = (T::one() - decay * decay).sqrt();
-        let n_speed: T = c(self.rng.standard_normal());
-        let n_direction: T = c(self.rng.standard_normal());
-        self.speed_deviation_m_s = decay * self.speed_deviation_m_s + self.speed_sigma_m_s * spread * n_speed;
-        self.direction_deviation_rad =
-            decay * self.direction_deviation_rad + self.direction_sigma_rad * spread * n_direction;
-        let speed = self.mean_speed_m_s + self.speed_deviation_m_s;
-        let (s, co) = (self.mean_direction_rad + self.direction_deviation_rad).sin_cos();
-        self.velocity_m_s = Vector2::new(speed * co, speed * s);
+        let n_along: T = c(self.rng.standard_normal());
+        let n_across: T = c(self.rng.standard_normal());
+        self.along_deviation_m_s = decay * self.along_deviation_m_s + self.along_sigma_m_s * spread * n_along;
+        self.across_deviation_m_s = decay * self.across_deviation_m_s + self.across_sigma_m_s * spread * n_across;
+        let (e, a, x) = (self.along, self.along_deviation_m_s, self.across_deviation_m_s);
+        // n = (-e_y, e_x): e turned 90 deg towards east from north.
+        self.velocity_m_s = Vector2::new(self.mean_m_s.x + a * e.x - x * e.y, self.mean_m_s.y + a * e.y + x * e.x);
     }
 }
 
@@ -126,10 +164,7 @@ impl<T: Real> Current<T> {
     pub fn mean_m_s(&self) -> Vector2<T> {
         match self {
             Current::Constant(v) => *v,
-            Current::GaussMarkov(g) => {
-                let (s, co) = g.mean_direction_rad.sin_cos();
-                Vector2::new(g.mean_speed_m_s * co, g.mean_speed_m_s * s)
-            }
+            Current::GaussMarkov(g) => g.mean_m_s(),
         }
     }
 

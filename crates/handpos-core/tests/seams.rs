@@ -38,48 +38,130 @@ fn a_stream_is_fixed_by_its_seed_and_index_and_its_normals_are_standard() {
     assert!((tail - 0.05).abs() < 0.003, "tail {tail}");
 }
 
-/// Samples of the speed and direction deviations every `dt_s`, after ten time constants.
+const GM_MEAN: Vector2<f64> = Vector2::new(-0.05, 0.16);
+
+/// Samples of the deviations along and across the mean every `dt_s`, after ten time constants.
 fn gauss_markov_samples(dt_s: f64, n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut g = GaussMarkovCurrent::new(Vector2::new(-0.05, 0.16), 20.0, 0.03, 0.2, RandomStream::new(11, 0)).unwrap();
+    let mut g = GaussMarkovCurrent::new(GM_MEAN, 20.0, 0.03, 0.2, RandomStream::new(11, 0)).unwrap();
     for _ in 0..(200.0 / dt_s) as usize {
         g.advance(dt_s);
     }
-    let (mut speed, mut direction) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut along, mut across) = (Vec::with_capacity(n), Vec::with_capacity(n));
     for _ in 0..n {
         g.advance(dt_s);
-        let (s, d) = g.deviations();
-        speed.push(s);
-        direction.push(d);
+        let (a, c) = g.deviations_m_s();
+        along.push(a);
+        across.push(c);
     }
-    (speed, direction)
+    (along, across)
 }
 
 #[test]
 fn the_gauss_markov_current_has_its_stationary_spread_and_correlation_at_any_step() {
     // Stationary: std sigma, autocorrelation e^(-h/T), whatever h (exact discretisation).
+    // Along the mean sigma = the speed's (0.03 m/s); across it |m| sigma_theta.
+    let across_sigma = GM_MEAN.norm() * 0.2;
     for dt_s in [0.1, 2.0] {
-        let (speed, direction) = gauss_markov_samples(dt_s, 400_000);
+        let (along, across) = gauss_markov_samples(dt_s, 400_000);
         // Correlated samples: about n h / (2 T) independent ones.
-        let independent = (speed.len() as f64 * dt_s / 40.0).min(speed.len() as f64);
+        let independent = (along.len() as f64 * dt_s / 40.0).min(along.len() as f64);
         let rel = 5.0 / (2.0 * independent).sqrt();
-        let (m, s) = mean_and_std(&speed);
-        assert!((s / 0.03 - 1.0).abs() < rel, "dt {dt_s}: speed std {s}");
-        assert!(m.abs() < 5.0 * 0.03 / independent.sqrt(), "dt {dt_s}: speed mean {m}");
-        let (_, sd) = mean_and_std(&direction);
-        assert!((sd / 0.2 - 1.0).abs() < rel, "dt {dt_s}: direction std {sd}");
-        let lag1 = speed.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (speed.len() - 1) as f64 / (s * s);
+        let (m, s) = mean_and_std(&along);
+        assert!((s / 0.03 - 1.0).abs() < rel, "dt {dt_s}: along std {s}");
+        assert!(m.abs() < 5.0 * 0.03 / independent.sqrt(), "dt {dt_s}: along mean {m}");
+        let (_, sc) = mean_and_std(&across);
+        assert!((sc / across_sigma - 1.0).abs() < rel, "dt {dt_s}: across std {sc}");
+        let lag1 = along.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (along.len() - 1) as f64 / (s * s);
         let expected = (-dt_s / 20.0f64).exp();
         assert!((lag1 - expected).abs() < 0.02, "dt {dt_s}: lag-1 correlation {lag1} vs {expected}");
     }
-    // The velocity is the mean's speed plus deviation, towards the mean's direction plus its.
-    let mut g = GaussMarkovCurrent::new(Vector2::new(-0.05, 0.16), 20.0, 0.03, 0.2, RandomStream::new(5, 0)).unwrap();
-    assert_eq!(g.velocity_m_s(), Vector2::new(-0.05, 0.16));
+    // The velocity is the mean plus the deviations along it and 90 deg clockwise of it.
+    let mut g = GaussMarkovCurrent::new(GM_MEAN, 20.0, 0.03, 0.2, RandomStream::new(5, 0)).unwrap();
+    assert_eq!(g.velocity_m_s(), GM_MEAN);
     g.advance(1.0);
-    let (ds, dd) = g.deviations();
-    let (speed, dir) = (0.16f64.hypot(-0.05) + ds, 0.16f64.atan2(-0.05) + dd);
-    assert!((g.velocity_m_s() - Vector2::new(speed * dir.cos(), speed * dir.sin())).norm() < 1e-15);
+    let (a, c) = g.deviations_m_s();
+    let theta = GM_MEAN.y.atan2(GM_MEAN.x);
+    let expected = GM_MEAN + a * Vector2::new(theta.cos(), theta.sin()) + c * Vector2::new(-theta.sin(), theta.cos());
+    assert!((g.velocity_m_s() - expected).norm() < 1e-15);
     assert!(GaussMarkovCurrent::new(Vector2::new(0.0, 0.1), 0.0, 0.03, 0.2, RandomStream::new(1, 0)).is_err());
     assert!(GaussMarkovCurrent::new(Vector2::new(0.0, 0.1), 1.0, -0.03, 0.2, RandomStream::new(1, 0)).is_err());
+}
+
+/// The sample mean of a drifting current over `steps` steps of `dt_s`, from the start (the
+/// mean must hold from the start, not only once stationary), its speeds' minimum, the
+/// standard deviations of its speed and direction, and how many samples flowed against the
+/// mean.
+fn long_run(mean: Vector2<f64>, t: f64, speed_sigma: f64, direction_sigma: f64, dt_s: f64, steps: usize, seed: u64) -> (Vector2<f64>, f64, f64, f64, usize) {
+    let mut g = GaussMarkovCurrent::new(mean, t, speed_sigma, direction_sigma, RandomStream::new(seed, 0)).unwrap();
+    let (mut sum, mut min_speed, mut against) = (Vector2::zeros(), f64::INFINITY, 0);
+    let (mut speeds, mut directions) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
+    let theta = mean.y.atan2(mean.x);
+    for _ in 0..steps {
+        g.advance(dt_s);
+        let v = g.velocity_m_s();
+        sum += v;
+        min_speed = min_speed.min(v.norm());
+        against += usize::from(v.dot(&mean) < 0.0);
+        speeds.push(v.norm());
+        // Wrapped about the mean's direction.
+        let d = v.y.atan2(v.x) - theta;
+        directions.push(d.sin().atan2(d.cos()));
+    }
+    let (_, speed_std) = mean_and_std(&speeds);
+    let (_, direction_std) = mean_and_std(&directions);
+    (sum / steps as f64, min_speed, speed_std, direction_std, against)
+}
+
+/// The standard error of the sample mean of a stationary first-order Gauss-Markov process of
+/// standard deviation `sigma`, sampled `n` times every `h` (correlation `phi = e^(-h/T)` per
+/// step): `Var(mean) = sigma^2 / n * (1 + phi) / (1 - phi)` to leading order in 1/n, i.e.
+/// `sigma^2 2T / duration` for `h << T`. (Started at 0 instead of stationary, the variance is
+/// smaller, so the bound is conservative.)
+fn gm_standard_error(sigma: f64, t: f64, h: f64, n: usize) -> f64 {
+    let phi = (-h / t).exp();
+    (sigma * sigma / n as f64 * (1.0 + phi) / (1.0 - phi)).sqrt()
+}
+
+#[test]
+fn a_drifting_current_averages_to_its_configured_mean_and_its_speed_is_never_negative() {
+    // 100,000 correlation times of 20 s at 1 s steps; the bound is 5 standard errors of each
+    // component of the sample mean (computed in the mean's frame, where the two are
+    // independent). A direction sigma of 45 deg: the former speed-and-direction model averaged
+    // e^(-sigma^2/2) = 0.735 of the mean, 0.044 m/s short here, 15 times this bound.
+    let (t, h, n) = (20.0, 1.0, 2_000_000);
+    for (mean, speed_sigma, direction_sigma_deg, seed) in [
+        (GM_MEAN, 0.03, 45.0, 3),
+        // A speed sigma larger than the mean speed: the current often turns against its mean.
+        (Vector2::new(0.2, 0.0), 0.3, 20.0, 4),
+        (Vector2::new(-0.1, -0.1), 0.0, 90.0, 5),
+    ] {
+        let sigma_theta = f64::to_radians(direction_sigma_deg);
+        let (avg, min_speed, _, _, against) = long_run(mean, t, speed_sigma, sigma_theta, h, n, seed);
+        let e = mean / mean.norm();
+        let err = avg - mean;
+        let (err_along, err_across) = (err.dot(&e), err.x * -e.y + err.y * e.x);
+        let se_along = gm_standard_error(speed_sigma, t, h, n);
+        let se_across = gm_standard_error(mean.norm() * sigma_theta, t, h, n);
+        assert!(err_along.abs() <= 5.0 * se_along + 1e-15, "{mean:?}: mean along off by {err_along} (se {se_along})");
+        assert!(err_across.abs() <= 5.0 * se_across + 1e-15, "{mean:?}: mean across off by {err_across} (se {se_across})");
+        assert!(min_speed >= 0.0, "{mean:?}: speed {min_speed}");
+        if speed_sigma > mean.norm() {
+            // The reversal is a current against the mean, not a negative speed.
+            assert!(against > n / 20, "{mean:?}: {against} samples against the mean");
+        }
+    }
+}
+
+#[test]
+fn small_sigmas_are_the_speeds_and_the_directions_standard_deviations() {
+    // To first order in sigma_a / |m| and sigma_theta (the doc comment's expansion): with
+    // 0.01 m/s on 0.5 m/s and 2 deg, the second-order terms are below 1 %; the sampling error
+    // of a standard deviation over n / (2T/h) independent samples is about 1/sqrt(2 n_eff).
+    let (mean, t, h, n) = (Vector2::new(0.3, 0.4), 20.0, 1.0, 1_000_000);
+    let (_, _, speed_std, direction_std, _) = long_run(mean, t, 0.01, 2f64.to_radians(), h, n, 9);
+    let rel = 5.0 / (2.0 * n as f64 * h / (2.0 * t)).sqrt() + 0.01;
+    assert!((speed_std / 0.01 - 1.0).abs() < rel, "speed std {speed_std}");
+    assert!((direction_std / 2f64.to_radians() - 1.0).abs() < rel, "direction std {direction_std}");
 }
 
 #[test]
