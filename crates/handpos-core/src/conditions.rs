@@ -656,3 +656,67 @@ pub fn largest_stable_dt_s<T: Real>(controller: &Controller<T>) -> Option<T> {
     }
     Some(lo)
 }
+
+/// The steady inputs against the actuator limits: `"steady_thrust_within_limits"` and
+/// `"steady_rudder_within_limits"`, each holding when the input the steady state `steady`
+/// needs is strictly inside its `[min, max]` (an input held at a limit has no authority left
+/// to correct with, and one beyond it cannot be made: the equilibrium is not reachable).
+///
+/// Each condition's `value` is the steady input and its `bound` the limit on the side the
+/// input is on (`value < max` when it is at or above the middle of the range, `value > min`
+/// below it), so a failure names the limit crossed.
+///
+/// The steady thrust is the one that holds `u_r = U_d` with `r = v_r = 0`:
+/// - without `plant`, the controller's linear model's, `steady.thrust_n = d11 U_d / b11`;
+/// - with `plant`, the plant's surge equation (eq. 1 plus its quadratic damping, which at
+///   `v = r = 0` acts on surge only): `b11 f_u = d11 U_d - X_uu U_d |U_d|`, from the plant's
+///   own `d11`, `b11` (scaled as the plant is) and `X_uu`.
+///
+/// The steady rudder is `steady.rudder_rad` (0: `r = v_r = 0` needs `tau_r = 0`); a plant's
+/// quadratic damping (`|v| v`, `|r| r`) and fin-lift law change nothing at `v = r = 0` and a
+/// zero rudder, so it is the same for every plant. Which model the thrust came from is in the
+/// condition's description.
+pub fn steady_input_conditions<T: Real>(
+    steady: &SteadyState<T>,
+    limits: &crate::actuators::ActuatorLimits<T>,
+    plant: Option<&crate::plant::Plant<T>>,
+) -> [Condition<T>; 2] {
+    let speed = steady.relative_speed_m_s;
+    let (thrust, thrust_desc) = match plant {
+        None => (
+            steady.thrust_n,
+            "min < steady thrust < max ([actuators] thrust, N): the thrust d11 U_d / b11 of the controller's linear model at U_d (the plant was not given)",
+        ),
+        Some(p) => {
+            let k = p.vessel().coefficients();
+            let b11 = k.tau_u_per_thrust * k.m11;
+            match p.quadratic_damping() {
+                Some(q) => (
+                    (k.d11 * speed - q.x_uu * speed * speed.abs()) / b11,
+                    "min < steady thrust < max ([actuators] thrust, N): the plant's (d11 U_d - X_uu U_d |U_d|) / b11 at U_d, its linear and quadratic drag",
+                ),
+                None => (
+                    k.d11 * speed / b11,
+                    "min < steady thrust < max ([actuators] thrust, N): the plant's d11 U_d / b11 at U_d (a linear plant)",
+                ),
+            }
+        }
+    };
+    let within = |name, description, value: T, [lo, hi]: [T; 2]| {
+        let middle = (lo + hi) * c::<T>(0.5);
+        if value >= middle {
+            Condition::new(name, "steady state vs [actuators]", description, value, Relation::Less, hi)
+        } else {
+            Condition::new(name, "steady state vs [actuators]", description, value, Relation::Greater, lo)
+        }
+    };
+    [
+        within("steady_thrust_within_limits", thrust_desc, thrust, limits.thrust_n()),
+        within(
+            "steady_rudder_within_limits",
+            "min < steady rudder < max ([actuators] rudder, rad): 0 at the steady state (r = v_r = 0 needs tau_r = 0), in the model and in any plant",
+            steady.rudder_rad,
+            limits.rudder_rad(),
+        ),
+    ]
+}

@@ -66,6 +66,7 @@ pub use conditions::{
     check_conditions, check_conditions_sampled, check_ilos_conditions, largest_stable_dt_s, sampled_spectral_radii, Condition,
     ConditionReport, Relation, SteadyState, SAMPLED_STEP_MARGIN,
 };
+pub use conditions::steady_input_conditions;
 pub use actuators::{ActuatorLimits, Actuators, Saturation, Side};
 pub use autopilot::Autopilot;
 pub use ilos::{IlosController, IlosGains};
