@@ -6,7 +6,7 @@ use pyo3::types::{PyDict, PyTuple};
 
 use crate::convert::{self, describe, finite_floats, number, output_dict, vector2};
 use crate::errors::{config_error, to_pyerr};
-use crate::{line_arg, report_dict, update_error, vessel_arg, PyLine, PyVessel};
+use crate::{line_arg, update_error, vessel_arg, PyLine, PyVessel, SteadyInputs};
 
 /// Integral line-of-sight path following of the pivot point (Borhaug et al. CDC 2008;
 /// Caharija et al. IEEE TCST 2016), the baseline the paper is compared with.
@@ -181,18 +181,23 @@ impl PyIlosController {
     /// ``current_m_s`` and the predicted steady state, as the dict of ``Controller.check``.
     /// ``dt_s`` is accepted for the same call as ``Controller.check``; ILOS has no sampled
     /// condition here, so it adds nothing.
-    #[pyo3(signature = (current_m_s, dt_s = None))]
+    /// ``limits``, ``plant_vessel`` and ``quadratic_damping`` as for ``Controller.check``.
+    #[pyo3(signature = (current_m_s, dt_s = None, *, limits = None, plant_vessel = None, quadratic_damping = None))]
     fn check<'py>(
         &self,
         py: Python<'py>,
         current_m_s: &Bound<'_, PyAny>,
         dt_s: Option<&Bound<'_, PyAny>>,
+        limits: Option<&Bound<'_, PyAny>>,
+        plant_vessel: Option<&Bound<'_, PyAny>>,
+        quadratic_damping: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         if let Some(dt) = dt_s {
             convert::dt_s(dt)?;
         }
+        let steady = SteadyInputs::parse(self.0.coefficients(), limits, plant_vessel, quadratic_damping)?;
         let current = finite_floats::<2>(current_m_s, "current_m_s")?;
-        report_dict(py, &check_ilos_conditions(&self.0, current.into()).map_err(to_pyerr)?)
+        steady.report_dict(py, &check_ilos_conditions(&self.0, current.into()).map_err(to_pyerr)?)
     }
 
     /// Pickling and ``copy.deepcopy``: the constructor's arguments and the state

@@ -18,7 +18,7 @@ mod world;
 use handpos_core::nalgebra::Vector2;
 use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor};
 use handpos_core::{
-    check_conditions, check_conditions_sampled, Actuators, Autopilot, World, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
+    check_conditions, check_conditions_sampled, steady_input_conditions, ActuatorLimits, Actuators, Autopilot, Plant, World, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
     Sampling, Simulator, Vessel,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -525,20 +525,25 @@ impl PyController {
     }
 
     /// The conditions of Theorem 1 / Corollary 1 in `current_m_s`; with `dt_s`, also those
-    /// of the hold-sampled outer loop at that step.
-    #[pyo3(signature = (current_m_s, dt_s = None))]
+    /// of the hold-sampled outer loop at that step; with `limits`, also the steady inputs
+    /// against them (see [`SteadyInputs`]).
+    #[pyo3(signature = (current_m_s, dt_s = None, *, limits = None, plant_vessel = None, quadratic_damping = None))]
     fn check<'py>(
         &self,
         py: Python<'py>,
         current_m_s: &Bound<'_, PyAny>,
         dt_s: Option<&Bound<'_, PyAny>>,
+        limits: Option<&Bound<'_, PyAny>>,
+        plant_vessel: Option<&Bound<'_, PyAny>>,
+        quadratic_damping: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let steady = SteadyInputs::parse(self.0.coefficients(), limits, plant_vessel, quadratic_damping)?;
         let current = finite_floats::<2>(current_m_s, "current_m_s")?;
         let report = match dt_s {
             None => check_conditions(&self.0, current.into()),
             Some(dt) => check_conditions_sampled(&self.0, current.into(), convert::dt_s(dt)?),
         };
-        report_dict(py, &report.map_err(to_pyerr)?)
+        steady.report_dict(py, &report.map_err(to_pyerr)?)
     }
 }
 
@@ -553,18 +558,61 @@ fn update_error(e: handpos_core::Error, t_s: f64, state: &handpos_core::VesselSt
     }
 }
 
-fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound<'py, PyDict>> {
+/// The `limits`, `plant_vessel` and `quadratic_damping` arguments of a `check`: the limits the
+/// steady thrust and rudder of its report are checked against
+/// ([`handpos_core::steady_input_conditions`], one condition per input given a limit), and the
+/// plant whose drag the steady thrust is computed from (without either, the controller's
+/// linear model; `quadratic_damping` alone adds it to the model's vessel).
+pub(crate) struct SteadyInputs {
+    limits: Option<(ActuatorLimits<f64>, [bool; 2])>,
+    plant: Option<Plant<f64>>,
+}
+
+impl SteadyInputs {
+    pub(crate) fn parse(
+        model: &handpos_core::Coefficients<f64>,
+        limits: Option<&Bound<'_, PyAny>>,
+        plant_vessel: Option<&Bound<'_, PyAny>>,
+        quadratic_damping: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let limits = limits.filter(|l| !l.is_none()).map(world::steady_limits).transpose()?;
+        let vessel = plant_vessel.filter(|v| !v.is_none()).map(vessel_arg).transpose()?;
+        let quadratic = quadratic_damping.filter(|q| !q.is_none());
+        let plant = match (vessel, quadratic) {
+            (None, None) => None,
+            (Some(v), q) => Some(world::plant(v, q, "constant")?),
+            (None, q) => Some(world::plant(convert::believed_vessel(model).map_err(to_pyerr)?, q, "constant")?),
+        };
+        Ok(Self { limits, plant })
+    }
+
+    /// The report's dict, with the steady-input conditions after the report's own (and `ok`
+    /// over them too).
+    pub(crate) fn report_dict<'py>(&self, py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound<'py, PyDict>> {
+        let Some((limits, given)) = &self.limits else { return report_dict(py, r, &[]) };
+        let steady = steady_input_conditions(&r.steady_state, limits, self.plant.as_ref());
+        let extra: Vec<_> = steady.iter().zip(given).filter(|(_, given)| **given).map(|(c, _)| *c).collect();
+        report_dict(py, r, &extra)
+    }
+}
+
+fn condition_dict<'py>(py: Python<'py>, c: &handpos_core::Condition<f64>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("name", c.name)?;
+    d.set_item("equation", c.equation)?;
+    d.set_item("description", c.description)?;
+    d.set_item("value", c.value)?;
+    d.set_item("relation", c.relation.symbol())?;
+    d.set_item("bound", c.bound)?;
+    d.set_item("holds", c.holds)?;
+    Ok(d)
+}
+
+/// The report's dict, with the conditions `extra` after the report's own (and in `ok`).
+fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>, extra: &[handpos_core::Condition<f64>]) -> PyResult<Bound<'py, PyDict>> {
     let list = PyList::empty(py);
-    for c in r.conditions() {
-        let d = PyDict::new(py);
-        d.set_item("name", c.name)?;
-        d.set_item("equation", c.equation)?;
-        d.set_item("description", c.description)?;
-        d.set_item("value", c.value)?;
-        d.set_item("relation", c.relation.symbol())?;
-        d.set_item("bound", c.bound)?;
-        d.set_item("holds", c.holds)?;
-        list.append(d)?;
+    for c in r.conditions().iter().chain(extra) {
+        list.append(condition_dict(py, c)?)?;
     }
     let s = &r.steady_state;
     let ss = PyDict::new(py);
@@ -576,7 +624,7 @@ fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound
     ss.set_item("thrust_N", s.thrust_n)?;
     ss.set_item("rudder_rad", s.rudder_rad)?;
     let d = PyDict::new(py);
-    d.set_item("ok", r.ok())?;
+    d.set_item("ok", r.ok() && extra.iter().all(|c| c.holds))?;
     d.set_item("conditions", list)?;
     d.set_item("steady_state", ss)?;
     d.set_item("eq13_max_speed_m_s", r.eq13_max_speed_m_s)?;
@@ -595,7 +643,7 @@ fn check_conditions_py<'py>(
     current_m_s: &Bound<'_, PyAny>,
     dt_s: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    PyController(controller).check(py, current_m_s, dt_s)
+    PyController(controller).check(py, current_m_s, dt_s, None, None, None)
 }
 
 /// Judges recorded samples by the convergence criterion of `handpos_core::verdict` (the last

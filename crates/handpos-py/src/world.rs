@@ -152,3 +152,22 @@ pub fn path(waypoints: Option<&Bound<'_, PyAny>>) -> PyResult<Option<WaypointPat
     let switch = number_or(&map, name, "switch_distance_m", 0.0)?;
     WaypointPath::new(&points, speeds, t0_s, switch).map(Some).map_err(to_pyerr)
 }
+
+/// The limits a condition report checks the steady inputs against, `{"thrust_n": [min, max]
+/// or None, "rudder_rad": [min, max] or None}` (a missing key or None: that input has no
+/// limit, and no condition), as limits (an input without one spans all finite numbers) and
+/// which of the two are given.
+pub fn steady_limits(limits: &Bound<'_, PyAny>) -> PyResult<(ActuatorLimits<f64>, [bool; 2])> {
+    let name = "limits";
+    let map = fields(limits, name, &["thrust_n", "rudder_rad"])?;
+    let mut given = [false; 2];
+    let mut pairs = [[-f64::MAX, f64::MAX]; 2];
+    for (i, key) in ["thrust_n", "rudder_rad"].into_iter().enumerate() {
+        if let Some(v) = map.get(key).filter(|v| !v.is_none()) {
+            pairs[i] = floats::<2>(v, &format!("limits[{key:?}]"))?;
+            given[i] = true;
+        }
+    }
+    let limits = ActuatorLimits::new(pairs[0], pairs[1]).map_err(to_pyerr)?;
+    Ok((limits, given))
+}
