@@ -107,6 +107,22 @@ def _cross_current(summary: Mapping[str, Any]) -> float:
     return -vx * math.sin(course) + vy * math.cos(course)
 
 
+def leg_name(leg: int, legs: int | None) -> str:
+    """``"leg 3 (the last)"``, ``"leg 0 of 4"``: a leg of a waypoint path, by its index."""
+    if legs is not None and leg == legs - 1:
+        return f"leg {leg} (the last)"
+    return f"leg {leg}" + ("" if legs is None else f" of {legs}")
+
+
+def _leg_text(summary: Mapping[str, Any]) -> str:
+    """`` of leg 3 (the last)`` when the summary's prediction is of one leg of a path."""
+    leg = summary.get("predicted_leg")
+    if leg is None:
+        return ""
+    points = summary.get("waypoints_m")
+    return " of " + leg_name(int(leg), len(points) - 1 if points else None)
+
+
 def run_table(summary: Mapping[str, Any]) -> list[str]:
     """The lines ``handpos run`` prints for a run with this summary (summary.json's content):
     what it was, the predicted steady state next to the reached one, and the verdict."""
@@ -121,8 +137,8 @@ def run_table(summary: Mapping[str, Any]) -> list[str]:
     ]
     rows = [
         ["", "predicted", "reached"],
-        [f"heading (course + crab angle {number(summary['crab_angle_deg'])}) [deg]",
-         number(summary["predicted_heading_deg"]), number(summary["final_heading_deg"])],
+        [f"heading{_leg_text(summary)} (course + crab angle {number(summary['crab_angle_deg'])}) "
+         "[deg]", number(summary["predicted_heading_deg"]), number(summary["final_heading_deg"])],
         *([["current across the line [m/s]", number(_cross_current(summary)),
             number(summary.get("cross_current_estimate_m_s"))]] if ilos else [
             ["current V_x [m/s]", number(true_current[0]), number(estimate[0])],
@@ -142,6 +158,9 @@ def run_table(summary: Mapping[str, Any]) -> list[str]:
     if ilos:  # ILOS learns the current across the line only, in its integral state
         lines.append("  (ILOS steers the pivot point; the current across the line is what its "
                      "integral state learns)")
+    elif summary.get("true_current_varied"):
+        lines.append("  (predicted current = the true current at the end; it drifted over the "
+                     "run, and the estimate lags it)")
     else:
         lines.append("  (predicted current = the true current, which the estimate should reach)")
     lines.append("  " + verdict_line(summary))

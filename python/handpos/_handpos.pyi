@@ -209,9 +209,17 @@ class Controller:
     def line(self) -> Line: ...
     def __reduce__(self) -> tuple[object, tuple[object, ...], dict[str, object]]: ...
     def __setstate__(self, state: dict[str, object]) -> None: ...
-    def check(self, current_m_s: ArrayLike2, dt_s: float | None = None) -> ConditionReport:
+    def check(
+        self, current_m_s: ArrayLike2, dt_s: float | None = None, *,
+        limits: Mapping[str, ArrayLike2 | None] | None = None, plant_vessel: Vessel | None = None,
+        quadratic_damping: Sequence[float] | None = None,
+    ) -> ConditionReport:
         """The conditions of Theorem 1 / Corollary 1 in `current_m_s`; with `dt_s`, also those
-        of the hold-sampled outer loop at that step."""
+        of the hold-sampled outer loop at that step; with ``limits`` (``{"thrust_n": [min,
+        max] or None, "rudder_rad": ...}``) also ``steady_thrust_within_limits`` and
+        ``steady_rudder_within_limits`` for each limited input, the thrust from the plant
+        (``plant_vessel``, ``quadratic_damping`` [X_uu, Y_vv, N_rr]) when given, else from
+        the model."""
 
 @final
 class IlosController:
@@ -268,8 +276,13 @@ class IlosController:
         """psi_d (NED, rad) at ``state`` with the present integral state."""
     def __reduce__(self) -> tuple[object, tuple[object, ...], dict[str, object]]: ...
     def __setstate__(self, state: dict[str, object]) -> None: ...
-    def check(self, current_m_s: ArrayLike2, dt_s: float | None = None) -> ConditionReport:
-        """The conditions of the ILOS theorem in `current_m_s` and the steady state."""
+    def check(
+        self, current_m_s: ArrayLike2, dt_s: float | None = None, *,
+        limits: Mapping[str, ArrayLike2 | None] | None = None, plant_vessel: Vessel | None = None,
+        quadratic_damping: Sequence[float] | None = None,
+    ) -> ConditionReport:
+        """The conditions of the ILOS theorem in `current_m_s` and the steady state; the
+        keyword arguments as for ``Controller.check``."""
 
 class Condition(TypedDict):
     name: str

@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import handpos
+from handpos._format import leg_name as _leg_name
 from handpos._format import run_table
 from handpos._format import number as _number
 from handpos._format import table as _table
@@ -143,8 +144,26 @@ def _failed_conditions(report: Any) -> list[dict[str, Any]]:
     return [dict(c) for c in report["conditions"] if not c["holds"]]
 
 
+def _leg_report(condition: Mapping[str, Any], report: Any) -> Any:
+    """The report of the leg a waypoint path's condition is of (its ``leg``), else ``report``."""
+    leg = condition.get("leg")
+    legs = report.get("legs") or []
+    if leg is None or not 0 <= int(leg) < len(legs):
+        return report
+    return {**report, **legs[int(leg)]}
+
+
+def _of_leg(condition: Mapping[str, Any], report: Any) -> str:
+    """`` on leg 2 of 4`` for a waypoint path's condition, else nothing."""
+    leg = condition.get("leg")
+    if leg is None:
+        return ""
+    return " on " + _leg_name(int(leg), len(report.get("legs") or []) or None)
+
+
 def _hint(condition: Mapping[str, Any], report: Any) -> str:
     """What a user can do about a failed condition, where the report knows."""
+    report = _leg_report(condition, report)
     name = str(condition["name"])
     if name in ("eq13_speed", "eq35_speed"):
         text = (f"{condition['equation']} is sufficient, not necessary (the run may converge "
@@ -171,7 +190,8 @@ def _hint(condition: Mapping[str, Any], report: Any) -> str:
 def _describe_failure(condition: Mapping[str, Any], report: Any) -> str:
     hint = _hint(condition, report)
     return (
-        f"condition {condition['name']} [{condition['equation']}] does not hold: "
+        f"condition {condition['name']} [{condition['equation']}] does not hold"
+        f"{_of_leg(condition, report)}: "
         f"{condition['description']}; value {_number(condition['value'])}, "
         f"bound {_number(condition['bound'])}" + (f". {hint}" if hint else "")
     )
@@ -263,32 +283,60 @@ def _cmd_check(args: argparse.Namespace) -> int:
     print(f"{scenario.name} ({scenario.controller.mode}): conditions of {_theorem(scenario)}")
     rows = [["condition", "paper", "value", "bound", "holds", "requirement"]]
     for c in report["conditions"]:
+        on_leg = f" (leg {c['leg']})" if "leg" in c and not c["holds"] else ""
         rows.append([
-            str(c["name"]), str(c["equation"]), _number(c["value"]), _number(c["bound"]),
+            str(c["name"]) + on_leg, str(c["equation"]), _number(c["value"]), _number(c["bound"]),
             "yes" if c["holds"] else "NO", str(c["description"]),
         ])
     for line in _table(rows, [False, False, True, True, False, False]):
         print("  " + line)
-    steady = report["steady_state"]
-    print(
-        f"predicted steady state: heading {_number(math.degrees(steady['heading_rad']))} deg "
-        f"(crab angle {_number(math.degrees(steady['crab_angle_rad']))} deg to the line), "
-        f"relative speed {_number(steady['relative_speed_m_s'])} m/s, "
-        f"thrust {_number(steady['thrust_N'])} N, "
-        f"rudder {_number(math.degrees(steady['rudder_rad']))} deg"
-    )
+    legs = report.get("legs") or []
+    if len(legs) > 1 or any("leg" in c for c in report["conditions"]):
+        # A waypoint path: each condition above is the one of the first leg it fails on.
+        print("per leg (the table: each condition on the first leg it fails on, else leg 0):")
+        for entry in legs:
+            failing = [str(c["name"]) for c in entry["conditions"] if not c["holds"]]
+            verdict = (f"{len(failing)} of {len(entry['conditions'])} conditions do not hold "
+                       f"({', '.join(failing)})" if failing else
+                       f"all {len(entry['conditions'])} conditions hold")
+            start, end = entry["start_m"], entry["end_m"]
+            print(f"  {_leg_name(int(entry['leg']), len(legs))}: ({_number(start[0])}, "
+                  f"{_number(start[1])}) -> ({_number(end[0])}, {_number(end[1])}) m, course "
+                  f"{_number(entry['course_deg'])} deg, u_d {_number(entry['speed_m_s'])} m/s: "
+                  f"{verdict}")
+            print("    predicted steady state: "
+                  f"{_steady_text(entry['steady_state'], entry['conditions'])}")
+    else:
+        print("predicted steady state: "
+              f"{_steady_text(report['steady_state'], report['conditions'])}")
     if scenario.controller.mode == "ilos":
         print(f"note: {ILOS_NOTE}")
     failed = _failed_conditions(report)
     for condition in failed:
         hint = _hint(condition, report)
         if hint:
-            print(f"{condition['name']}: {hint}")
+            print(f"{condition['name']}{_of_leg(condition, report)}: {hint}")
     if failed:
         print(f"{len(failed)} of {len(rows) - 1} conditions do not hold")
         return EXIT_FAILED
     print(f"all {len(rows) - 1} conditions hold")
     return EXIT_OK
+
+
+def _steady_text(steady: Mapping[str, Any], conditions: Sequence[Mapping[str, Any]]) -> str:
+    """The predicted steady state in words; the thrust is the model's, and the plant's too
+    when the steady-thrust condition computed it from the plant's drag."""
+    thrust = f"thrust {_number(steady['thrust_N'])} N"
+    plant = next((c for c in conditions if c["name"] == "steady_thrust_within_limits"
+                  and "plant's" in str(c["description"])), None)
+    if plant is not None and not math.isclose(plant["value"], steady["thrust_N"], rel_tol=1e-9):
+        thrust += f" (the model's; the plant's {_number(plant['value'])} N)"
+    return (
+        f"heading {_number(math.degrees(steady['heading_rad']))} deg "
+        f"(crab angle {_number(math.degrees(steady['crab_angle_rad']))} deg to the line), "
+        f"relative speed {_number(steady['relative_speed_m_s'])} m/s, {thrust}, "
+        f"rudder {_number(math.degrees(steady['rudder_rad']))} deg"
+    )
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:

@@ -285,6 +285,17 @@ def states_figure(result: Result) -> Figure:
     return figure
 
 
+def _true_current(result: Result) -> tuple[Any, Any]:
+    """The true current's NED components: the recorded ``current_x``, ``current_y`` per sample
+    when they vary (a drifting current), else the summary's ``true_current`` as numbers."""
+    if "current_x" in result and "current_y" in result:
+        vx, vy = result["current_x"], result["current_y"]
+        if len(vx) and (np.ptp(vx) > 0 or np.ptp(vy) > 0):
+            return vx, vy
+    true_current = result.summary.get("true_current") or [None, None]
+    return _float_or_nan(true_current[0]), _float_or_nan(true_current[1])
+
+
 def errors_figure(result: Result) -> Figure:
     """Tracking errors of h in the line frame and the current estimate (the paper's Fig. 4).
 
@@ -296,7 +307,6 @@ def errors_figure(result: Result) -> Figure:
     part across the line, ``-V_x sin(course) + V_y cos(course)``."""
     t = result["t"]
     summary = result.summary
-    true_current = summary.get("true_current") or [None, None]
     ilos = summary.get("mode") == "ilos"
     path_following = summary.get("mode") in ("path_following", "ilos")
     point = "the pivot point" if ilos else "$\\mathbf{h}$"
@@ -312,8 +322,8 @@ def errors_figure(result: Result) -> Figure:
                           "position along the line is free)" if ilos else
                           "cross-track error of $\\mathbf{h}$ (path following: the position "
                           "along the line is free, eq. 34)")
-        true_x, true_y = _float_or_nan(true_current[0]), _float_or_nan(true_current[1])
         course = _course_rad(summary)
+        true_x, true_y = _true_current(result)
         true_cross = -true_x * math.sin(course) + true_y * math.cos(course)
         if "current_cross_est" in result:
             _plot(axes[1], t, result["current_cross_est"], color="tab:orange",
@@ -321,8 +331,12 @@ def errors_figure(result: Result) -> Figure:
         else:  # a Result with the CSV columns only: the estimate was not recorded
             axes[1].text(0.5, 0.5, "estimate across the line not recorded",
                          transform=axes[1].transAxes, ha="center", va="center")
-        axes[1].axhline(true_cross, color="tab:orange", linestyle="--", linewidth=1.0,
-                        label=f"true $V_{{cross}}$ = {true_cross:.4g} m/s")
+        if np.ndim(true_cross) == 0:
+            axes[1].axhline(float(true_cross), color="tab:orange", linestyle="--",
+                            linewidth=1.0, label=f"true $V_{{cross}}$ = {true_cross:.4g} m/s")
+        else:  # the true current as it drifted
+            _plot(axes[1], t, true_cross, color="tab:orange", linestyle="--", linewidth=1.0,
+                  label="true $V_{cross}$")
         _finish(axes[1], "time t [s]", "current across the line [m/s]")
         axes[1].set_title(
             "learnt by ILOS, $u_d \\sin(\\arctan(\\sigma y_{int} / \\Delta))$, versus the "
@@ -332,12 +346,16 @@ def errors_figure(result: Result) -> Figure:
     else:
         axes[0].set_title("hand position minus reference, line frame")
         for column, value, color, axis in (
-            ("current_x_est", true_current[0], "tab:blue", "x"),
-            ("current_y_est", true_current[1], "tab:orange", "y"),
+            ("current_x_est", _true_current(result)[0], "tab:blue", "x"),
+            ("current_y_est", _true_current(result)[1], "tab:orange", "y"),
         ):
             _plot(axes[1], t, result[column], color=color, label=f"estimate $\\hat V_{axis}$")
-            axes[1].axhline(_float_or_nan(value), color=color, linestyle="--", linewidth=1.0,
-                            label=f"true $V_{axis}$")
+            if np.ndim(value) == 0:
+                axes[1].axhline(float(value), color=color, linestyle="--", linewidth=1.0,
+                                label=f"true $V_{axis}$")
+            else:  # the true current as it drifted
+                _plot(axes[1], t, value, color=color, linestyle="--", linewidth=1.0,
+                      label=f"true $V_{axis}$")
         _finish(axes[1], "time t [s]", "current (NED) [m/s]")
         axes[1].set_title("current estimate $k_I \\int e\\,dt / k_v$ versus the true current")
     figure.suptitle(f"{summary.get('name', '')}: tracking errors and current estimate")

@@ -106,10 +106,11 @@ def mission_summary(
       ``leg``, ``start_s`` (its first recorded t), ``max_cross_track_error_m`` (largest
       |cross_track_error| on it) and ``final_cross_track_error_m`` (its last value on it);
       a leg never reached has nulls;
-    * ``current_estimate_error_m_s``: the final estimate minus the mean of the true current
-      (``current_x``, ``current_y``) over the run. With a model mismatch in the plant the
-      estimate also absorbs the model's error, so this is how far the estimate is from the
-      true current, not an error of the estimator;
+    * ``current_estimate_error_m_s``: the final estimate minus the true current at the same
+      sample (``current_x``, ``current_y``: the current the vehicle was in then, which a
+      drifting current has moved from its configured mean). With a model mismatch in the
+      plant the estimate also absorbs the model's error, so this is how far the estimate is
+      from the true current, not an error of the estimator;
     * ``settling_time_s``: the first recorded t from which |cross_track_error| (and in
       tracking |along_track_error|) stays below :data:`SETTLING_TOLERANCE_M` to the end of
       the run; ``None`` if it never does;
@@ -137,8 +138,8 @@ def mission_summary(
         summary["saturated_time_s"] = int(np.count_nonzero(saturated)) * _sample_spacing_s(t)
     if n and "current_x" in data and "current_y" in data:
         summary["current_estimate_error_m_s"] = [
-            float(data["current_x_est"][-1]) - float(np.mean(data["current_x"])),
-            float(data["current_y_est"][-1]) - float(np.mean(data["current_y"])),
+            float(data["current_x_est"][-1]) - float(data["current_x"][-1]),
+            float(data["current_y_est"][-1]) - float(data["current_y"][-1]),
         ]
     # Settling: NaN compares False, so a non-finite error counts as outside.
     inside = np.abs(cross) < SETTLING_TOLERANCE_M
@@ -228,7 +229,10 @@ class Result:
     ) -> Result:
         """Build a Result and its summary from recorded data and the condition report.
 
-        ``report`` is the native ``ConditionReport`` (``ok``, ``conditions``, ``steady_state``).
+        ``report`` is the native ``ConditionReport`` (``ok``, ``conditions``, ``steady_state``;
+        on a waypoint path ``leg``, the leg it is of, which becomes ``predicted_leg``).
+        ``true_current_m_s`` is the summary's ``true_current`` when the data has no
+        ``current_x``, ``current_y`` (else their last sample: the true current at the end).
         The predicted crab angle is the NED heading of the steady state of Theorem 1
         (``phi = atan2(-V_y, u_d - V_x)`` in the line frame, plus the line's course).
         ``verdict`` is ``handpos._handpos.judge_convergence``'s dict; the summary's
@@ -250,9 +254,15 @@ class Result:
             # the line's course plus phi, wrapped like final_heading_deg.
             "crab_angle_deg": math.degrees(float(steady_state["crab_angle_rad"])),
             "predicted_heading_deg": _wrap_deg(float(steady_state["heading_rad"])),
+            # On a waypoint path, the leg whose steady state the report (and so the predicted
+            # heading and crab angle) is of: the report's `leg`; None for a line.
+            "predicted_leg": None if report.get("leg") is None else int(report["leg"]),
             "final_heading_deg": None,
             "current_estimate": [None, None],
+            # The true current at the last sample where it was recorded (a drifting one is
+            # not its mean), else the one given.
             "true_current": [float(v) for v in true_current_m_s],
+            "true_current_varied": False,
             "final_cross_track_error_m": None,
             "final_along_track_error_m": None,
             "final_time_s": None,
@@ -275,6 +285,11 @@ class Result:
         if len(result) > 0:
             last = {key: float(result[key][-1]) for key in CSV_COLUMNS}
             summary["final_heading_deg"] = _finite_or_none(_wrap_deg(last["psi"]))
+            if "current_x" in result._data and "current_y" in result._data:
+                vx, vy = result._data["current_x"], result._data["current_y"]
+                summary["true_current"] = [_finite_or_none(float(vx[-1])),
+                                           _finite_or_none(float(vy[-1]))]
+                summary["true_current_varied"] = bool(np.ptp(vx) > 0 or np.ptp(vy) > 0)
             summary["current_estimate"] = [
                 _finite_or_none(last["current_x_est"]),
                 _finite_or_none(last["current_y_est"]),

@@ -20,6 +20,7 @@ pure Python; only :meth:`Scenario.build` and :meth:`Scenario.run` touch the nati
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import numbers
@@ -575,6 +576,7 @@ def simulate(
     thrust_limits_n: Sequence[float] | None = None,
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
+    check: Callable[[Any], ConditionReport] | None = None,
 ) -> Result:
     """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives:
     the recorded columns, the condition report (with the sampled loop's conditions in hold
@@ -584,7 +586,9 @@ def simulate(
     actuator limits and the waypoints, which the simulator does not tell, are only written
     into the summary (:meth:`Result.from_run`). An ILOS run (``controller.mode == "ilos"``)
     is judged as path following of the pivot point, against the heading of its own
-    ``check()``, chi - asin(V_perp / u_d)."""
+    ``check()``, chi - asin(V_perp / u_d). ``check(controller)`` makes the report of the
+    controller as it is at the end (default: its ``check`` in the current at the start, with
+    the limits given and the simulated vessel; ``Scenario.run`` adds [plant]'s drag)."""
     from handpos import _handpos as native
 
     controller = simulator.controller
@@ -594,11 +598,22 @@ def simulate(
     t_start_s = simulator.t_s
     outcome = run_recorded(simulator, duration_s, record_every=record_every, progress=progress,
                            divergence_error=native.DivergenceError)
-    # On a waypoint path the steady state a run must reach is the last leg's: the report and
-    # the predicted heading are those of the leg active at the end (for a line, the same).
-    # The current is the one at the start, the mean of a drifting one.
-    report = simulator.controller.check(current, dt_s=dt_s if sampling == "hold" else None)
+    # On a waypoint path the steady state a run must reach is that of the leg active at the
+    # end (the last, unless the run stopped early): the report and the predicted heading are
+    # that leg's, and the report says which (`leg`). The current is the one at the start,
+    # the mean of a drifting one.
+    if check is None:
+        report = simulator.controller.check(
+            current, dt_s=dt_s if sampling == "hold" else None,
+            limits=None if thrust_limits_n is None and rudder_limits_rad is None else
+            {"thrust_n": thrust_limits_n, "rudder_rad": rudder_limits_rad},
+            plant_vessel=simulator.vessel)
+    else:
+        report = check(simulator.controller)
     data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
+    if waypoints_m is not None:
+        legs = np.asarray(data["leg"], dtype=np.float64) if "leg" in data else np.zeros(0)
+        report = cast(Any, {**report, "leg": int(legs[-1]) if len(legs) else 0})
     columns = {k: np.asarray(data[k], dtype=np.float64)
                for k in ("t", "along_track_error", "cross_track_error", "psi", "r")}
     planned_steps = round(duration_s / dt_s)
@@ -634,6 +649,18 @@ def simulate(
         waypoints_m=waypoints_m,
         copy=False,  # the native run's arrays belong to nobody else
     )
+
+
+def _leg_entry(leg: int, start_m: Sequence[float], end_m: Sequence[float] | None,
+               course_deg: float, speed_m_s: float, report: Mapping[str, Any]) -> dict[str, Any]:
+    """One entry of a check report's ``legs``: where the leg is and its own report's verdict,
+    conditions, steady state and largest speed for (13)."""
+    return {"leg": leg, "start_m": [float(v) for v in start_m],
+            "end_m": None if end_m is None else [float(v) for v in end_m],
+            "course_deg": float(course_deg), "speed_m_s": float(speed_m_s), "ok": report["ok"],
+            "conditions": [dict(c) for c in report["conditions"]],
+            "steady_state": dict(report["steady_state"]),
+            "eq13_max_speed_m_s": report.get("eq13_max_speed_m_s")}
 
 
 # ------------------------------------------------------------------------------ Scenario
@@ -1030,13 +1057,76 @@ class Scenario:
     def check(self) -> ConditionReport:
         """Conditions of Theorem 1 / Corollary 1 (of the ILOS theorem for ``mode = "ilos"``)
         and the predicted steady state; with ``sampling = "hold"`` also those of the sampled
-        outer loop at ``[simulation] dt`` (hand-position modes)."""
-        _, controller, _ = self.build()
-        return self._check(controller)
+        outer loop at ``[simulation] dt`` (hand-position modes); with ``[actuators]`` limits
+        also the steady thrust and rudder against them (``steady_thrust_within_limits``,
+        ``steady_rudder_within_limits``; the thrust from the plant's drag, quadratic damping
+        included).
 
-    def _check(self, controller: Controller | IlosController) -> ConditionReport:
+        ``legs`` holds one entry per leg (one for a line): ``leg``, ``start_m``, ``end_m``,
+        ``course_deg``, ``speed_m_s``, ``ok``, and that leg's ``conditions``,
+        ``steady_state`` and ``eq13_max_speed_m_s``. On a waypoint path ``ok`` is every leg's,
+        each condition of ``conditions`` is the one of the first leg it fails on (leg 0's if
+        it holds on all), with its ``leg``, and ``steady_state`` is leg 0's (its ``leg`` says
+        so)."""
+        from handpos import _handpos as native
+
+        _, controller, simulator = self.build()
+        plant = simulator.vessel
+        trajectory = self.trajectory
+        if not isinstance(trajectory, WaypointsConfig):
+            return self._line_report(controller, plant)
+        legs: list[ConditionReport] = []
+        points = trajectory.points_m
+        for i in range(len(points) - 1):
+            (x0, y0), (x1, y1) = points[i], points[i + 1]
+            on_leg = copy.deepcopy(controller)
+            on_leg.set_line(native.Line(points[i], math.atan2(y1 - y0, x1 - x0),
+                                        trajectory.speeds_m_s[i], t0_s=trajectory.t0_s),
+                            trajectory.t0_s)
+            legs.append(self._check(on_leg, plant))
+        report = cast("ConditionReport", dict(legs[0]))
+        merged = []
+        for j, first in enumerate(legs[0]["conditions"]):
+            leg = next((i for i, r in enumerate(legs) if not r["conditions"][j]["holds"]), 0)
+            merged.append({**legs[leg]["conditions"][j], "leg": leg})
+        report["conditions"] = merged  # type: ignore[typeddict-item]
+        report["ok"] = all(r["ok"] for r in legs)
+        report["steady_state"] = {**legs[0]["steady_state"], "leg": 0}  # type: ignore[typeddict-item]
+        report["legs"] = [  # type: ignore[typeddict-unknown-key]
+            _leg_entry(i, points[i], points[i + 1], math.degrees(math.atan2(
+                points[i + 1][1] - points[i][1], points[i + 1][0] - points[i][0])),
+                trajectory.speeds_m_s[i], r) for i, r in enumerate(legs)]
+        return report
+
+    def _line_report(self, controller: Controller | IlosController, plant: Vessel | None
+                     ) -> ConditionReport:
+        """:meth:`_check` with ``legs``, the line's one entry (as ``check`` of a line)."""
+        report = self._check(controller, plant)
+        line = controller.line
+        report["legs"] = [  # type: ignore[typeddict-unknown-key]
+            _leg_entry(0, line.start_m, None, line.course_deg, line.speed_m_s, report)]
+        return report
+
+    def _check(self, controller: Controller | IlosController, plant: Vessel | None = None
+               ) -> ConditionReport:
+        """``controller.check`` in this scenario's mean current, at its step (hold sampling),
+        against its actuator limits (the steady thrust from ``plant``, the simulated vessel,
+        and [plant]'s quadratic damping)."""
         dt_s = self.simulation.dt_s if self.simulation.sampling == "hold" else None
-        return controller.check(self.current.velocity_m_s, dt_s=dt_s)
+        return controller.check(self.current.velocity_m_s, dt_s=dt_s, **self._steady_inputs(plant))
+
+    def _steady_inputs(self, plant: Vessel | None) -> dict[str, Any]:
+        """The keyword arguments of ``check`` that add the steady inputs against the limits:
+        none without ``[actuators]`` limits."""
+        actuators = self.actuators
+        if not actuators.limited:
+            return {}
+        out: dict[str, Any] = {"limits": {"thrust_n": actuators.thrust_n,
+                                          "rudder_rad": actuators.rudder_rad},
+                               "plant_vessel": plant}
+        if any(v != 0.0 for v in self.plant.quadratic_damping):
+            out["quadratic_damping"] = list(self.plant.quadratic_damping)
+        return out
 
     def run(self, progress: Callable[[float], object] | None = None) -> Result:
         """Simulate ``[simulation] duration`` and return the recorded Result (every
@@ -1049,7 +1139,11 @@ class Scenario:
         _, _, simulator = self.build()
         trajectory = self.trajectory
         waypoints = trajectory.points_m if isinstance(trajectory, WaypointsConfig) else None
+        plant = simulator.vessel
         return simulate(simulator, self.simulation.duration_s, name=self.name,
                         record_every=self.simulation.record_every, progress=progress,
                         thrust_limits_n=self.actuators.thrust_n,
-                        rudder_limits_rad=self.actuators.rudder_rad, waypoints_m=waypoints)
+                        rudder_limits_rad=self.actuators.rudder_rad, waypoints_m=waypoints,
+                        check=lambda controller: (
+                            self._check(controller, plant) if waypoints is not None else
+                            self._line_report(controller, plant)))

@@ -75,10 +75,10 @@ def test_actuator_limits_are_in_the_summary(limited: Result) -> None:
     assert actuators["rudder_rad"] == pytest.approx([-math.radians(25), math.radians(25)])
 
 
-def test_current_estimate_error_is_the_final_estimate_minus_the_mean_current(
+def test_current_estimate_error_is_the_final_estimate_minus_the_final_current(
         limited: Result) -> None:
-    expected = [limited["current_x_est"][-1] - np.mean(limited["current_x"]),
-                limited["current_y_est"][-1] - np.mean(limited["current_y"])]
+    expected = [limited["current_x_est"][-1] - limited["current_x"][-1],
+                limited["current_y_est"][-1] - limited["current_y"][-1]]
     assert limited.summary["current_estimate_error_m_s"] == pytest.approx(expected, rel=1e-12)
     assert np.mean(limited["current_y"]) == pytest.approx(0.16)  # constant current
 
