@@ -6,7 +6,7 @@ the pivot point in NED, heading, and the velocities relative to the water in the
 """
 
 from collections.abc import Mapping
-from typing import Callable, Literal, Protocol, Sequence, TypedDict, final
+from typing import Any, Callable, Literal, NotRequired, Protocol, Sequence, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -292,6 +292,7 @@ class Condition(TypedDict):
     relation: Literal[">", "<"]  # "<": value < bound (and 0 < value for eq13/eq35_speed)
     bound: float
     holds: bool
+    leg: NotRequired[int]  # Scenario.check of a waypoint path: the leg it is of
 
 class SteadyState(TypedDict):
     crab_angle_rad: float  # line frame
@@ -301,6 +302,7 @@ class SteadyState(TypedDict):
     tau_r: float
     thrust_N: float
     rudder_rad: float
+    leg: NotRequired[int]  # Scenario.check of a waypoint path: 0
 
 class ConditionReport(TypedDict):
     ok: bool
@@ -309,6 +311,8 @@ class ConditionReport(TypedDict):
     eq13_max_speed_m_s: float | None  # largest u_d for which (13) / (35) holds here
     eq13_max_cross_current_m_s: float | None  # Y2/Y1: (13) needs |V_y| below it
     largest_stable_dt_s: float | None  # with dt_s: the largest step the sampled check accepts
+    legs: NotRequired[list[dict[str, Any]]]  # Scenario.check: one entry per leg
+    leg: NotRequired[int]  # a waypoint run's report: the leg it is of
 
 def check_conditions(
     controller: Controller, current_m_s: ArrayLike2, dt_s: float | None = None

@@ -41,8 +41,8 @@ from handpos._schema import MAX_STEPS
 from handpos.result import Result
 
 if TYPE_CHECKING:
-    from handpos._handpos import (ConditionReport, Controller, IlosController, Simulator,
-                                  Vessel)
+    from handpos._handpos import (Condition, ConditionReport, Controller, IlosController,
+                                  Simulator, Vessel)
 
 from handpos._handpos import ConfigError
 
@@ -1085,14 +1085,16 @@ class Scenario:
                             trajectory.t0_s)
             legs.append(self._check(on_leg, plant))
         report = cast("ConditionReport", dict(legs[0]))
-        merged = []
-        for j, first in enumerate(legs[0]["conditions"]):
+        merged: list[Condition] = []
+        for j in range(len(legs[0]["conditions"])):
             leg = next((i for i, r in enumerate(legs) if not r["conditions"][j]["holds"]), 0)
-            merged.append({**legs[leg]["conditions"][j], "leg": leg})
-        report["conditions"] = merged  # type: ignore[typeddict-item]
+            condition = cast("Condition", dict(legs[leg]["conditions"][j]))
+            condition["leg"] = leg
+            merged.append(condition)
+        report["conditions"] = merged
         report["ok"] = all(r["ok"] for r in legs)
-        report["steady_state"] = {**legs[0]["steady_state"], "leg": 0}  # type: ignore[typeddict-item]
-        report["legs"] = [  # type: ignore[typeddict-unknown-key]
+        report["steady_state"] = {**legs[0]["steady_state"], "leg": 0}
+        report["legs"] = [
             _leg_entry(i, points[i], points[i + 1], math.degrees(math.atan2(
                 points[i + 1][1] - points[i][1], points[i + 1][0] - points[i][0])),
                 trajectory.speeds_m_s[i], r) for i, r in enumerate(legs)]
@@ -1103,8 +1105,8 @@ class Scenario:
         """:meth:`_check` with ``legs``, the line's one entry (as ``check`` of a line)."""
         report = self._check(controller, plant)
         line = controller.line
-        report["legs"] = [  # type: ignore[typeddict-unknown-key]
-            _leg_entry(0, line.start_m, None, line.course_deg, line.speed_m_s, report)]
+        report["legs"] = [
+            _leg_entry(0, [float(v) for v in line.start_m], None, line.course_deg, line.speed_m_s, report)]
         return report
 
     def _check(self, controller: Controller | IlosController, plant: Vessel | None = None
