@@ -5,6 +5,7 @@ rudder against the actuator limits. Each against a value computed here from its 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -185,3 +186,19 @@ def test_handpos_run_warns_of_the_steady_thrust_with_value_and_bound(tmp_path: P
     done = run_cli(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"])
     line = next(x for x in done.err.splitlines() if "steady_thrust_within_limits" in x)
     assert f"value {needed:.6g}" in line and "bound 2" in line
+
+
+def test_check_refuses_bad_limits_and_plants_by_name() -> None:
+    from handpos import ConfigError, Controller, Line
+
+    controller = Controller(Vessel.lauv(), Line(speed_m_s=1.0), 1.0, kp=[0.5, 0.5],
+                            kv=[10, 10], ki=[0.007, 0.007])
+    for kwargs, words in (
+        ({"limits": {"thrust_n": [1.0, 0.0]}}, "thrust limits (N)"),
+        ({"limits": {"thrust_n": [0.0, math.nan]}}, "thrust limits (N) must be finite"),
+        ({"limits": {"thrust": [0.0, 1.0]}}, 'unknown key "thrust"'),
+        ({"limits": {"thrust_n": [0.0, 1.0]}, "plant_vessel": 3}, "plant_vessel"),
+        ({"limits": {"thrust_n": [0.0, 1.0]}, "quadratic_damping": [1.0, 0.0, 0.0]}, "X_uu"),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(words)):
+            controller.check(CURRENT, **kwargs)

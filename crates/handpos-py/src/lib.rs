@@ -576,7 +576,12 @@ impl SteadyInputs {
         quadratic_damping: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let limits = limits.filter(|l| !l.is_none()).map(world::steady_limits).transpose()?;
-        let vessel = plant_vessel.filter(|v| !v.is_none()).map(vessel_arg).transpose()?;
+        let vessel = plant_vessel
+            .filter(|v| !v.is_none())
+            .map(|v| {
+                vessel_arg(v).map_err(|_| config_error(format!("plant_vessel must be a handpos.Vessel, got {}", describe(v))))
+            })
+            .transpose()?;
         let quadratic = quadratic_damping.filter(|q| !q.is_none());
         let plant = match (vessel, quadratic) {
             (None, None) => None,
