@@ -594,10 +594,25 @@ impl SteadyInputs {
     /// The report's dict, with the steady-input conditions after the report's own (and `ok`
     /// over them too).
     pub(crate) fn report_dict<'py>(&self, py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound<'py, PyDict>> {
-        let Some((limits, given)) = &self.limits else { return report_dict(py, r, &[]) };
+        let Some((limits, given)) = &self.limits else { return report_dict(py, r) };
         let steady = steady_input_conditions(&r.steady_state, limits, self.plant.as_ref());
         let extra: Vec<_> = steady.iter().zip(given).filter(|(_, given)| **given).map(|(c, _)| *c).collect();
-        report_dict(py, r, &extra)
+        report_dict_with(py, r, &extra)
+    }
+
+    /// The steady inputs of a simulator's world: its plant's drag against its actuators'
+    /// limits (none for ideal actuators; an input whose range spans +-1e299 or more, which
+    /// `Scenario` gives an input its `[actuators]` leaves out, has no condition).
+    #[allow(dead_code)] // for `Simulator.check`
+    pub(crate) fn of_world(plant: &Plant<f64>, actuators: &Actuators<f64>) -> Self {
+        let limits = match actuators {
+            Actuators::Limited(l) => {
+                let limited = |[lo, hi]: [f64; 2]| lo > -1e299 || hi < 1e299;
+                Some((*l, [limited(l.thrust_n()), limited(l.rudder_rad())]))
+            }
+            _ => None,
+        };
+        Self { limits, plant: Some(plant.clone()) }
     }
 }
 
@@ -613,8 +628,12 @@ fn condition_dict<'py>(py: Python<'py>, c: &handpos_core::Condition<f64>) -> PyR
     Ok(d)
 }
 
+fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>) -> PyResult<Bound<'py, PyDict>> {
+    report_dict_with(py, r, &[])
+}
+
 /// The report's dict, with the conditions `extra` after the report's own (and in `ok`).
-fn report_dict<'py>(py: Python<'py>, r: &ConditionReport<f64>, extra: &[handpos_core::Condition<f64>]) -> PyResult<Bound<'py, PyDict>> {
+fn report_dict_with<'py>(py: Python<'py>, r: &ConditionReport<f64>, extra: &[handpos_core::Condition<f64>]) -> PyResult<Bound<'py, PyDict>> {
     let list = PyList::empty(py);
     for c in r.conditions().iter().chain(extra) {
         list.append(condition_dict(py, c)?)?;
