@@ -114,6 +114,7 @@ def run_fields(
     thrust_limits_n: Sequence[float] | None = None,
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
+    check: Callable[[Simulator], Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Run ``simulator`` on for ``duration_s`` and return the keyword arguments of
     :meth:`handpos.Result.from_run` for it, all but ``name`` (the body ``simulate`` in
@@ -140,8 +141,12 @@ def run_fields(
     # On a waypoint path the steady state a run must reach is the last leg's: the report and
     # the predicted heading are those of the leg active at the end (for a line, the same).
     # The current is the mean one (a drifting current's configured mean).
-    report = with_preflight(simulator.check(), preflight)
+    report = with_preflight(simulator.check() if check is None else check(simulator), preflight)
     data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
+    if waypoints_m is not None:
+        # Which leg the report (and the verdict's heading) is of: the one active at the end.
+        legs = np.asarray(data["leg"], dtype=np.float64) if "leg" in data else np.zeros(0)
+        report["leg"] = int(legs[-1]) if len(legs) else 0
     verdict = simulator.last_verdict
     if verdict is None:  # a run with a criterion always leaves one
         raise RuntimeError("the native run left no verdict")

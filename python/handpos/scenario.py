@@ -20,6 +20,7 @@ pure Python; only :meth:`Scenario.build` and :meth:`Scenario.run` touch the nati
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import numbers
@@ -41,8 +42,8 @@ from handpos._running import preflight_duration_s, run_fields, run_recorded
 from handpos.result import Result
 
 if TYPE_CHECKING:
-    from handpos._handpos import (ConditionReport, Controller, IlosController, Simulator,
-                                  Vessel)
+    from handpos._handpos import (Condition, ConditionReport, Controller, IlosController,
+                                  Simulator, Vessel)
 
 from handpos._handpos import ConfigError
 
@@ -518,15 +519,30 @@ def simulate(
     thrust_limits_n: Sequence[float] | None = None,
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
+    check: Callable[[Simulator], ConditionReport] | None = None,
 ) -> Result:
     """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives
     (:func:`handpos._running.run_fields`, as :meth:`handpos.Result.from_simulator` gives it);
     the actuator limits and the waypoints, which the simulator does not tell, are only
-    written into the summary (:meth:`Result.from_run`)."""
+    written into the summary (:meth:`Result.from_run`). ``check(simulator)`` makes the
+    report of the simulator as it is at the end (default: its ``check()``, the mean current,
+    its plant, step and limits)."""
     return Result.from_run(
         **run_fields(simulator, duration_s, record_every=record_every, progress=progress,
                      thrust_limits_n=thrust_limits_n, rudder_limits_rad=rudder_limits_rad,
-                     waypoints_m=waypoints_m), name=name)
+                     waypoints_m=waypoints_m, check=check), name=name)
+
+
+def _leg_entry(leg: int, start_m: Sequence[float], end_m: Sequence[float] | None,
+               course_deg: float, speed_m_s: float, report: Mapping[str, Any]) -> dict[str, Any]:
+    """One entry of a check report's ``legs``: where the leg is and its own report's verdict,
+    conditions, steady state and largest speed for (13)."""
+    return {"leg": leg, "start_m": [float(v) for v in start_m],
+            "end_m": None if end_m is None else [float(v) for v in end_m],
+            "course_deg": float(course_deg), "speed_m_s": float(speed_m_s), "ok": report["ok"],
+            "conditions": [dict(c) for c in report["conditions"]],
+            "steady_state": dict(report["steady_state"]),
+            "eq13_max_speed_m_s": report.get("eq13_max_speed_m_s")}
 
 
 # ------------------------------------------------------------------------------ Scenario
@@ -929,14 +945,86 @@ class Scenario:
         """Conditions of Theorem 1 / Corollary 1 (of the ILOS theorem for ``mode = "ilos"``)
         and the predicted steady state, in the mean current; the sampled loop at
         ``[simulation] dt`` with this vessel, plant and sampling (``sampled_loop``; in hold
-        sampling also the outer loop's ``sampled_x``, ``sampled_y``); and the start flown for
-        ``preflight_s`` (default 60 s, :data:`handpos._running.PREFLIGHT_S`, or the whole run if shorter) in this
-        world, limits and noise included (``preflight_envelope``, ``preflight_inputs``): the
-        report ``summary.json`` holds."""
-        _, _, simulator = self.build()
+        sampling also the outer loop's ``sampled_x``, ``sampled_y``); with ``[actuators]``
+        limits the steady thrust and rudder against them (``steady_thrust_within_limits``,
+        ``steady_rudder_within_limits``; the thrust from the plant's drag, quadratic damping
+        included); and the start flown for ``preflight_s`` (default 60 s,
+        :data:`handpos._running.PREFLIGHT_S`, or the whole run if shorter) in this world,
+        limits and noise included (``preflight_envelope``, ``preflight_inputs``; what it saw
+        under ``preflight``): the report ``summary.json`` holds.
+
+        ``legs`` holds one entry per leg (one for a line): ``leg``, ``start_m``, ``end_m``,
+        ``course_deg``, ``speed_m_s``, ``ok``, and that leg's ``conditions``,
+        ``steady_state`` and ``eq13_max_speed_m_s``. On a waypoint path ``ok`` is every leg's,
+        each condition of ``conditions`` is the one of the first leg it fails on (leg 0's if
+        it holds on all), with its ``leg`` (a leg's sampled loop is its controller's, on the
+        vessel's model), and ``steady_state`` is leg 0's (its ``leg`` says so)."""
+        from handpos import _handpos as native
+
+        _, controller, simulator = self.build()
         if preflight_s is None:
             preflight_s = preflight_duration_s(self.simulation.duration_s, self.simulation.dt_s)
-        return cast("ConditionReport", simulator.check(preflight_s=preflight_s))
+        flown = cast("ConditionReport", dict(simulator.check(preflight_s=preflight_s)))
+        plant = simulator.vessel
+        trajectory = self.trajectory
+        if not isinstance(trajectory, WaypointsConfig):
+            return self._with_line_entry(flown, controller)
+        legs: list[ConditionReport] = []
+        points = trajectory.points_m
+        for i in range(len(points) - 1):
+            (x0, y0), (x1, y1) = points[i], points[i + 1]
+            on_leg = copy.deepcopy(controller)
+            on_leg.set_line(native.Line(points[i], math.atan2(y1 - y0, x1 - x0),
+                                        trajectory.speeds_m_s[i], t0_s=trajectory.t0_s),
+                            trajectory.t0_s)
+            legs.append(self._check(on_leg, plant))
+        report = cast("ConditionReport", dict(legs[0]))
+        merged: list[Condition] = []
+        for j in range(len(legs[0]["conditions"])):
+            leg = next((i for i, r in enumerate(legs) if not r["conditions"][j]["holds"]), 0)
+            condition = cast("Condition", dict(legs[leg]["conditions"][j]))
+            condition["leg"] = leg
+            merged.append(condition)
+        preflight = [c for c in flown["conditions"] if str(c["name"]).startswith("preflight")]
+        report["conditions"] = merged + preflight
+        report["ok"] = all(r["ok"] for r in legs) and all(c["holds"] for c in preflight)
+        report["preflight"] = flown.get("preflight")  # type: ignore[typeddict-unknown-key]
+        report["steady_state"] = {**legs[0]["steady_state"], "leg": 0}
+        report["legs"] = [
+            _leg_entry(i, points[i], points[i + 1], math.degrees(math.atan2(
+                points[i + 1][1] - points[i][1], points[i + 1][0] - points[i][0])),
+                trajectory.speeds_m_s[i], r) for i, r in enumerate(legs)]
+        return report
+
+    @staticmethod
+    def _with_line_entry(report: ConditionReport, controller: Controller | IlosController
+                         ) -> ConditionReport:
+        """``report`` of a line with ``legs``, the line's one entry (as ``check`` of a line)."""
+        line = controller.line
+        report["legs"] = [
+            _leg_entry(0, [float(v) for v in line.start_m], None, line.course_deg, line.speed_m_s, report)]
+        return report
+
+    def _check(self, controller: Controller | IlosController, plant: Vessel | None = None
+               ) -> ConditionReport:
+        """``controller.check`` in this scenario's mean current, at its step (hold sampling),
+        against its actuator limits (the steady thrust from ``plant``, the simulated vessel,
+        and [plant]'s quadratic damping)."""
+        dt_s = self.simulation.dt_s if self.simulation.sampling == "hold" else None
+        return controller.check(self.current.velocity_m_s, dt_s=dt_s, **self._steady_inputs(plant))
+
+    def _steady_inputs(self, plant: Vessel | None) -> dict[str, Any]:
+        """The keyword arguments of ``check`` that add the steady inputs against the limits:
+        none without ``[actuators]`` limits."""
+        actuators = self.actuators
+        if not actuators.limited:
+            return {}
+        out: dict[str, Any] = {"limits": {"thrust_n": actuators.thrust_n,
+                                          "rudder_rad": actuators.rudder_rad},
+                               "plant_vessel": plant}
+        if any(v != 0.0 for v in self.plant.quadratic_damping):
+            out["quadratic_damping"] = list(self.plant.quadratic_damping)
+        return out
 
     def run(self, progress: Callable[[float], object] | None = None) -> Result:
         """Simulate ``[simulation] duration`` and return the recorded Result (every
@@ -949,7 +1037,12 @@ class Scenario:
         _, _, simulator = self.build()
         trajectory = self.trajectory
         waypoints = trajectory.points_m if isinstance(trajectory, WaypointsConfig) else None
+        plant = simulator.vessel
         return simulate(simulator, self.simulation.duration_s, name=self.name,
                         record_every=self.simulation.record_every, progress=progress,
                         thrust_limits_n=self.actuators.thrust_n,
-                        rudder_limits_rad=self.actuators.rudder_rad, waypoints_m=waypoints)
+                        rudder_limits_rad=self.actuators.rudder_rad, waypoints_m=waypoints,
+                        check=lambda sim: (
+                            self._check(sim.controller, plant) if waypoints is not None else
+                            self._with_line_entry(cast("ConditionReport", dict(sim.check())),
+                                                  sim.controller)))
