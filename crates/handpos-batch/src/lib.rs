@@ -186,6 +186,8 @@ pub struct Row {
     pub samples_judged: u64,
     /// The largest position error in the window, as the criterion measures it (m); 0 if none.
     pub worst_position_error_m: f64,
+    /// The root mean square of the position error over the window's samples (m); 0 if none.
+    pub rms_position_error_m: f64,
     /// The largest wrapped `|psi - psi_ss|` in the window (deg).
     pub worst_heading_error_deg: f64,
     /// The largest `|r|` in the window (deg/s).
@@ -218,7 +220,7 @@ pub type FloatColumn = (&'static str, fn(&Row) -> f64);
 /// The float columns of a row, in table order (the bool columns are `converged` and
 /// `diverged`, the integer ones `steps_run`, `samples_judged`, `final_leg` and `failed`'s
 /// code).
-pub const FLOAT_COLUMNS: [FloatColumn; 17] = [
+pub const FLOAT_COLUMNS: [FloatColumn; 18] = [
     ("t_end_s", |r| r.t_end_s),
     ("settling_time_s", |r| r.settling_time_s),
     ("final_along_m", |r| r.final_along_m),
@@ -226,6 +228,7 @@ pub const FLOAT_COLUMNS: [FloatColumn; 17] = [
     ("final_heading_error_deg", |r| r.final_heading_error_deg),
     ("final_yaw_rate_deg_s", |r| r.final_yaw_rate_deg_s),
     ("worst_position_error_m", |r| r.worst_position_error_m),
+    ("rms_position_error_m", |r| r.rms_position_error_m),
     ("worst_heading_error_deg", |r| r.worst_heading_error_deg),
     ("worst_yaw_rate_deg_s", |r| r.worst_yaw_rate_deg_s),
     ("max_abs_thrust_n", |r| r.max_abs_thrust_n),
@@ -424,6 +427,7 @@ impl Reducer {
             final_yaw_rate_deg_s: s.state.velocity.z.to_degrees(),
             samples_judged: verdict.samples_judged,
             worst_position_error_m: verdict.worst_position_error_m,
+            rms_position_error_m: verdict.rms_position_error_m,
             worst_heading_error_deg: verdict.worst_heading_error_rad.to_degrees(),
             worst_yaw_rate_deg_s: verdict.worst_yaw_rate_rad_s.to_degrees(),
             max_abs_thrust_n: self.max_thrust,

@@ -76,6 +76,7 @@ struct Expected {
     max_abs_thrust_n: f64,
     saturated_time_s: f64,
     worst_position_error_m: f64,
+    rms_position_error_m: f64,
 }
 
 fn by_hand(mut sim: Simulator<f64>, duration_s: f64) -> Expected {
@@ -128,6 +129,7 @@ fn by_hand(mut sim: Simulator<f64>, duration_s: f64) -> Expected {
         max_abs_thrust_n: samples.iter().map(|s| s.applied_f.x.abs()).fold(0.0, f64::max),
         saturated_time_s: samples.iter().filter(|s| s.saturation.any()).count() as f64 * sim.dt_s(),
         worst_position_error_m: verdict.worst_position_error_m,
+        rms_position_error_m: verdict.rms_position_error_m,
     }
 }
 
@@ -141,6 +143,7 @@ fn assert_row_is(row: &Row, e: &Expected, what: &str) {
     assert_eq!(row.max_abs_thrust_n, e.max_abs_thrust_n, "{what}");
     assert_eq!(row.saturated_time_s, e.saturated_time_s, "{what}");
     assert_eq!(row.worst_position_error_m, e.worst_position_error_m, "{what}");
+    assert_eq!(row.rms_position_error_m, e.rms_position_error_m, "{what}");
 }
 
 fn bits(row: &Row) -> Vec<u64> {

@@ -80,6 +80,9 @@ pub struct Verdict<T: Real> {
     pub samples_judged: u64,
     /// The largest position error in the window (m), as the criterion measures it.
     pub worst_position_error_m: T,
+    /// The root mean square of the position error over the window's samples (m), as the
+    /// criterion measures it; 0 if none.
+    pub rms_position_error_m: T,
     /// The largest `|psi - psi_ss|` in the window, wrapped to `[-pi, pi]` (rad).
     pub worst_heading_error_rad: T,
     /// The largest `|r|` in the window (rad/s).
@@ -98,6 +101,7 @@ pub struct ConvergenceMonitor<T: Real> {
     window_start_s: f64,
     samples: u64,
     worst_position: T,
+    sum_sq_position: T,
     worst_heading: T,
     worst_yaw_rate: T,
     failed: Option<&'static str>,
@@ -145,6 +149,7 @@ impl<T: Real> ConvergenceMonitor<T> {
             window_start_s,
             samples: 0,
             worst_position: T::zero(),
+            sum_sq_position: T::zero(),
             worst_heading: T::zero(),
             worst_yaw_rate: T::zero(),
             failed: None,
@@ -177,6 +182,7 @@ impl<T: Real> ConvergenceMonitor<T> {
         let heading = wrap_pi(heading_rad - self.predicted_heading_rad).abs();
         let yaw_rate = yaw_rate_rad_s.abs();
         self.worst_position = self.worst_position.max(position);
+        self.sum_sq_position += position * position;
         self.worst_heading = self.worst_heading.max(heading);
         self.worst_yaw_rate = self.worst_yaw_rate.max(yaw_rate);
         let k = &self.criterion;
@@ -206,6 +212,11 @@ impl<T: Real> ConvergenceMonitor<T> {
             converged: failed.is_none(),
             samples_judged: self.samples,
             worst_position_error_m: self.worst_position,
+            rms_position_error_m: if self.samples == 0 {
+                T::zero()
+            } else {
+                (self.sum_sq_position / c::<T>(self.samples as f64)).sqrt()
+            },
             worst_heading_error_rad: self.worst_heading,
             worst_yaw_rate_rad_s: self.worst_yaw_rate,
             failed,

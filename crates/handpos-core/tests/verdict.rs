@@ -148,3 +148,23 @@ fn f64_times_resolve_a_20_ms_step_late_in_a_long_run_in_f32_precision() {
     let v = m.verdict();
     assert!(v.converged && v.samples_judged == 1, "{v:?}");
 }
+
+#[test]
+fn the_rms_position_error_is_over_the_windows_samples_only() {
+    // Window from 90 s: the sample at 89 s is not counted; in tracking the error is the length
+    // of [along, cross], so the samples give 5 m and 0 m: RMS = sqrt((25 + 0) / 2).
+    let mut m = monitor(Mode::Tracking);
+    assert_eq!(m.verdict().rms_position_error_m, 0.0);
+    m.observe(89.0, Vector2::new(100.0, 0.0), 0.3, 0.0);
+    m.observe(90.0, Vector2::new(3.0, 4.0), 0.3, 0.0);
+    m.observe(95.0, Vector2::zeros(), 0.3, 0.0);
+    let v = m.verdict();
+    assert_eq!(v.samples_judged, 2);
+    assert!((v.rms_position_error_m - 12.5f64.sqrt()).abs() < 1e-12, "{v:?}");
+    assert_eq!(v.worst_position_error_m, 5.0);
+    // Path following measures |cross| only: 4 m and 0 m.
+    let mut p = monitor(Mode::PathFollowing);
+    p.observe(90.0, Vector2::new(3.0, 4.0), 0.3, 0.0);
+    p.observe(95.0, Vector2::zeros(), 0.3, 0.0);
+    assert!((p.verdict().rms_position_error_m - 8f64.sqrt()).abs() < 1e-12);
+}

@@ -50,8 +50,8 @@ pub fn columns() -> Vec<&'static str> {
 /// - float64: ``t_end_s``, ``settling_time_s`` (as ``summary.json``'s, over every step; NaN
 ///   if never), ``final_along_m``, ``final_cross_m``, ``final_heading_error_deg`` (wrapped,
 ///   against the predicted steady-state heading), ``final_yaw_rate_deg_s``,
-///   ``worst_position_error_m``, ``worst_heading_error_deg``, ``worst_yaw_rate_deg_s`` (in the
-///   window), ``max_abs_thrust_n``, ``max_abs_rudder_rad`` (applied), ``max_abs_tau_u``,
+///   ``worst_position_error_m``, ``rms_position_error_m``, ``worst_heading_error_deg``,
+///   ``worst_yaw_rate_deg_s`` (in the window), ``max_abs_thrust_n``, ``max_abs_rudder_rad`` (applied), ``max_abs_tau_u``,
 ///   ``max_abs_tau_r``, ``saturated_time_s``, ``final_current_estimate_x_m_s``,
 ///   ``final_current_estimate_y_m_s`` (NaN in path following),
 ///   ``final_cross_current_estimate_m_s``;
