@@ -40,6 +40,7 @@ from machine import machine_info
 
 import handpos
 from handpos import sweeps
+from handpos._sweep_spec import Builder
 
 BENCH_DIR = Path(__file__).resolve().parent
 
@@ -111,7 +112,7 @@ def main() -> int:
                 tables["dask"] = result.table
                 print(f"{rows[-1][0]}: {rows[-1][1]:.2f} s", flush=True)
         # (d): the batch engine alone on the same Simulators, built before the clock
-        builder = sweeps._Builder(spec.base, spec.base_scenario.source)
+        builder = Builder(spec.base, spec.base_scenario.source)
         values = spec.values()
         start = time.perf_counter()
         simulators = [builder.scenario(spec.assignments(values, r), "").build()[2]

@@ -6,43 +6,31 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from handpos._atomic import atomic_open, atomic_write_bytes, atomic_write_text, remove_stale_temps
+from handpos._sweep_spec import CONDITION_COLUMN, Builder, SweepResult, SweepSpec, Table, \
+    condition_columns
 from handpos.result import to_json_safe
-
-if TYPE_CHECKING:
-    from handpos.sweeps import SweepResult, SweepSpec, Table
 
 __all__ = ["assemble", "condition_13", "converged_ranges", "summarise", "write", "write_csv"]
 
-CONDITION_COLUMN = "eq13_holds"
-"""The column, in a sweep that varies u_d, the current or the hand distance, that says whether
-condition (13) of Theorem 1 holds for the run's parameters."""
 PERCENTILES = (5, 25, 50, 75, 95)
 # What the run's parameters are, for (13): every varied key but the initial state and the
 # noise (memoised on them: a grid gives one check per distinct value).
 _NOT_PARAMETERS = ("initial.", "noise.")
 
 
-def _condition_columns(spec: SweepSpec) -> list[str]:
-    from handpos.sweeps import CONDITION_KEYS
-
-    return [n for n in spec.varied if n.startswith(CONDITION_KEYS)]
-
-
 def condition_13(spec: SweepSpec, values: Mapping[str, np.ndarray]) -> np.ndarray | None:
     """Whether (13) of Theorem 1 holds, run by run (``controller.check``'s report, once per
     distinct set of parameters), or None when the sweep does not vary a key of (13) or flies
     ILOS (whose report has no (13))."""
-    if not _condition_columns(spec):
+    if not condition_columns(spec):
         return None
-    from handpos.sweeps import _Builder
-
     parameters = [n for n in spec.varied if not n.startswith(_NOT_PARAMETERS)]
-    builder = _Builder(spec.base, spec.base_scenario.source)
+    builder = Builder(spec.base, spec.base_scenario.source)
     memo: dict[tuple[float, ...], bool] = {}
     count = len(values["run"])
     out = np.zeros(count, dtype=bool)
@@ -106,11 +94,11 @@ def _count(table: Table, key: str) -> int | None:
     return None if column is None else int(np.count_nonzero(column))
 
 
-def summarise(spec: SweepSpec, table: Table, elapsed_s: float, resumed: int = 0
-              ) -> dict[str, Any]:
-    """summary.json's dict; ``resumed`` runs were finished by an earlier, interrupted call (the
-    rate is that of the runs this call ran)."""
-    import handpos
+def summarise(spec: SweepSpec, table: Table) -> dict[str, Any]:
+    """summary.json's dict: what the runs gave (the criterion they were judged by is in
+    ``spec``), the same for the same sweep whatever the machine, the time it took or how often
+    it was interrupted: the timings are printed (``handpos sweep``), not written."""
+    from handpos._handpos import __version__
 
     finished = len(table["run"])
     converged = np.asarray(table.get("converged", np.zeros(finished, bool)), dtype=bool)
@@ -162,7 +150,7 @@ def summarise(spec: SweepSpec, table: Table, elapsed_s: float, resumed: int = 0
     keys: dict[str, Any] = {}
     for name in spec.varied:
         x = np.asarray(table[name], dtype=np.float64)
-        axis = spec.model.vary.get(name) or spec.model.vary[name.rsplit("[", 1)[0]]
+        axis = spec.model.vary[spec.axis_of(name)]
         keys[name] = {
             "kind": next(k for k in ("grid", "values", "uniform", "disk")
                          if getattr(axis, k) is not None),
@@ -183,12 +171,7 @@ def summarise(spec: SweepSpec, table: Table, elapsed_s: float, resumed: int = 0
             "converged_where_it_fails": int(np.count_nonzero(~holds & converged)),
         }
     summary["spec"] = spec.model.model_dump(mode="json", exclude_none=True)
-    summary["elapsed_s"] = elapsed_s
-    summary["runs_resumed"] = resumed  # finished before this call, read back from --out
-    ran = finished - resumed
-    summary["vehicle_steps_per_s"] = ran * spec.steps / elapsed_s if ran > 0 and elapsed_s > 0 \
-        else None
-    summary["handpos_version"] = handpos.__version__
+    summary["handpos_version"] = __version__
     summary["digest"] = spec.digest
     safe: dict[str, Any] = to_json_safe(summary)
     return safe

@@ -14,12 +14,15 @@
     the same state (:func:`handpos.compare`); write ``comparison.csv``, ``comparison.json``,
     the figures and ``compare.gif`` to DIR (default ``./handpos-out/<name>-compare``) and
     print the table.
-``handpos sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--quiet]``
+``handpos sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--quiet] [--keep-cache] [--metric NAME] [--window-fraction F] [--position-tolerance-m M] [--heading-tolerance-deg D] [--yaw-rate-tolerance-deg-s R]``
     Run a Monte-Carlo sweep of a base scenario (:mod:`handpos.sweeps`): write ``runs.csv``
     (``runs.parquet`` with pyarrow), ``summary.json`` and the figures to DIR (default
-    ``./handpos-out/sweeps/<file name>``) and print a summary table. Locally on N threads
-    (default: every core), or as Dask tasks on the scheduler at ADDRESS. Ctrl-C keeps the
-    finished runs; the same command with the same DIR resumes.
+    ``./handpos-out/sweeps/<file name>``) and print a summary table and the time it took.
+    Locally on N threads (default: every core), or as Dask tasks on the scheduler at ADDRESS.
+    Ctrl-C keeps the finished runs in DIR/.handpos-sweep/ (the resume store); the same command
+    with the same DIR resumes, and a sweep that completes removes the store unless
+    ``--keep-cache``. The tolerance options replace the sweep file's ``[criterion]`` keys of the
+    same names, ``--metric`` its ``[figures] metric``.
 ``handpos scenarios``
     List the scenarios shipped with the package (a NAME ``run`` and ``check`` take) and their
     descriptions.
@@ -113,6 +116,28 @@ def _load(path: str | None, record_every: int | None = None) -> Scenario:
     if path is None:
         return Scenario.paper(record_every=record_every)
     return Scenario.from_name(path, record_every=record_every)
+
+
+def _positive(text: str) -> float:
+    """A tolerance's value: a finite number > 0, else an error naming it."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return value
+
+
+def _fraction(text: str) -> float:
+    """``--window-fraction``'s value: a number in (0, 1], else an error naming it."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value <= 1:
+        raise argparse.ArgumentTypeError(f"must be a number in (0, 1], got {text!r}")
+    return value
 
 
 def _whole_number(text: str) -> int:
@@ -408,16 +433,16 @@ def _sweep_table(result: Any) -> list[str]:
             where = "no value at which all converged"
         rows.append([key, f"{_number(info['min'], '.4g')} to {_number(info['max'], '.4g')} "
                      f"({info['distinct']} values): {where}"])
-    elapsed = summary.get("elapsed_s")
-    if isinstance(elapsed, (int, float)) and elapsed > 0:
-        ran = finished - int(summary.get("runs_resumed") or 0)
-        rate = summary.get("vehicle_steps_per_s")
-        text = f"{_number(elapsed, '.3g')} s for {ran} runs"
-        if isinstance(rate, (int, float)):
-            text += (f" ({_number(ran / elapsed, '.3g')} runs/s, "
-                     f"{_number(rate / 1e6, '.3g')} million vehicle-steps/s)")
-        if summary.get("runs_resumed"):
-            text += f"; {summary['runs_resumed']} resumed from the output folder"
+    from handpos.sweeps import rate
+
+    ran, steps_per_s = rate(result)
+    if result.elapsed_s > 0:  # printed, not in summary.json (which the same sweep reproduces)
+        text = f"{_number(result.elapsed_s, '.3g')} s for {ran} runs"
+        if steps_per_s is not None:
+            text += (f" ({_number(ran / result.elapsed_s, '.3g')} runs/s, "
+                     f"{_number(steps_per_s / 1e6, '.3g')} million vehicle-steps/s)")
+        if result.resumed:
+            text += f"; {result.resumed} resumed from the output folder"
         rows.append(["time", text])
     return _table(rows, [False, False])
 
@@ -435,7 +460,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     try:
         result = sweeps.sweep(spec, workers=args.workers, scheduler=args.scheduler, out=out_dir,
-                              quiet=args.quiet)
+                              quiet=args.quiet, keep_cache=args.keep_cache, metric=args.metric,
+                              window_fraction=args.window_fraction,
+                              position_tolerance_m=args.position_tolerance_m,
+                              heading_tolerance_deg=args.heading_tolerance_deg,
+                              yaw_rate_tolerance_deg_s=args.yaw_rate_tolerance_deg_s)
     except KeyboardInterrupt as err:
         partial = getattr(err, "partial", None)
         done = len(partial) if partial is not None else 0
@@ -498,6 +527,25 @@ def build_parser() -> argparse.ArgumentParser:
                        "needs pip install 'handpos[dask]')")
     sweep.add_argument("--quiet", action="store_true",
                        help="no progress bar and no table; only warnings and errors")
+    sweep.add_argument("--keep-cache", action="store_true",
+                       help="keep DIR/.handpos-sweep/, the resume store of finished chunks, "
+                       "after the sweep completes (default: removed)")
+    from handpos._sweep_spec import METRICS
+
+    sweep.add_argument("--metric", choices=list(METRICS), metavar="NAME",
+                       help="what the region-of-attraction map shows (replaces [figures] "
+                       "metric): " + ", ".join(METRICS))
+    criterion = sweep.add_argument_group(
+        "convergence criterion", "replace the sweep file's [criterion] keys of the same names "
+        "(default: the file's, else 0.1, 0.1 m, 1 deg, 0.5 deg/s)")
+    criterion.add_argument("--window-fraction", type=_fraction, metavar="F",
+                           help="the last part of each run that is judged, in (0, 1]")
+    criterion.add_argument("--position-tolerance-m", type=_positive, metavar="M",
+                           help="largest position error in the window (m)")
+    criterion.add_argument("--heading-tolerance-deg", type=_positive, metavar="D",
+                           help="largest heading error in the window (deg)")
+    criterion.add_argument("--yaw-rate-tolerance-deg-s", type=_positive, metavar="R",
+                           help="largest |yaw rate| in the window (deg/s)")
     sweep.set_defaults(handler=_cmd_sweep)
 
     listing = commands.add_parser("scenarios", help="list the shipped scenarios, which run and "

@@ -199,19 +199,29 @@ def test_an_interrupted_sweep_resumes_to_the_uninterrupted_table(tmp_path: Path)
     assert 9 <= len(partial) < 24 and not partial.complete
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and summary["finished"] == len(partial)
+    # while the resume store holds its runs, a changed sweep file is refused in the folder
+    with pytest.raises(handpos.SweepError, match="holds the runs of another sweep"):
+        handpos.sweep({**SHORT, "seed": 8}, out=out)
+    # and so is another convergence criterion, from the file or a keyword: its rows would be
+    # judged differently
+    with pytest.raises(handpos.SweepError, match="convergence criterion"):
+        handpos.sweep(SHORT, out=out, position_tolerance_m=0.2)
+    with pytest.raises(handpos.SweepError, match="convergence criterion"):
+        handpos.sweep({**SHORT, "criterion": {"window_fraction": 0.2}}, out=out)
+    # the default criterion written out in the file is the same criterion: it resumes
+    defaults = {"window_fraction": 0.1, "position_tolerance_m": 0.1,
+                "heading_tolerance_deg": 1.0, "yaw_rate_tolerance_deg_s": 0.5}
     seen: list[int] = []
-    resumed = handpos.sweep(SHORT, out=out, chunk_runs=5,
+    resumed = handpos.sweep({**SHORT, "criterion": defaults}, out=out, chunk_runs=5,
                             progress=lambda done, total: seen.append(done))
     assert seen[0] > len(partial) - 1 and seen[-1] == 24  # the finished runs were not rerun
     assert_tables_equal(whole.table, resumed.table)
-    assert resumed.summary["runs_resumed"] == len(partial)
+    assert resumed.resumed == len(partial)
     assert json.loads((out / "summary.json").read_text())["complete"] is True
-    # a changed sweep file is refused in the same folder
-    with pytest.raises(handpos.SweepError, match="holds the runs of another sweep"):
-        handpos.sweep({**SHORT, "seed": 8}, out=out)
-    # and so is another convergence criterion: its rows would be judged differently
-    with pytest.raises(handpos.SweepError, match="convergence criterion"):
-        handpos.sweep(SHORT, out=out, position_tolerance_m=0.2)
+    # complete: the resume store is gone, and the same call runs the sweep afresh
+    assert not (out / sweeps.STATE_DIR).exists()
+    again = handpos.sweep(SHORT, out=out, chunk_runs=12, keep_cache=True)
+    assert again.resumed == 0 and len(list((out / sweeps.STATE_DIR).glob("chunk-*.npz"))) == 2
 
 
 def test_ctrl_c_in_the_command_keeps_the_runs_and_the_same_command_resumes(
@@ -237,7 +247,7 @@ def test_ctrl_c_in_the_command_keeps_the_runs_and_the_same_command_resumes(
     assert 0 < kept["finished"] < 400
     done = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    assert list(state.glob("chunk-*.npz"))  # the chunks stay, the resume cache
+    assert not state.exists()  # complete: the resume store is removed
     whole = handpos.sweep(sweep_file, workers=2)
     table = _read_csv(out / "runs.csv")
     assert [int(v) for v in table["run"]] == list(range(400))
