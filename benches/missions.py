@@ -73,6 +73,13 @@ def report(name: str, threshold: float) -> None:
           f"{fmt(settling_time(t, cte, threshold), '.2f')} s")
     print(f"  final errors: along {ate[-1]:+.4f} m, cross {cte[-1]:+.4f} m; largest |cross| "
           f"over the last 10 %: {np.abs(cte[tail]).max():.4f} m")
+    if "cross_track_error_meas" in result.keys():
+        # What the controller saw: the true error plus the navigation noise (the errors above,
+        # and the verdict, are the vehicle's).
+        meas = result["cross_track_error_meas"]
+        print(f"  measured (noisy) cross-track error: largest |.| over the last 10 % "
+              f"{np.abs(meas[tail]).max():.4f} m, settling "
+              f"{fmt(settling_time(t, meas, threshold), '.2f')} s")
     print(f"  current estimate, final:          ({est[0]:+.4f}, {est[1]:+.4f}) m/s")
     print(f"  current estimate, last 10 % mean: ({est_tail[0]:+.4f}, {est_tail[1]:+.4f}) m/s")
     print(f"  true current, mean of the run:    ({true_mean[0]:+.4f}, {true_mean[1]:+.4f}) m/s"

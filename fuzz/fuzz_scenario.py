@@ -65,8 +65,15 @@ def check_one(data: bytes) -> bool:
         if err.table not in NATIVE_TABLES or not str(err).startswith(f"{SOURCE}: {where}"):
             raise AssertionError(f"native error not named by its table: {err!r}") from err
         return True
-    # Theorem 1's 12 conditions, and the 2 of the sampled outer loop with hold sampling.
-    expected = 14 if scenario.simulation.sampling == "hold" else 12
+    # Theorem 1's 12 conditions (or ILOS's, and ILOS has no outer-loop model), the 2 of the
+    # sampled outer loop with hold sampling, the whole loop's 1, the pre-flight's 2, and one
+    # steady-input condition per limited actuator.
+    ilos = scenario.controller.mode == "ilos"
+    continuous = len([c for c in report["conditions"] if not str(c["name"]).startswith(
+        ("sampled", "preflight", "steady_"))]) if ilos else 12
+    limits = scenario.actuators
+    expected = (continuous + (2 if scenario.simulation.sampling == "hold" and not ilos else 0) + 1 + 2
+                + (limits.thrust_n is not None) + (limits.rudder_deg is not None))
     if len(report["conditions"]) != expected:
         raise AssertionError(f"condition report of {len(report['conditions'])} conditions")
     return True

@@ -18,7 +18,8 @@ import numpy.typing as npt
 if TYPE_CHECKING:
     from handpos._handpos import Simulator
 
-__all__ = ["run_fields", "run_recorded"]
+__all__ = ["leg_entry", "preflight_duration_s", "run_fields", "run_recorded", "with_line_entry",
+           "with_preflight"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -105,6 +106,27 @@ def with_preflight(report: Mapping[str, Any], preflight: Mapping[str, Any]) -> d
     return merged
 
 
+def leg_entry(leg: int, start_m: Sequence[float], end_m: Sequence[float] | None,
+               course_deg: float, speed_m_s: float, report: Mapping[str, Any]) -> dict[str, Any]:
+    """One entry of a check report's ``legs``: where the leg is and its own report's verdict,
+    conditions, steady state and largest speed for (13)."""
+    return {"leg": leg, "start_m": [float(v) for v in start_m],
+            "end_m": None if end_m is None else [float(v) for v in end_m],
+            "course_deg": float(course_deg), "speed_m_s": float(speed_m_s), "ok": report["ok"],
+            "conditions": [dict(c) for c in report["conditions"]],
+            "steady_state": dict(report["steady_state"]),
+            "eq13_max_speed_m_s": report.get("eq13_max_speed_m_s")}
+
+
+def with_line_entry(report: Mapping[str, Any], line: Any) -> dict[str, Any]:
+    """``report`` of a run on a line with ``legs``, the line's one entry (as ``check`` of a
+    line gives it)."""
+    out = dict(report)
+    out["legs"] = [leg_entry(0, [float(v) for v in line.start_m], None, line.course_deg,
+                             line.speed_m_s, out)]
+    return out
+
+
 def run_fields(
     simulator: Simulator,
     duration_s: float,
@@ -114,7 +136,7 @@ def run_fields(
     thrust_limits_n: Sequence[float] | None = None,
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
-    check: Callable[[Simulator], Mapping[str, Any]] | None = None,
+    check: Callable[[Simulator, Mapping[str, Any]], Mapping[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Run ``simulator`` on for ``duration_s`` and return the keyword arguments of
     :meth:`handpos.Result.from_run` for it, all but ``name`` (the body ``simulate`` in
@@ -141,7 +163,12 @@ def run_fields(
     # On a waypoint path the steady state a run must reach is the last leg's: the report and
     # the predicted heading are those of the leg active at the end (for a line, the same).
     # The current is the mean one (a drifting current's configured mean).
-    report = with_preflight(simulator.check() if check is None else check(simulator), preflight)
+    if check is not None:
+        report = dict(check(simulator, preflight))
+    elif waypoints_m is None:
+        report = with_line_entry(with_preflight(simulator.check(), preflight), controller.line)
+    else:
+        report = with_preflight(simulator.check(), preflight)
     data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
     if waypoints_m is not None:
         # Which leg the report (and the verdict's heading) is of: the one active at the end.

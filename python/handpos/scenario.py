@@ -38,7 +38,8 @@ from pydantic import ValidationError
 
 from handpos import _schema
 from handpos._schema import MAX_STEPS
-from handpos._running import preflight_duration_s, run_fields, run_recorded
+from handpos._running import (leg_entry, preflight_duration_s, run_fields, run_recorded,
+                              with_line_entry, with_preflight)
 from handpos.result import Result
 
 if TYPE_CHECKING:
@@ -519,30 +520,19 @@ def simulate(
     thrust_limits_n: Sequence[float] | None = None,
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
-    check: Callable[[Simulator], ConditionReport] | None = None,
+    check: Callable[[Simulator, Mapping[str, Any]], ConditionReport] | None = None,
 ) -> Result:
     """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives
     (:func:`handpos._running.run_fields`, as :meth:`handpos.Result.from_simulator` gives it);
     the actuator limits and the waypoints, which the simulator does not tell, are only
-    written into the summary (:meth:`Result.from_run`). ``check(simulator)`` makes the
-    report of the simulator as it is at the end (default: its ``check()``, the mean current,
-    its plant, step and limits)."""
+    written into the summary (:meth:`Result.from_run`). ``check(simulator, preflight)`` makes
+    the report of the simulator as it is at the end, with the pre-flight's report (default:
+    its ``check()`` in the mean current, with its plant, step and limits, and the pre-flight's
+    conditions)."""
     return Result.from_run(
         **run_fields(simulator, duration_s, record_every=record_every, progress=progress,
                      thrust_limits_n=thrust_limits_n, rudder_limits_rad=rudder_limits_rad,
                      waypoints_m=waypoints_m, check=check), name=name)
-
-
-def _leg_entry(leg: int, start_m: Sequence[float], end_m: Sequence[float] | None,
-               course_deg: float, speed_m_s: float, report: Mapping[str, Any]) -> dict[str, Any]:
-    """One entry of a check report's ``legs``: where the leg is and its own report's verdict,
-    conditions, steady state and largest speed for (13)."""
-    return {"leg": leg, "start_m": [float(v) for v in start_m],
-            "end_m": None if end_m is None else [float(v) for v in end_m],
-            "course_deg": float(course_deg), "speed_m_s": float(speed_m_s), "ok": report["ok"],
-            "conditions": [dict(c) for c in report["conditions"]],
-            "steady_state": dict(report["steady_state"]),
-            "eq13_max_speed_m_s": report.get("eq13_max_speed_m_s")}
 
 
 # ------------------------------------------------------------------------------ Scenario
@@ -968,7 +958,7 @@ class Scenario:
         plant = simulator.vessel
         trajectory = self.trajectory
         if not isinstance(trajectory, WaypointsConfig):
-            return self._with_line_entry(flown, controller)
+            return with_line_entry(flown, controller.line)
         legs: list[ConditionReport] = []
         points = trajectory.points_m
         for i in range(len(points) - 1):
@@ -991,18 +981,9 @@ class Scenario:
         report["preflight"] = flown.get("preflight")  # type: ignore[typeddict-unknown-key]
         report["steady_state"] = {**legs[0]["steady_state"], "leg": 0}
         report["legs"] = [
-            _leg_entry(i, points[i], points[i + 1], math.degrees(math.atan2(
+            leg_entry(i, points[i], points[i + 1], math.degrees(math.atan2(
                 points[i + 1][1] - points[i][1], points[i + 1][0] - points[i][0])),
                 trajectory.speeds_m_s[i], r) for i, r in enumerate(legs)]
-        return report
-
-    @staticmethod
-    def _with_line_entry(report: ConditionReport, controller: Controller | IlosController
-                         ) -> ConditionReport:
-        """``report`` of a line with ``legs``, the line's one entry (as ``check`` of a line)."""
-        line = controller.line
-        report["legs"] = [
-            _leg_entry(0, [float(v) for v in line.start_m], None, line.course_deg, line.speed_m_s, report)]
         return report
 
     def _check(self, controller: Controller | IlosController, plant: Vessel | None = None
@@ -1042,7 +1023,8 @@ class Scenario:
                         record_every=self.simulation.record_every, progress=progress,
                         thrust_limits_n=self.actuators.thrust_n,
                         rudder_limits_rad=self.actuators.rudder_rad, waypoints_m=waypoints,
-                        check=lambda sim: (
-                            self._check(sim.controller, plant) if waypoints is not None else
-                            self._with_line_entry(cast("ConditionReport", dict(sim.check())),
-                                                  sim.controller)))
+                        check=lambda sim, preflight: (
+                            with_preflight(self._check(sim.controller, plant), preflight)
+                            if waypoints is not None else
+                            with_line_entry(with_preflight(sim.check(), preflight),
+                                            sim.controller.line)))

@@ -260,7 +260,9 @@ def test_scenario_run_equals_one_native_run() -> None:
     whole = s.build()[2].run(7.77)
     result = s.run()
     assert len(result) == len(whole["t"]) == 778
-    for key in handpos.RUN_KEYS:
+    # Exact navigation: every column but the measured ones (which would repeat the true ones).
+    assert set(whole) == {k for k in handpos.RUN_KEYS if not k.endswith("_meas")}
+    for key in whole:
         np.testing.assert_array_equal(result[key], whole[key], err_msg=key)
 
 
@@ -366,7 +368,7 @@ def test_divergence_error_carries_partial_data() -> None:
     with pytest.raises(handpos.DivergenceError) as info:
         sim.run(100.0)
     err = info.value
-    assert set(err.partial) == set(handpos.RUN_KEYS)
+    assert set(err.partial) == {k for k in handpos.RUN_KEYS if not k.endswith("_meas")}
     lengths = {len(v) for v in err.partial.values()}
     assert len(lengths) == 1 and lengths.pop() >= 1
     assert all(np.isfinite(err.partial[c]).all() for c in ("t", "x", "y", "psi"))

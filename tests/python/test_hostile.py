@@ -371,7 +371,8 @@ def steps_in(duration_s: float, dt_s: float) -> int:
 def check_run(data: dict[str, Any], dt_s: float, t0_s: float, steps: int,
               record_every: int = 1) -> None:
     """A finished run: every key, equal lengths, the expected rows, times on the step grid."""
-    assert list(data) == list(handpos.RUN_KEYS)
+    # Exact navigation here: every key but the measured ones.
+    assert list(data) == [k for k in handpos.RUN_KEYS if not k.endswith("_meas")]
     rows = 1 + steps // record_every + (1 if steps % record_every else 0)
     assert {len(v) for v in data.values()} == {rows}
     assert finite_arrays(data, ["current_x_est", "current_y_est"])
@@ -547,7 +548,7 @@ def test_divergence_in_step_carries_step_time_and_the_last_good_sample() -> None
     err = info.value
     assert err.step == sim.steps + 1
     assert err.t_s == pytest.approx(err.step * 0.05, rel=1e-12)
-    assert list(err.partial) == list(handpos.RUN_KEYS)
+    assert list(err.partial) == [k for k in handpos.RUN_KEYS if not k.endswith("_meas")]
     assert list(err.partial["t"]) == [sim.t_s]
     np.testing.assert_array_equal([err.partial[k][0] for k in ("x", "y", "psi", "u_r", "v_r", "r")],
                                   sim.state)

@@ -112,11 +112,13 @@ def check_new_file(name: str, data: bytes) -> None:
     """``data`` is a complete output of the new run."""
     if name == "trajectory.csv":
         header, _, _ = data.partition(b"\n")
-        assert header.decode() == ",".join(CSV_COLUMNS)
+        # The 21 columns every Result has, then the rest of this exact-navigation run's.
+        assert header.decode().startswith(",".join(CSV_COLUMNS) + ",")
         assert data.endswith(b"\n"), "trajectory.csv does not end with a whole row"
         rows = data.count(b"\n") - 1
         assert rows == NEW_STEPS + 1, f"trajectory.csv has {rows} rows"
-        assert data.count(b",") == (len(CSV_COLUMNS) - 1) * (rows + 1), "a row is cut short"
+        columns = header.count(b",") + 1
+        assert data.count(b",") == (columns - 1) * (rows + 1), "a row is cut short"
         last = data[data.rstrip(b"\n").rfind(b"\n") + 1:].decode().strip().split(",")
         assert float(last[0]) == pytest.approx(NEW_STEPS * 0.01)
     elif name == "summary.json":

@@ -50,7 +50,7 @@ def test_pieces_concatenate_to_one_run_bit_for_bit(mode: str) -> None:
     pieces = [sim.run(d) for d in pieces_s]
     whole = s.build()[2].run(sum(pieces_s))
     assert [len(p["t"]) for p in pieces] == [2, 37, 100, 2, 260, 100]  # the first has t = 0
-    for key in handpos.RUN_KEYS:
+    for key in whole:
         assert_same_bits(np.concatenate([p[key] for p in pieces]), whole[key], key)
     t = np.concatenate([p["t"] for p in pieces])
     assert len(np.unique(t)) == len(t) == 501 and (np.diff(t) > 0).all()
@@ -61,7 +61,7 @@ def test_pieces_with_record_every_on_its_grid_concatenate_too() -> None:
     sim = short_paper().build()[2]
     pieces = [sim.run(d, record_every=10) for d in (0.5, 1.0, 0.3)]
     whole = short_paper().build()[2].run(1.8, record_every=10)
-    for key in handpos.RUN_KEYS:
+    for key in whole:
         assert_same_bits(np.concatenate([p[key] for p in pieces]), whole[key], key)
     np.testing.assert_array_equal(whole["t"], np.arange(0, 181, 10) * 0.01)  # t = step dt
 
@@ -127,7 +127,7 @@ def test_record_every_in_a_scenario_keeps_the_summary_and_the_verdict() -> None:
     every = Scenario.paper().run()
     sparse = Scenario.paper(record_every=100).run()
     assert len(sparse) == 601 and len(every) == 60_001
-    for key in handpos.RUN_KEYS:
+    for key in every.keys():
         assert_same_bits(sparse[key], every[key][::100], key)
     a, b = every.summary, sparse.summary
     assert b["steps"] == a["steps"] == 60_000
@@ -217,9 +217,9 @@ def test_a_run_beyond_any_memory_is_refused_naming_the_rows() -> None:
 
 
 # ------------------------------------------------------------------------------ CSV
-def python_csv(columns: list[np.ndarray]) -> bytes:
+def python_csv(columns: list[np.ndarray], names: Sequence[str] = CSV_COLUMNS) -> bytes:
     """The writer before the native one: repr of every float."""
-    lines = [",".join(CSV_COLUMNS)]
+    lines = [",".join(names)]
     lines += [",".join(map(repr, row)) for row in np.column_stack(columns).tolist()]
     return ("\n".join(lines) + "\n").encode()
 
@@ -239,10 +239,10 @@ def test_csv_reads_back_with_numpy_to_the_exact_float64_arrays(tmp_path: Path) -
     result = hostile_result()
     path = result.write_csv(tmp_path / "trajectory.csv")
     with path.open(encoding="utf-8") as f:
-        assert f.readline().rstrip("\n") == ",".join(CSV_COLUMNS)
+        assert f.readline().rstrip("\n") == ",".join(result.columns)
     table = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert table.shape == (len(result), len(CSV_COLUMNS))
-    for i, key in enumerate(CSV_COLUMNS):
+    assert table.shape == (len(result), len(result.columns))
+    for i, key in enumerate(result.columns):
         assert_same_bits(table[:, i], result[key], key)
     assert_same_bits(table[:12, 2], result["y"][:12])
 
@@ -250,7 +250,7 @@ def test_csv_reads_back_with_numpy_to_the_exact_float64_arrays(tmp_path: Path) -
 def test_csv_is_byte_identical_to_the_python_repr_writer(tmp_path: Path) -> None:
     result = hostile_result()
     path = result.write_csv(tmp_path / "trajectory.csv")
-    assert path.read_bytes() == python_csv([result[c] for c in CSV_COLUMNS])
+    assert path.read_bytes() == python_csv([result[c] for c in result.columns], result.columns)
     assert b",nan," in path.read_bytes() and b",-inf," in path.read_bytes()
 
 

@@ -101,7 +101,8 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> tuple[Result, Path, lis
 # ------------------------------------------------------------------------------ Result
 def test_columns_and_access() -> None:
     result = make_result()
-    assert result.columns == CSV_COLUMNS
+    # The CSV's columns: the 21 every Result has first, then every other one it has.
+    assert result.columns[:21] == CSV_COLUMNS and set(result.columns) == set(result.keys())
     assert len(CSV_COLUMNS) == 21
     assert len(result) == 401
     assert result["t"][-1] == 200.0
@@ -186,10 +187,10 @@ def test_written_files(written: tuple[Result, Path, list[Path]]) -> None:
 def test_csv_header_and_full_precision(written: tuple[Result, Path, list[Path]]) -> None:
     result, out, _ = written
     text = (out / "trajectory.csv").read_text(encoding="utf-8")
-    assert text.splitlines()[0] == ",".join(CSV_COLUMNS)
+    assert text.splitlines()[0] == ",".join(result.columns)
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert table.shape == (401, 21)
-    for i, column in enumerate(CSV_COLUMNS):
+    assert table.shape == (401, len(result.columns))
+    for i, column in enumerate(result.columns):
         np.testing.assert_array_equal(table[:, i], result[column])  # exact, NaN included
     assert f",{float(result['u_r'][-1])!r}," in text  # 17 significant digits survive
 

@@ -29,7 +29,9 @@ def test_to_pandas_has_every_column_indexed_by_time(short_run: Result) -> None:
 
 
 def test_the_summary_carries_the_report_check_returns(short_run: Result) -> None:
-    report = Scenario.paper().check()
+    data = Scenario.paper().to_dict()
+    data["simulation"]["duration"] = 20.0
+    report = Scenario.from_dict(data).check()
     assert short_run.report == to_json_safe(report)
     assert short_run.summary["report"]["conditions"][0].keys() == report["conditions"][0].keys()
 

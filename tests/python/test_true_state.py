@@ -27,7 +27,7 @@ def scenario(**tables: dict[str, Any]) -> Scenario:
 
 def noisy(position_m: float = 0.1, duration_s: float = 120.0) -> Scenario:
     return scenario(
-        noise={"position": position_m, "heading_deg": 0.1, "speed": 0.005, "yaw_rate_deg_s": 0.05, "seed": 3},
+        noise={"position_m": position_m, "heading_deg": 0.1, "speed_m_s": 0.005, "yaw_rate_deg_s": 0.05, "seed": 3},
         simulation={"duration": duration_s},
     )
 
@@ -68,7 +68,7 @@ def test_without_noise_there_are_no_measured_columns_and_the_csv_has_every_colum
 def test_noise_no_longer_fails_a_run_whose_vehicle_converged() -> None:
     # 0.02 m of position noise: the measured error alone is over the 0.1 m tolerance now and
     # then (4 sigma), the vehicle's is not.
-    s = scenario(noise={"position": 0.03, "seed": 5}, simulation={"duration": 600.0})
+    s = scenario(noise={"position_m": 0.03, "seed": 5}, simulation={"duration": 600.0})
     result = s.run()
     window = result["t"] >= 540.0
     true_worst = float(np.max(np.hypot(result["along_track_error"], result["cross_track_error"])[window]))
@@ -94,7 +94,7 @@ def test_the_verdict_is_the_same_whatever_is_recorded_and_the_same_as_the_batch(
     # Every step of the window is judged: 10 % of 31177 steps.
     assert first["samples_judged"] == 3118
     _, _, sim = scenario(simulation={"duration": 311.77}).build()
-    rows = handpos.run_batch([sim], 311.77)
+    rows = handpos._handpos.run_batch([sim], 311.77)
     assert bool(rows["converged"][0]) == first["converged"]
     assert float(rows["worst_position_error_m"][0]) == first["worst_position_error_m"]
 
@@ -123,7 +123,7 @@ def test_check_flies_the_start_and_refuses_a_step_the_run_does_not_survive() -> 
     result = s.run()
     assert result.diverged and result.summary["divergence"]["step"] == 7
     # The summary holds the report check gives.
-    assert [c["name"] for c in result.summary["conditions"]["conditions"]] == [c["name"] for c in report["conditions"]]
+    assert [c["name"] for c in result.summary["report"]["conditions"]] == [c["name"] for c in report["conditions"]]
     # At 50 Hz the same start works, and check says so.
     ok = scenario(controller={"hand_distance": 0.3}, simulation={"dt": 0.02},
                   trajectory={"speed": 0.5}, current={"velocity": [0.0, 0.1]})
@@ -133,7 +133,7 @@ def test_check_flies_the_start_and_refuses_a_step_the_run_does_not_survive() -> 
 
 def test_ilos_check_uses_its_step() -> None:
     vessel = handpos.Vessel.lauv()
-    ilos = handpos.IlosController(vessel, handpos.Line.along_x(1.0))
+    ilos = handpos.IlosController(vessel, handpos.Line([0.0, 0.0], 0.0, 1.0))
     at = {dt: {c["name"]: c["holds"] for c in ilos.check(PAPER_CURRENT, dt_s=dt)["conditions"]} for dt in (0.05, 0.8)}
     assert at[0.05]["sampled_loop"] and not at[0.8]["sampled_loop"]
     assert "sampled_loop" not in {c["name"] for c in ilos.check(PAPER_CURRENT)["conditions"]}
@@ -145,9 +145,8 @@ PAPER_CURRENT = (-0.05, 0.16)
 def test_the_cli_names_the_preflight_and_says_where_the_start_left(tmp_path: Path) -> None:
     from test_cli import run_cli, write_scenario
 
-    s = scenario(controller={"hand_distance": 0.3}, simulation={"dt": 0.1},
-                 trajectory={"speed": 0.5}, current={"velocity": [0.0, 0.1]})
-    path = write_scenario(tmp_path, s.to_toml_str())
-    out = run_cli("check", str(path))
-    assert "preflight_envelope" in out.stdout
-    assert "left the envelope at step 7" in out.stdout
+    path = write_scenario(tmp_path / "l03.toml", controller={"hand_distance": 0.3}, simulation={"dt": 0.1},
+                          trajectory={"speed": 0.5}, current={"velocity": [0.0, 0.1]})
+    out = run_cli(["check", str(path)])
+    assert "preflight_envelope" in out.out
+    assert "left the envelope at step 7" in out.out

@@ -118,11 +118,16 @@ def test_the_sampled_condition_agrees_with_the_runs_on_both_sides_of_the_bound(
     for dt, holds in [(0.15, True), (0.2, False)]:
         s = scenario(trajectory={"speed": 0.5}, simulation={"dt": dt})
         report = s.check()
-        continuous = [c for c in report["conditions"] if not c["name"].startswith("sampled_")]
+        continuous = [c for c in report["conditions"]
+                      if not c["name"].startswith(("sampled_", "preflight_"))]
         assert all(c["holds"] for c in continuous)
         sampled = {c["name"]: c["holds"] for c in report["conditions"]
                    if c["name"].startswith("sampled_")}
-        assert sampled == {"sampled_x": holds, "sampled_y": holds}
+        assert sampled == {"sampled_x": holds, "sampled_y": holds, "sampled_loop": holds}
+        # The start flown: it stays inside at 0.15 s and leaves the envelope at 0.2 s.
+        preflight = {c["name"]: c["holds"] for c in report["conditions"]
+                     if c["name"].startswith("preflight_")}
+        assert preflight == {"preflight_envelope": holds, "preflight_inputs": True}
         path = tmp_path / f"dt{dt}.toml"
         path.write_text(s.to_toml_str(), encoding="utf-8")
         check = run_cli(["check", str(path)])
@@ -135,8 +140,10 @@ def test_the_sampled_condition_agrees_with_the_runs_on_both_sides_of_the_bound(
             largest = report["largest_stable_dt_s"]
             assert largest is not None and 0.15 < largest < 0.2
             assert f"dt < {largest:.4g} s" in check.out
-    # Continuous sampling has no sampled conditions.
-    assert len(scenario(simulation={"sampling": "continuous"}).check()["conditions"]) == 12
+    # Continuous sampling: no outer-loop model of the hold; the whole loop (integrated by
+    # RK4 over the step) and the pre-flight.
+    names = [c["name"] for c in scenario(simulation={"sampling": "continuous"}).check()["conditions"]]
+    assert len(names) == 15 and names[12:] == ["sampled_loop", "preflight_envelope", "preflight_inputs"]
 
 
 # ------------------------------------------------------------------------ forward motion

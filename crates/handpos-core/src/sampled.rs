@@ -91,7 +91,8 @@ pub struct SampledLoop<T: Real> {
     /// `max |F(z) - z|` at the equilibrium returned.
     pub residual: T,
     /// `dF/dz` at the equilibrium, `z` as in the module documentation (free rows and columns
-    /// 0): a deviation `d` from it is `jacobian^n d` after `n` steps, to first order.
+    /// 0): a deviation `d` from it is `jacobian^n d` after `n` steps, to first order. NaN where
+    /// the map could not be stepped.
     pub jacobian: SMatrix<T, LOOP_STATES, LOOP_STATES>,
 }
 
@@ -165,9 +166,10 @@ impl<T: Real> OneStep<'_, T> {
 /// `current_m_s` (NED, m/s) at the step `dt_s` with `sampling`: its equilibrium and the
 /// spectral radius of its one-step map there (see the module documentation).
 ///
-/// Fails for a non-finite current, a step that is not positive and finite, or a step the
-/// simulator refuses; an equilibrium that Newton's method does not find is reported
-/// ([`SampledLoop::equilibrium_found`]), not an error.
+/// Fails for a non-finite current or a step that is not positive and finite; an equilibrium
+/// that Newton's method does not find (or a map that fails on the way: no equilibrium) is
+/// reported ([`SampledLoop::equilibrium_found`] false, the radius NaN if no Jacobian could be
+/// taken), not an error.
 pub fn sampled_loop<T: Real>(
     plant: &Plant<T>,
     autopilot: &Autopilot<T>,
@@ -225,28 +227,35 @@ pub fn sampled_loop<T: Real>(
         }
     }
 
+    // Newton's method. A step of the map that fails (the iterate has wandered where the loop
+    // blows up within one step, or out of the simulator's domain: a current no heading can
+    // hold, a loop with no equilibrium) ends the search: no equilibrium found, not an error.
     let tolerance = T::default_epsilon().powf(c(0.75));
     let identity = J::<T>::identity();
-    let mut residual = T::max_value().unwrap_or(T::one() / T::default_epsilon());
+    let nan = T::zero() / T::zero();
+    let mut residual = nan;
     let mut found = false;
-    let mut j = map.jacobian(&z)?;
+    let mut j = map.jacobian(&z).ok();
     for _ in 0..NEWTON_ITERATIONS {
-        let g = map.apply(&z)? - z;
+        let (Some(jz), Ok(fz)) = (j, map.apply(&z)) else {
+            break;
+        };
+        let g = fz - z;
         residual = g.amax();
         if residual <= tolerance * (T::one() + z.amax()) {
             found = true;
             break;
         }
-        let Some(delta) = (j - identity).lu().solve(&(-g)) else {
+        let Some(delta) = (jz - identity).lu().solve(&(-g)) else {
             break;
         };
         if !delta.iter().all(|x| x.is_finite()) {
             break;
         }
         z += delta;
-        j = map.jacobian(&z)?;
+        j = map.jacobian(&z).ok();
     }
-    let spectral_radius = spectral_radius(&j);
+    let spectral_radius = j.map_or(nan, |j| spectral_radius(&j));
     Ok(SampledLoop {
         spectral_radius,
         equilibrium_found: found,
@@ -255,7 +264,7 @@ pub fn sampled_loop<T: Real>(
         velocity: Vector3::new(z[3], z[4], z[5]),
         integral: Vector2::new(z[6], z[7]),
         residual,
-        jacobian: j,
+        jacobian: j.unwrap_or_else(|| J::<T>::from_element(nan)),
     })
 }
 

@@ -302,3 +302,17 @@ fn the_continuous_report_is_unchanged_and_the_sampled_one_adds_the_whole_loop() 
     assert_eq!(names, ["sampled_loop"]);
     assert!(report.ok() || report.failures().all(|f| f.name == "eq13_speed"));
 }
+
+#[test]
+fn a_loop_without_an_equilibrium_is_reported_as_such_not_as_an_error() {
+    // ILOS across a current faster than the vessel (|V_perp| > u_d): no heading holds the
+    // line, Newton's iterates wander off, and the condition fails instead of the check.
+    let vessel = Vessel::lauv().unwrap();
+    let ilos: Autopilot<f64> = IlosController::new(&vessel, Line::along_x(0.5).unwrap(), IlosGains::lauv()).unwrap().into();
+    let plant = Plant::linear(vessel);
+    let current = Vector2::new(0.0, 0.8);
+    let s = sampled_loop(&plant, &ilos, current, 0.05, Sampling::Hold).unwrap();
+    assert!(!s.equilibrium_found, "{s:?}");
+    let report = check_sampled(&plant, &ilos, current, 0.05, Sampling::Hold).unwrap();
+    assert!(!report.get("sampled_loop").unwrap().holds);
+}
