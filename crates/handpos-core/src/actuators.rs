@@ -5,7 +5,7 @@
 use nalgebra::Vector2;
 
 use crate::error::{finite, Error};
-use crate::{to_f64, Real};
+use crate::real::{to_f64, Real};
 
 /// Where an input is with respect to its limits.
 #[non_exhaustive]

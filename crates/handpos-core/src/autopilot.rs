@@ -12,7 +12,7 @@ use crate::error::Error;
 use crate::ilos::IlosController;
 use crate::line::Line;
 use crate::vessel::VesselState;
-use crate::Real;
+use crate::real::Real;
 
 /// A controller the simulator flies.
 #[non_exhaustive]

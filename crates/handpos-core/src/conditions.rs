@@ -11,7 +11,7 @@ use nalgebra::{Matrix3, Vector2};
 use crate::controller::{Controller, Mode};
 use crate::vessel::Coefficients;
 use crate::error::{finite, positive, Error};
-use crate::{c, Real};
+use crate::real::{c, Real};
 
 /// How `value` must compare with `bound` for a condition to hold.
 #[non_exhaustive]

@@ -7,7 +7,7 @@ use crate::actuators::Saturation;
 use crate::error::{finite, finite_time, no_overflow, positive, Error};
 use crate::line::Line;
 use crate::vessel::{Coefficients, Vessel, VesselState};
-use crate::{c, Real};
+use crate::real::{c, Real};
 
 /// The default [`Controller::max_gap_s`] (s): 1 s, some 10 to 100 periods of a marine
 /// autopilot; the outer loop's slowest poles (about -0.025 1/s with the paper's gains) barely

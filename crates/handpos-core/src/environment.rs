@@ -5,7 +5,7 @@ use nalgebra::Vector2;
 
 use crate::error::{finite, positive, Error};
 use crate::random::RandomStream;
-use crate::{c, to_f64, Real};
+use crate::real::{c, to_f64, Real};
 
 /// A current drifting about its mean `m` (NED): its two components in the mean's frame wander
 /// by independent first-order Gauss-Markov processes, `x' = -x / T + w`, each a stationary

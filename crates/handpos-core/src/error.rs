@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use crate::real::{to_f64, Real};
+
 /// Every way a handpos-core call can fail. Values are carried as `f64` whatever the working
 /// precision, so that messages can name them.
 #[non_exhaustive]
@@ -212,20 +214,20 @@ impl fmt::Display for Error {
 impl core::error::Error for Error {}
 
 /// Fails with [`Error::NonFinite`] unless `x` is finite.
-pub(crate) fn finite<T: crate::Real>(what: &'static str, x: T) -> Result<T, Error> {
+pub(crate) fn finite<T: Real>(what: &'static str, x: T) -> Result<T, Error> {
     if x.is_finite() {
         Ok(x)
     } else {
-        Err(Error::NonFinite { what, value: crate::to_f64(x) })
+        Err(Error::NonFinite { what, value: to_f64(x) })
     }
 }
 
 /// Fails with [`Error::Overflow`] unless `x`, computed from finite inputs, is finite.
-pub(crate) fn no_overflow<T: crate::Real>(what: &'static str, x: T) -> Result<T, Error> {
+pub(crate) fn no_overflow<T: Real>(what: &'static str, x: T) -> Result<T, Error> {
     if x.is_finite() {
         Ok(x)
     } else {
-        Err(Error::Overflow { what, value: crate::to_f64(x) })
+        Err(Error::Overflow { what, value: to_f64(x) })
     }
 }
 
@@ -240,11 +242,11 @@ pub(crate) fn finite_time(what: &'static str, t_s: f64) -> Result<f64, Error> {
 }
 
 /// Fails with [`Error::InvalidParameter`] unless `x` is finite and strictly positive.
-pub(crate) fn positive<T: crate::Real>(name: &'static str, x: T) -> Result<T, Error> {
+pub(crate) fn positive<T: Real>(name: &'static str, x: T) -> Result<T, Error> {
     let x = finite(name, x)?;
     if x > T::zero() {
         Ok(x)
     } else {
-        Err(Error::InvalidParameter { name, value: crate::to_f64(x), expected: "> 0" })
+        Err(Error::InvalidParameter { name, value: to_f64(x), expected: "> 0" })
     }
 }

@@ -57,9 +57,8 @@ use crate::actuators::Saturation;
 use crate::controller::{checked_max_gap_s, checked_switch_time, ControlOutput, DEFAULT_MAX_GAP_S};
 use crate::error::{finite, finite_time, no_overflow, positive, Error};
 use crate::line::Line;
-use crate::verdict::wrap_pi;
 use crate::vessel::{Coefficients, Vessel, VesselState};
-use crate::{c, to_f64, Real};
+use crate::real::{c, to_f64, wrap_pi, Real};
 
 /// The gains of ILOS guidance and of its surge and yaw loops.
 #[derive(Debug, Clone, Copy, PartialEq)]

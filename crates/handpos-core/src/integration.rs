@@ -7,7 +7,7 @@ use crate::plant::Plant;
 use crate::rk4::rk4_increment_from;
 use crate::trig::sin_cos_near;
 use crate::vessel::Vessel;
-use crate::Real;
+use crate::real::Real;
 
 /// What the hold step integrates: the right-hand side of eq. (1), for the paper's linear model
 /// ([`Vessel`]) or a [`Plant`] with more in it. The simulator calls the step with the vessel

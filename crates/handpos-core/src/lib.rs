@@ -25,6 +25,22 @@
 //!   the stability of the sampled outer loop;
 //! - [`verdict`]: whether a run has converged to that steady state (the criterion sweeps use).
 //!
+//! Layers, bottom to top: a module uses only modules of lower layers (earlier lines), by
+//! their path (`crate::real::Real`, never the re-exports below), so the imports have no cycle
+//! (`tests/layers.rs` checks it from the sources):
+//! 1. `real`, `random`: the float type, `c`, `to_f64`, `wrap_pi`; the seeded random streams;
+//! 2. `error`, `trig`, `rk4`: the error type and its checks (`finite`, `positive`,
+//!    `no_overflow`, `finite_time`); the near-step `sin`, `cos`; the integrator;
+//! 3. `vessel`, `line`, `actuators`, `environment`: the model, the line, the limits, the current;
+//! 4. `plant`, `sensors`, `controller`: the plant's extra forces, the navigation, the control law;
+//! 5. `ilos`, `verdict`, `integration`: the baseline controller, the verdict, the hold step;
+//! 6. `conditions`: the conditions of the controllers (using the plant and the limits);
+//! 7. `autopilot`, `reference`: either controller; the waypoint path flown leg by leg;
+//! 8. `simulator`: the run;
+//! 9. `sampled`: the sampled closed loop and the pre-flight, which fly the simulator.
+//!
+//! This root only declares the modules and re-exports their public API.
+//!
 //! Everything is generic over the float type (`f32`, `f64`), allocation-free, and builds
 //! without `std` (`--no-default-features --features libm`).
 #![cfg_attr(not(feature = "std"), no_std)]
@@ -84,4 +100,3 @@ pub use simulator::{Envelope, Sample, Sampling, Simulator, World};
 pub use vessel::{Coefficients, Frame, Vessel, VesselState};
 
 pub use real::Real;
-pub(crate) use real::{c, to_f64};

@@ -3,7 +3,7 @@
 use nalgebra::{Matrix2, Vector2};
 
 use crate::error::{finite, finite_time, positive, Error};
-use crate::{c, Real};
+use crate::real::{c, Real};
 
 /// A straight line traversed at constant speed:
 /// `p_d(t) = start_m + speed_m_s (t - t0_s) (cos chi, sin chi)`.

@@ -7,7 +7,7 @@ use nalgebra::{Vector2, Vector6};
 
 use crate::error::{finite, Error};
 use crate::vessel::Vessel;
-use crate::{to_f64, Real};
+use crate::real::{to_f64, Real};
 
 /// Quadratic damping `[X_uu |u| u, Y_vv |v| v, N_rr |r| r]` added to the forces of eq. (1),
 /// with SNAME signs (each coefficient <= 0: a drag), about the origin of the matrices the

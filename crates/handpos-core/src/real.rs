@@ -1,4 +1,5 @@
-//! The float types the crate works with, and the two conversions every module uses.
+//! The float types the crate works with, the two conversions every module uses, and the
+//! wrapping of angles: the bottom layer of the crate, which uses none of its modules.
 
 /// The float types the crate works with (`f32`, `f64`).
 pub trait Real: nalgebra::RealField + Copy {}
@@ -14,4 +15,11 @@ pub(crate) fn c<T: Real>(x: f64) -> T {
 #[inline]
 pub(crate) fn to_f64<T: Real>(x: T) -> f64 {
     x.to_subset().unwrap_or(f64::NAN)
+}
+
+/// `x` wrapped to `[-pi, pi]` (by whole turns; exact for the headings of a run, which are far
+/// below `2 pi / epsilon`).
+pub fn wrap_pi<T: Real>(x: T) -> T {
+    let turn = T::two_pi();
+    x - (x / turn).round() * turn
 }

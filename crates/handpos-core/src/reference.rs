@@ -30,9 +30,8 @@ use crate::conditions::check_conditions;
 use crate::controller::{ControlOutput, Controller, Gains, Mode};
 use crate::error::{finite, finite_time, Error};
 use crate::line::Line;
-use crate::verdict::wrap_pi;
 use crate::vessel::{Vessel, VesselState};
-use crate::{to_f64, Real};
+use crate::real::{to_f64, wrap_pi, Real};
 
 /// The speeds of the legs of a [`Waypoints`] path.
 #[derive(Debug, Clone, Copy, PartialEq)]

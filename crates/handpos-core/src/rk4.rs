@@ -2,7 +2,7 @@
 
 use nalgebra::SVector;
 
-use crate::{c, Real};
+use crate::real::{c, Real};
 
 /// One RK4 step of `y' = f(t, y)` from `(t_s, y)` over `dt_s`; any state dimension `N`.
 ///

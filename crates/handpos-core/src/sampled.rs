@@ -53,7 +53,7 @@ use crate::error::{finite, positive, Error};
 use crate::plant::Plant;
 use crate::simulator::{Envelope, Sampling, Simulator, World};
 use crate::vessel::VesselState;
-use crate::{c, Real};
+use crate::real::{c, Real};
 
 /// Dimension of the loop's state `z` (see the module documentation).
 pub const LOOP_STATES: usize = 8;

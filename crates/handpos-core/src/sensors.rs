@@ -5,7 +5,7 @@ use nalgebra::{Vector2, Vector3};
 use crate::error::{finite, Error};
 use crate::random::RandomStream;
 use crate::vessel::VesselState;
-use crate::{c, to_f64, Real};
+use crate::real::{c, to_f64, Real};
 
 /// Zero-mean white Gaussian noise added to each measured component, independent between
 /// components and samples, with these standard deviations (each >= 0; 0 leaves that component

@@ -17,7 +17,7 @@ use crate::reference::WaypointPath;
 use crate::rk4::rk4_increment_from;
 use crate::sensors::Sensors;
 use crate::vessel::{Vessel, VesselState};
-use crate::{c, to_f64, Real};
+use crate::real::{c, to_f64, Real};
 
 /// How the controller is sampled inside a step.
 #[non_exhaustive]

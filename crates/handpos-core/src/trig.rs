@@ -6,7 +6,7 @@
 //! `sin`, `cos` from those of `psi0` (computed once per step by the math library) for a
 //! fraction of the cost of a library `sin_cos`, and as accurately (see the tests).
 
-use crate::{c, Real};
+use crate::real::{c, Real};
 
 /// Largest `|delta|` (rad) the series below are used for: 2^-4, a yaw rate of 6.25 rad/s over
 /// a step of 0.01 s, 0.625 rad/s over 0.1 s. There the first omitted terms, `delta^11 / 11!`

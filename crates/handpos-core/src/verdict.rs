@@ -28,7 +28,9 @@ use nalgebra::Vector2;
 
 use crate::controller::Mode;
 use crate::error::{finite, Error};
-use crate::{c, to_f64, Real};
+use crate::real::{c, to_f64, Real};
+// Defined with the float type, below the controllers that use it too; public here as before.
+pub use crate::real::wrap_pi;
 
 /// The tolerances of the criterion in the module documentation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -224,9 +226,3 @@ impl<T: Real> ConvergenceMonitor<T> {
     }
 }
 
-/// `x` wrapped to `[-pi, pi]` (by whole turns; exact for the headings of a run, which are far
-/// below `2 pi / epsilon`).
-pub fn wrap_pi<T: Real>(x: T) -> T {
-    let turn = T::two_pi();
-    x - (x / turn).round() * turn
-}

@@ -3,7 +3,7 @@
 use nalgebra::{Matrix3, Matrix3x2, Vector2, Vector3, Vector6};
 
 use crate::error::{finite, Error};
-use crate::{c, to_f64, Real};
+use crate::real::{c, to_f64, Real};
 
 /// How far the pivot point may lie from the given origin, in yaw radii of gyration
 /// `rho = sqrt(m33 / m22)` (added mass included): 100 rho is some 25 hull lengths. Moving the
