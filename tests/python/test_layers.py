@@ -1,6 +1,5 @@
 """The package's modules import in layers: data types and running below, drawing and output
-above them, the CLI on top, with no import circle among the run's and the comparison's
-modules. The graph is read from the source with ``ast``: every import, at module level, under
+above them, the CLI on top, with no import circle anywhere in the package. The graph is read from the source with ``ast``: every import, at module level, under
 ``if TYPE_CHECKING`` or inside a function (a lazy import that closes a circle hides it, it
 does not remove it)."""
 
@@ -11,9 +10,10 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "python" / "handpos"
 
-# The modules whose circles issue 17 untangled (the sweep modules' are another matter).
+# The modules whose circles issue 17 untangled: the run's, the comparison's, the sweep's.
 UNTANGLED = ("handpos.plots", "handpos.result", "handpos.scenario", "handpos.comparison",
-             "handpos._compare_plots")
+             "handpos._compare_plots", "handpos.sweeps", "handpos._sweep_spec",
+             "handpos._sweep_run", "handpos._sweep_output", "handpos.sweep_plots")
 
 
 def _modules(package: Path) -> dict[str, Path]:
@@ -84,13 +84,12 @@ def test_the_graph_sees_every_kind_of_import(tmp_path: Path) -> None:
     assert cycles(graph) == [["handpos.a", "handpos.b", "handpos.c"]]
 
 
-def test_no_import_circle_among_the_run_and_comparison_modules() -> None:
+def test_no_import_circle_in_the_package() -> None:
     graph = import_graph()
     assert set(UNTANGLED) <= set(graph), sorted(graph)
     every = cycles(graph)
-    bad = [c for c in every if set(c) & set(UNTANGLED)]
-    listing = "\n".join(" -> ".join([*c, c[0]]) for c in every) or "none"
-    assert not bad, f"import circles through {', '.join(UNTANGLED)}; every circle found:\n{listing}"
+    listing = "\n".join(" -> ".join([*c, c[0]]) for c in every)
+    assert not every, f"import circles:\n{listing}"
 
 
 def test_the_layers_point_down() -> None:
@@ -100,9 +99,10 @@ def test_the_layers_point_down() -> None:
         {"handpos._atomic", "handpos._format", "handpos._schema", "handpos._running",
          "handpos.plots"},
         {"handpos.result"},
-        {"handpos.scenario"},
-        {"handpos._compare_plots"},
-        {"handpos.comparison"},
+        {"handpos.scenario", "handpos._sweep_spec"},
+        {"handpos._compare_plots", "handpos._sweep_run", "handpos.sweep_plots"},
+        {"handpos.comparison", "handpos._sweep_output"},
+        {"handpos.sweeps"},
         {"handpos.cli"},
     ]
     level = {module: i for i, layer in enumerate(layers) for module in layer}
