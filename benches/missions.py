@@ -16,6 +16,7 @@ the command line) and prints, per scenario, from the Result's arrays and summary
 
     .venv/bin/python benches/missions.py
     .venv/bin/python benches/missions.py lauv-survey --threshold 1.0
+    .venv/bin/python benches/missions.py lauv-realistic --noise 0.5 0.5 0.02 0.2
 """
 
 from __future__ import annotations
@@ -48,8 +49,14 @@ def fmt(value: float | None, spec: str = ".3g") -> str:
     return "never" if value is None else format(value, spec)
 
 
-def report(name: str, threshold: float) -> None:
+def report(name: str, threshold: float, noise: list[float] | None = None) -> None:
     scenario = handpos.Scenario.shipped(name)
+    if noise is not None:
+        data = scenario.to_dict()
+        data["noise"] = {**data.get("noise", {}), "position_m": noise[0], "heading_deg": noise[1],
+                         "speed_m_s": noise[2], "yaw_rate_deg_s": noise[3]}
+        scenario = handpos.Scenario.from_dict(data)
+        name = f"{name} with noise {noise}"
     start = time.perf_counter()
     result = scenario.run()
     run_s = time.perf_counter() - start
@@ -135,13 +142,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="shipped scenario names (default: %(default)s)")
     ap.add_argument("--threshold", type=float, default=0.5,
                     help="cross-track error [m] that settling means staying below (0.5)")
+    ap.add_argument("--noise", type=float, nargs=4, metavar=("POS_M", "HEAD_DEG", "SPEED_M_S", "RATE_DEG_S"),
+                    help="replace the scenarios' [noise] sigmas (e.g. raw fixes: 0.5 0.5 0.02 0.2)")
     args = ap.parse_args(argv)
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     print(f"# benches/missions.py, {now}, handpos {handpos.__version__}")
     print(f"# machine: {machine_info()}")
     print()
     for name in args.scenarios:
-        report(name, args.threshold)
+        report(name, args.threshold, args.noise)
     return 0
 
 
