@@ -21,6 +21,7 @@ __all__ = [
     "Line",
     "Controller",
     "IlosController",
+    "World",
     "Simulator",
     "check_conditions",
     "judge_convergence",
@@ -398,6 +399,54 @@ RUN_KEYS: list[str]
 """Keys of the dict returned by ``Simulator.run`` (each a column view of one ``(samples, 31)`` array); the first 21 are the CSV columns."""
 
 @final
+class World:
+    """The world a vehicle flies in: everything but the vessel, the controller, the start and
+    the step. ``World(current_m_s)`` alone is the paper's world (a constant current, ideal
+    actuators, exact navigation, the model's plant, the controller's own line). The parts:
+    ``current_m_s`` ``[V_x, V_y]`` (NED, m/s), constant or the mean of ``current_drift``
+    ``{"time_constant_s" s, "speed_sigma_m_s" m/s, "direction_sigma_rad" rad, "seed"}``;
+    ``limits`` ``{"thrust_n": [min, max] N, "rudder_rad": [min, max] rad}`` with
+    ``anti_windup`` (default: on with limits); ``noise`` ``{"position_m" m, "heading_rad"
+    rad, "speed_m_s" m/s, "yaw_rate_rad_s" rad/s, "seed"}`` (standard deviations);
+    ``quadratic_damping`` ``[X_uu kg/m, Y_vv kg/m, N_rr kg m^2]`` (SNAME signs, <= 0) and
+    ``rudder_lift`` for the plant; ``waypoints`` ``{"points_m", "speeds_m_s", "t0_s",
+    "switch_distance_m"}``. A bad part is refused by name (ConfigError). Immutable; compares
+    by its parts, pickles and copies; a Simulator copies it, so one World flown by several
+    simulators starts each the same."""
+
+    def __new__(
+        cls,
+        current_m_s: ArrayLike2,
+        *,
+        current_drift: Mapping[str, float | int] | None = None,
+        limits: Mapping[str, Sequence[float]] | None = None,
+        anti_windup: bool | None = None,
+        noise: Mapping[str, float | int] | None = None,
+        quadratic_damping: Sequence[float] | None = None,
+        rudder_lift: Literal["constant", "speed_squared"] = "constant",
+        waypoints: Mapping[str, object] | None = None,
+    ) -> World: ...
+    def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
+    def __eq__(self, value: object, /) -> bool: ...
+    @property
+    def current_m_s(self) -> tuple[float, float]:
+        """The current (NED, m/s): constant, or the mean of a drifting one."""
+    @property
+    def current_drift(self) -> dict[str, float | int] | None: ...
+    @property
+    def limits(self) -> dict[str, list[float]] | None: ...
+    @property
+    def anti_windup(self) -> bool: ...
+    @property
+    def noise(self) -> dict[str, float | int] | None: ...
+    @property
+    def quadratic_damping(self) -> tuple[float, float, float] | None: ...
+    @property
+    def rudder_lift(self) -> Literal["constant", "speed_squared"]: ...
+    @property
+    def waypoints(self) -> dict[str, Any] | None: ...
+
+@final
 class Simulator:
     """Fixed-step RK4 plant plus controller. ``sampling='hold'`` samples the controller once per
     step (zero-order hold, as an embedded autopilot); ``'continuous'`` evaluates it in every RK4
@@ -412,7 +461,7 @@ class Simulator:
         cls,
         vessel: Vessel,
         controller: Controller | IlosController,
-        current_m_s: ArrayLike2,
+        world: World | ArrayLike2,
         initial_state: Sequence[float] | FloatArray | None = None,
         dt_s: float | None = None,
         sampling: Literal["hold", "continuous"] = "hold",
@@ -421,22 +470,11 @@ class Simulator:
         hand_position_m: ArrayLike2 | None = None,
         heading_rad: float | None = None,
         velocity: Sequence[float] | FloatArray | None = None,
-        quadratic_damping: Sequence[float] | None = None,
-        rudder_lift: Literal["constant", "speed_squared"] = "constant",
-        limits: Mapping[str, Sequence[float]] | None = None,
-        anti_windup: bool | None = None,
-        current_drift: Mapping[str, float | int] | None = None,
-        noise: Mapping[str, float | int] | None = None,
-        waypoints: Mapping[str, object] | None = None,
     ) -> Simulator:
         """``dt_s`` is required; a None default only lets it follow the optional
-        ``initial_state``. The world beyond the paper's: ``quadratic_damping`` ``[X_uu, Y_vv,
-        N_rr]`` (SNAME signs) and ``rudder_lift`` for the plant; ``limits`` ``{"thrust_n":
-        [min, max], "rudder_rad": [min, max]}`` with ``anti_windup`` (default: on with limits);
-        ``current_drift`` ``{"time_constant_s", "speed_sigma_m_s", "direction_sigma_rad",
-        "seed"}`` about the mean ``current_m_s``; ``noise`` ``{"position_m", "heading_rad",
-        "speed_m_s", "yaw_rate_rad_s", "seed"}``; ``waypoints`` ``{"points_m", "speeds_m_s",
-        "t0_s", "switch_distance_m"}``."""
+        ``initial_state``. ``world`` is a ``World`` (current, limits, noise, the plant's terms
+        beyond the model, waypoints) or a plain current ``[V_x, V_y]`` (NED, m/s) for the
+        paper's world."""
     @property
     def controller(self) -> Controller | IlosController: ...
     def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
@@ -456,16 +494,32 @@ class Simulator:
         """A copy of the vessel the simulator integrates (the plant, which may differ from the
         controller's model)."""
     @property
+    def world(self) -> World:
+        """The World this simulator was built in (its description, not where a drifting
+        current has drifted to)."""
+    @property
     def current_m_s(self) -> FloatArray:
-        """The true current (NED, m/s); a new array."""
+        """The true current now (NED, m/s); a new array."""
     @property
     def sampling(self) -> Literal["hold", "continuous"]:
         """``"hold"`` or ``"continuous"``."""
+    @property
+    def last_verdict(self) -> dict[str, Any] | None:
+        """The verdict of the last ``run(..., criterion=...)`` (``judge_convergence``'s dict
+        with ``settling_time_s`` and ``planned_steps``), judged on every step; None before."""
+    def steps_for(self, duration_s: float) -> int:
+        """Steps ``run(duration_s)`` takes: ``duration_s / dt_s`` rounded half away from zero,
+        at least one."""
+    def check(self, *, preflight_s: float | None = None) -> ConditionReport:
+        """The conditions of the controller flown, in the mean current, for this simulator
+        (sampled loop included); with ``preflight_s`` the start flown on a copy."""
     def run(
         self,
         duration_s: float,
         record_every: int = 1,
         progress: Callable[[float], object] | None = None,
+        *,
+        criterion: Mapping[str, float] | None = None,
     ) -> dict[str, FloatArray]:
         """Steps for ``duration_s`` (rounded to whole steps) with the GIL released; returns the
         samples this call produced, keyed by RUN_KEYS: every ``record_every``-th step (counted

@@ -25,7 +25,9 @@ pub struct QuadraticDamping<T: Real> {
 }
 
 impl<T: Real> QuadraticDamping<T> {
-    fn validate(&self) -> Result<(), Error> {
+    /// Checks each coefficient: finite and `<= 0` (SNAME signs), as [`Plant::new`] does (so
+    /// that a description of the world can refuse a bad one before there is a vessel).
+    pub fn validate(&self) -> Result<(), Error> {
         for (name, x) in [("X_uu (kg/m)", self.x_uu), ("Y_vv (kg/m)", self.y_vv), ("N_rr (kg m^2)", self.n_rr)] {
             finite(name, x)?;
             if x > T::zero() {

@@ -18,7 +18,7 @@ mod world;
 use handpos_core::nalgebra::Vector2;
 use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor, Verdict};
 use handpos_core::{
-    check_conditions, steady_input_conditions, ActuatorLimits, Actuators, Autopilot, Plant, World, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
+    check_conditions, steady_input_conditions, ActuatorLimits, Actuators, Autopilot, Plant, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
     Sampling, Simulator, Vessel,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -787,9 +787,11 @@ struct Judged {
 
 /// Fixed-step RK4 plant plus controller.
 ///
-/// ``Simulator(vessel, controller, current_m_s, initial_state, dt_s, sampling="hold",
-/// t0_s=0.0)``: the plant ``vessel`` (which may differ from the model the controller
-/// believes), a constant current (NED, m/s), the step dt_s (s) and ``sampling`` "hold" (the
+/// ``Simulator(vessel, controller, world, initial_state, dt_s, sampling="hold", t0_s=0.0)``:
+/// the plant ``vessel`` (which may differ from the model the controller believes), the
+/// ``world`` it flies in (a ``World``: current, limits, noise, the plant's terms beyond the
+/// model, waypoints; or a plain current ``[V_x, V_y]`` (NED, m/s) for the paper's world,
+/// constant and nothing else), the step dt_s (s) and ``sampling`` "hold" (the
 /// controller once a step, its output held: an autopilot) or "continuous" (inside every RK4
 /// stage: the closed loop of Theorem 1). The initial state is either ``initial_state =
 /// [x m, y m, psi rad, u_r m/s, v_r m/s, r rad/s]`` of the pivot point, or, instead, the hand
@@ -799,7 +801,8 @@ struct Judged {
 ///
 /// What is copied: the simulator keeps copies of the vessel and of the controller (with its
 /// integral states) and steps its own copy; ``controller`` returns a copy of that one, so
-/// the object passed in never changes. Its controller's ``max_gap_s`` is raised to at least
+/// the object passed in never changes; the world is copied too (one World flown by several
+/// simulators starts each the same). Its controller's ``max_gap_s`` is raised to at least
 /// 1.5 dt_s. Pickling and ``copy.deepcopy`` keep the whole state (sample, controller, time,
 /// step count, envelope): a copy continues exactly as the original does.
 ///
@@ -810,22 +813,22 @@ struct Judged {
 /// forever; ``step`` or ``run`` called meanwhile raises RuntimeError. Distinct simulators are
 /// independent: running several in threads at once is safe.
 #[pyclass(name = "Simulator", module = "handpos._handpos")]
-struct PySimulator(Simulator<f64>, Option<Judged>);
+struct PySimulator(Simulator<f64>, Option<Judged>, Py<world::PyWorld>);
 
 #[pymethods]
 impl PySimulator {
     #[new]
     #[pyo3(signature = (
-        vessel, controller, current_m_s, initial_state = None, dt_s = None, sampling = "hold", t0_s = 0.0,
-        *, hand_position_m = None, heading_rad = None, velocity = None,
-        quadratic_damping = None, rudder_lift = "constant", limits = None, anti_windup = None,
-        current_drift = None, noise = None, waypoints = None
+        vessel, controller, world, initial_state = None, dt_s = None, sampling = "hold", t0_s = 0.0,
+        *, hand_position_m = None, heading_rad = None, velocity = None
     ))]
+    // Ten named parameters, one Rust argument each: the world is one of them (a World), the
+    // other nine are the vehicle, its controller, its start and the step.
     #[allow(clippy::too_many_arguments)]
     fn new(
         #[pyo3(from_py_with = vessel_arg)] vessel: Vessel<f64>,
         #[pyo3(from_py_with = autopilot_arg)] controller: Autopilot<f64>,
-        current_m_s: &Bound<'_, PyAny>,
+        #[pyo3(from_py_with = world::world_arg)] world: Py<world::PyWorld>,
         initial_state: Option<&Bound<'_, PyAny>>,
         dt_s: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = convert::sampling)] sampling: &str,
@@ -833,20 +836,12 @@ impl PySimulator {
         hand_position_m: Option<&Bound<'_, PyAny>>,
         heading_rad: Option<&Bound<'_, PyAny>>,
         velocity: Option<&Bound<'_, PyAny>>,
-        quadratic_damping: Option<&Bound<'_, PyAny>>,
-        #[pyo3(from_py_with = convert::rudder_lift)] rudder_lift: &str,
-        limits: Option<&Bound<'_, PyAny>>,
-        anti_windup: Option<bool>,
-        current_drift: Option<&Bound<'_, PyAny>>,
-        noise: Option<&Bound<'_, PyAny>>,
-        waypoints: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let sampling = sampling_from_name(sampling)?;
         let Some(dt_s) = dt_s else {
             return Err(config_error("dt_s is required (the step, s)".into()));
         };
         let dt_s = convert::dt_s(dt_s)?;
-        let current = vector2(current_m_s, "current_m_s")?;
         let initial = convert::initial_state(
             initial_state,
             hand_position_m,
@@ -854,24 +849,19 @@ impl PySimulator {
             velocity,
             controller.hand_distance_m(),
         )?;
-        let plant = world::plant(vessel, quadratic_damping, rudder_lift)?;
-        let actuators = world::actuators(limits)?;
-        // Anti-windup is on by default where there are limits to wind up against.
-        let anti_windup = anti_windup.unwrap_or(matches!(actuators, Actuators::Limited(_)));
-        let world = World::paper(current)
-            .map_err(to_pyerr)?
-            .with_current(world::current(current, current_drift)?)
-            .with_actuators(actuators, anti_windup)
-            .with_sensors(world::sensors(noise)?);
-        let path = world::path(waypoints)?;
-        Simulator::in_world(plant, controller, world, path, initial, dt_s, sampling, t0_s).map(|s| Self(s, None)).map_err(|e| match e {
-            // The first controller output overflowed: name the inputs it came from.
-            handpos_core::Error::Overflow { .. } => config_error(format!(
-                "{e} for t0_s = {t0_s:?} and initial_state = {:?}",
-                initial.to_vector().as_slice()
-            )),
-            other => to_pyerr(other),
-        })
+        let w = world.get();
+        let plant = w.plant(vessel)?;
+        let (core, path) = (w.core().clone(), w.path().cloned());
+        Simulator::in_world(plant, controller, core, path, initial, dt_s, sampling, t0_s)
+            .map(|s| Self(s, None, world))
+            .map_err(|e| match e {
+                // The first controller output overflowed: name the inputs it came from.
+                handpos_core::Error::Overflow { .. } => config_error(format!(
+                    "{e} for t0_s = {t0_s:?} and initial_state = {:?}",
+                    initial.to_vector().as_slice()
+                )),
+                other => to_pyerr(other),
+            })
     }
 
     /// Advances one step (the GIL is kept: one step is far cheaper than releasing it).
@@ -939,7 +929,14 @@ impl PySimulator {
         Ok(PyVessel(not_running(slf)?.0.vessel().clone()))
     }
 
-    /// The true current (NED, m/s); a new array.
+    /// The World this simulator was built in (its description: a drifting current's seed and
+    /// mean, not where the current has drifted to; that is ``current_m_s``).
+    #[getter]
+    fn world(slf: &Bound<'_, Self>) -> PyResult<Py<world::PyWorld>> {
+        Ok(not_running(slf)?.2.clone_ref(slf.py()))
+    }
+
+    /// The true current now (NED, m/s); a new array.
     #[getter]
     fn current_m_s<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         Ok(array2(slf.py(), &not_running(slf)?.0.current_m_s()))
@@ -1034,8 +1031,9 @@ impl PySimulator {
         let envelope = Envelope::new(max_position_m, max_speed_m_s, max_yaw_rate_rad_s, max_heading_rad).map_err(to_pyerr)?;
         let sample = convert::sample_from_state(&controller, sample)?;
         let carry = vector2(position_carry, "position_carry")?;
+        let world = Py::new(_cls.py(), world::PyWorld::paper(current)?)?;
         Simulator::from_parts(plant, controller, current, dt_s, sampling, t0_s, envelope, sample, carry)
-            .map(|s| Self(s, None))
+            .map(|s| Self(s, None, world))
             .map_err(to_pyerr)
     }
 
@@ -1315,6 +1313,7 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyLine>()?;
     m.add_class::<PyController>()?;
     m.add_class::<ilos::PyIlosController>()?;
+    m.add_class::<world::PyWorld>()?;
     m.add_class::<PySimulator>()?;
     m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
     m.add_function(wrap_pyfunction!(judge_convergence, m)?)?;

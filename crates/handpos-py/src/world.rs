@@ -1,18 +1,21 @@
-//! The world of a `Simulator` beyond the paper's, from Python values: the plant's extra terms,
-//! actuator limits, a drifting current, navigation noise, a waypoint path. Each is a dict of
-//! named values, refused by name when a key is unknown or a value out of range.
+//! The world a `Simulator` flies in, from Python values: `handpos.World`, one description of
+//! the current (constant or drifting), the actuator limits, the navigation noise, the plant's
+//! terms beyond the model and a waypoint path. Each part is a dict of named values (or a
+//! number, a string), refused by name when a key is unknown or a value out of range; a World
+//! holds them as given (every key filled in) and the core's values built from them, so that a
+//! scenario builds it once and every simulator flown in it copies the same world.
 
 use std::collections::HashMap;
 
 use handpos_core::nalgebra::Vector2;
 use handpos_core::{
     ActuatorLimits, Actuators, Current, GaussMarkovCurrent, LegSpeeds, NavigationNoise, Plant, QuadraticDamping,
-    RandomStream, RudderLift, Sensors, Vessel, WaypointPath,
+    RandomStream, RudderLift, Sensors, Vessel, WaypointPath, World,
 };
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyString};
+use pyo3::types::{PyBool, PyDict, PyList, PyString, PyTuple, PyType};
 
-use crate::convert::{describe, floats, number, vector2};
+use crate::convert::{self, describe, floats, number, vector2};
 use crate::errors::{config_error, to_pyerr};
 
 /// The random stream of each random part, under one seed: a drifting current and navigation
@@ -58,69 +61,141 @@ fn seed(map: &HashMap<String, Bound<'_, PyAny>>, name: &str) -> PyResult<u64> {
     v.extract::<u64>().map_err(|_| config_error(format!("{name}[\"seed\"] must be a whole number >= 0, got {}", describe(v))))
 }
 
+/// Quadratic damping `[X_uu, Y_vv, N_rr]` (SNAME signs, each <= 0), None for None.
+fn quadratic(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<QuadraticDamping<f64>>> {
+    let Some(q) = obj.filter(|q| !q.is_none()) else { return Ok(None) };
+    let [x_uu, y_vv, n_rr] = floats::<3>(q, "quadratic_damping")?;
+    let q = QuadraticDamping { x_uu, y_vv, n_rr };
+    q.validate().map_err(to_pyerr)?;
+    Ok(Some(q))
+}
+
+fn lift(name: &str) -> PyResult<RudderLift> {
+    match name {
+        "constant" => Ok(RudderLift::Constant),
+        "speed_squared" => Ok(RudderLift::SpeedSquared),
+        other => Err(config_error(format!("rudder_lift must be 'constant' or 'speed_squared', got {other:?}"))),
+    }
+}
+
+fn lift_name(lift: RudderLift) -> &'static str {
+    match lift {
+        RudderLift::SpeedSquared => "speed_squared",
+        _ => "constant",
+    }
+}
+
 /// The plant: `vessel` with quadratic damping `[X_uu, Y_vv, N_rr]` (SNAME signs) if given and a
 /// rudder-lift law.
 pub fn plant(vessel: Vessel<f64>, quadratic_damping: Option<&Bound<'_, PyAny>>, rudder_lift: &str) -> PyResult<Plant<f64>> {
-    let quadratic = match quadratic_damping.filter(|q| !q.is_none()) {
-        None => None,
-        Some(q) => {
-            let [x_uu, y_vv, n_rr] = floats::<3>(q, "quadratic_damping")?;
-            Some(QuadraticDamping { x_uu, y_vv, n_rr })
-        }
-    };
-    let lift = match rudder_lift {
-        "constant" => RudderLift::Constant,
-        "speed_squared" => RudderLift::SpeedSquared,
-        other => return Err(config_error(format!("rudder_lift must be 'constant' or 'speed_squared', got {other:?}"))),
-    };
-    Plant::new(vessel, quadratic, lift).map_err(to_pyerr)
+    Plant::new(vessel, quadratic(quadratic_damping)?, lift(rudder_lift)?).map_err(to_pyerr)
 }
 
-/// `{"thrust_n": [min, max], "rudder_rad": [min, max]}`, or ideal actuators for None.
-pub fn actuators(limits: Option<&Bound<'_, PyAny>>) -> PyResult<Actuators<f64>> {
-    let Some(limits) = limits.filter(|l| !l.is_none()) else { return Ok(Actuators::Ideal) };
+/// `{"thrust_n": [min, max], "rudder_rad": [min, max]}`, both required.
+fn limits(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<ActuatorLimits<f64>>> {
+    let Some(limits) = obj.filter(|l| !l.is_none()) else { return Ok(None) };
     let map = fields(limits, "limits", &["thrust_n", "rudder_rad"])?;
     let thrust = floats::<2>(required(&map, "limits", "thrust_n")?, "limits[\"thrust_n\"]")?;
     let rudder = floats::<2>(required(&map, "limits", "rudder_rad")?, "limits[\"rudder_rad\"]")?;
-    ActuatorLimits::new(thrust, rudder).map(Actuators::Limited).map_err(to_pyerr)
+    ActuatorLimits::new(thrust, rudder).map(Some).map_err(to_pyerr)
 }
 
-/// The current: constant `mean`, or drifting about it by `{"time_constant_s",
-/// "speed_sigma_m_s", "direction_sigma_rad", "seed"}`.
-pub fn current(mean: Vector2<f64>, drift: Option<&Bound<'_, PyAny>>) -> PyResult<Current<f64>> {
-    let Some(drift) = drift.filter(|d| !d.is_none()) else { return Current::constant(mean).map_err(to_pyerr) };
+/// A drifting current's parameters, every key filled in.
+#[derive(Debug, Clone, PartialEq)]
+struct Drift {
+    time_constant_s: f64,
+    speed_sigma_m_s: f64,
+    direction_sigma_rad: f64,
+    seed: u64,
+}
+
+/// `{"time_constant_s", "speed_sigma_m_s", "direction_sigma_rad", "seed"}` (the sigmas and
+/// the seed 0 if not given).
+fn drift(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Drift>> {
+    let Some(drift) = obj.filter(|d| !d.is_none()) else { return Ok(None) };
     let name = "current_drift";
     let map = fields(drift, name, &["time_constant_s", "speed_sigma_m_s", "direction_sigma_rad", "seed"])?;
-    let time_constant_s = number(required(&map, name, "time_constant_s")?, "current_drift[\"time_constant_s\"]")?;
-    let speed_sigma = number_or(&map, name, "speed_sigma_m_s", 0.0)?;
-    let direction_sigma = number_or(&map, name, "direction_sigma_rad", 0.0)?;
-    let rng = RandomStream::new(seed(&map, name)?, CURRENT_STREAM);
-    GaussMarkovCurrent::new(mean, time_constant_s, speed_sigma, direction_sigma, rng)
+    Ok(Some(Drift {
+        time_constant_s: number(required(&map, name, "time_constant_s")?, "current_drift[\"time_constant_s\"]")?,
+        speed_sigma_m_s: number_or(&map, name, "speed_sigma_m_s", 0.0)?,
+        direction_sigma_rad: number_or(&map, name, "direction_sigma_rad", 0.0)?,
+        seed: seed(&map, name)?,
+    }))
+}
+
+/// The current: constant `mean`, or drifting about it.
+fn current(mean: Vector2<f64>, drift: Option<&Drift>) -> PyResult<Current<f64>> {
+    let Some(d) = drift else { return Current::constant(mean).map_err(to_pyerr) };
+    let rng = RandomStream::new(d.seed, CURRENT_STREAM);
+    GaussMarkovCurrent::new(mean, d.time_constant_s, d.speed_sigma_m_s, d.direction_sigma_rad, rng)
         .map(Current::GaussMarkov)
         .map_err(to_pyerr)
 }
 
-/// Exact navigation for None, else noise `{"position_m", "heading_rad", "speed_m_s",
-/// "yaw_rate_rad_s", "seed"}` (standard deviations, each 0 if not given).
-pub fn sensors(noise: Option<&Bound<'_, PyAny>>) -> PyResult<Sensors<f64>> {
-    let Some(noise) = noise.filter(|n| !n.is_none()) else { return Ok(Sensors::Exact) };
+/// Navigation noise, every key filled in.
+#[derive(Debug, Clone, PartialEq)]
+struct Noise {
+    position_m: f64,
+    heading_rad: f64,
+    speed_m_s: f64,
+    yaw_rate_rad_s: f64,
+    seed: u64,
+}
+
+const NOISE_KEYS: [&str; 5] = ["position_m", "heading_rad", "speed_m_s", "yaw_rate_rad_s", "seed"];
+
+/// `{"position_m", "heading_rad", "speed_m_s", "yaw_rate_rad_s", "seed"}` (standard
+/// deviations, each 0 if not given), None for exact navigation.
+fn noise(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Noise>> {
+    let Some(noise) = obj.filter(|n| !n.is_none()) else { return Ok(None) };
     let name = "noise";
-    let map = fields(noise, name, &["position_m", "heading_rad", "speed_m_s", "yaw_rate_rad_s", "seed"])?;
-    let rng = RandomStream::new(seed(&map, name)?, NOISE_STREAM);
-    NavigationNoise::new(
-        number_or(&map, name, "position_m", 0.0)?,
-        number_or(&map, name, "heading_rad", 0.0)?,
-        number_or(&map, name, "speed_m_s", 0.0)?,
-        number_or(&map, name, "yaw_rate_rad_s", 0.0)?,
-        rng,
-    )
-    .map(Sensors::Noisy)
-    .map_err(to_pyerr)
+    let map = fields(noise, name, &NOISE_KEYS)?;
+    Ok(Some(Noise {
+        position_m: number_or(&map, name, "position_m", 0.0)?,
+        heading_rad: number_or(&map, name, "heading_rad", 0.0)?,
+        speed_m_s: number_or(&map, name, "speed_m_s", 0.0)?,
+        yaw_rate_rad_s: number_or(&map, name, "yaw_rate_rad_s", 0.0)?,
+        seed: seed(&map, name)?,
+    }))
+}
+
+fn sensors(noise: Option<&Noise>) -> PyResult<Sensors<f64>> {
+    let Some(n) = noise else { return Ok(Sensors::Exact) };
+    let rng = RandomStream::new(n.seed, NOISE_STREAM);
+    NavigationNoise::new(n.position_m, n.heading_rad, n.speed_m_s, n.yaw_rate_rad_s, rng)
+        .map(Sensors::Noisy)
+        .map_err(to_pyerr)
+}
+
+/// The legs' speeds as given: one for all, or one per leg.
+#[derive(Debug, Clone, PartialEq)]
+enum Speeds {
+    Uniform(f64),
+    PerLeg(Vec<f64>),
+}
+
+/// A waypoint path as given, every key filled in.
+#[derive(Debug, Clone, PartialEq)]
+struct Waypoints {
+    points_m: Vec<Vector2<f64>>,
+    speeds_m_s: Speeds,
+    t0_s: f64,
+    switch_distance_m: f64,
+}
+
+impl Waypoints {
+    fn path(&self) -> PyResult<WaypointPath<f64>> {
+        let speeds = match &self.speeds_m_s {
+            Speeds::Uniform(u) => LegSpeeds::Uniform(*u),
+            Speeds::PerLeg(v) => LegSpeeds::PerLeg(v),
+        };
+        WaypointPath::new(&self.points_m, speeds, self.t0_s, self.switch_distance_m).map_err(to_pyerr)
+    }
 }
 
 /// `{"points_m": [[x, y], ...], "speeds_m_s": u or [u, ...], "t0_s": 0, "switch_distance_m": 0}`.
-pub fn path(waypoints: Option<&Bound<'_, PyAny>>) -> PyResult<Option<WaypointPath<f64>>> {
-    let Some(waypoints) = waypoints.filter(|w| !w.is_none()) else { return Ok(None) };
+fn waypoints(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Waypoints>> {
+    let Some(waypoints) = obj.filter(|w| !w.is_none()) else { return Ok(None) };
     let name = "waypoints";
     let map = fields(waypoints, name, &["points_m", "speeds_m_s", "t0_s", "switch_distance_m"])?;
     let points_obj = required(&map, name, "points_m")?;
@@ -128,29 +203,296 @@ pub fn path(waypoints: Option<&Bound<'_, PyAny>>) -> PyResult<Option<WaypointPat
         .try_iter()
         .map_err(|_| config_error(format!("waypoints[\"points_m\"] must be a sequence of [x, y], got {}", describe(points_obj))))?
         .collect::<PyResult<_>>()?;
-    let mut points = Vec::with_capacity(items.len());
+    let mut points_m = Vec::with_capacity(items.len());
     for (i, p) in items.iter().enumerate() {
-        points.push(vector2(p, &format!("waypoints[\"points_m\"][{i}]"))?);
+        points_m.push(vector2(p, &format!("waypoints[\"points_m\"][{i}]"))?);
     }
     let speeds_obj = required(&map, name, "speeds_m_s")?;
-    let per_leg: Vec<f64>;
-    let speeds = if let Ok(u) = number(speeds_obj, "waypoints[\"speeds_m_s\"]") {
-        LegSpeeds::Uniform(u)
+    let speeds_m_s = if let Ok(u) = number(speeds_obj, "waypoints[\"speeds_m_s\"]") {
+        Speeds::Uniform(u)
     } else {
         let items: Vec<Bound<'_, PyAny>> = speeds_obj
             .try_iter()
             .map_err(|_| config_error(format!("waypoints[\"speeds_m_s\"] must be a number or one per leg, got {}", describe(speeds_obj))))?
             .collect::<PyResult<_>>()?;
-        per_leg = items
-            .iter()
-            .enumerate()
-            .map(|(i, v)| number(v, &format!("waypoints[\"speeds_m_s\"][{i}]")))
-            .collect::<PyResult<_>>()?;
-        LegSpeeds::PerLeg(&per_leg)
+        Speeds::PerLeg(
+            items
+                .iter()
+                .enumerate()
+                .map(|(i, v)| number(v, &format!("waypoints[\"speeds_m_s\"][{i}]")))
+                .collect::<PyResult<_>>()?,
+        )
     };
     let t0_s = number_or(&map, name, "t0_s", 0.0)?;
-    let switch = number_or(&map, name, "switch_distance_m", 0.0)?;
-    WaypointPath::new(&points, speeds, t0_s, switch).map(Some).map_err(to_pyerr)
+    let switch_distance_m = number_or(&map, name, "switch_distance_m", 0.0)?;
+    Ok(Some(Waypoints { points_m, speeds_m_s, t0_s, switch_distance_m }))
+}
+
+/// `True` or `False`, or None for the default.
+fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
+    let Some(v) = obj.filter(|v| !v.is_none()) else { return Ok(None) };
+    v.cast::<PyBool>()
+        .map(|b| Some(b.is_true()))
+        .map_err(|_| config_error(format!("{name} must be True or False, got {}", describe(v))))
+}
+
+/// The world a vehicle flies in, everything but the vessel, the controller, the start and
+/// the step.
+///
+/// ``World(current_m_s, *, current_drift=None, limits=None, anti_windup=None, noise=None,
+/// quadratic_damping=None, rudder_lift="constant", waypoints=None)``; every part but the
+/// current is optional, and ``World(current_m_s)`` alone is the paper's world:
+///
+/// - ``current_m_s``: ``[V_x, V_y]`` (NED, m/s), the constant current (Assumption 4), or the
+///   mean of a drifting one;
+/// - ``current_drift``: ``{"time_constant_s": s, "speed_sigma_m_s": m/s,
+///   "direction_sigma_rad": rad, "seed": int}``, a Gauss-Markov current about that mean
+///   (sigmas and seed 0 if not given);
+/// - ``limits``: ``{"thrust_n": [min, max] (N), "rudder_rad": [min, max] (rad)}``, the
+///   applied inputs clamped to them;
+/// - ``anti_windup``: whether the controller is told which input is saturated (conditional
+///   integration); default True with ``limits``, False without;
+/// - ``noise``: ``{"position_m": m, "heading_rad": rad, "speed_m_s": m/s, "yaw_rate_rad_s":
+///   rad/s, "seed": int}``, standard deviations of what the controller measures (each 0 if
+///   not given);
+/// - ``quadratic_damping``: ``[X_uu kg/m, Y_vv kg/m, N_rr kg m^2]`` (SNAME signs, each <= 0)
+///   and ``rudder_lift`` (``"constant"`` or ``"speed_squared"``): the plant's terms beyond the
+///   model of eq. (1);
+/// - ``waypoints``: ``{"points_m": [[x, y], ...] (m), "speeds_m_s": u or [u per leg] (m/s),
+///   "t0_s": s, "switch_distance_m": m}``, a path of legs the simulator switches along.
+///
+/// Each part is checked here and a bad one refused by name. Immutable; its properties return
+/// the parts with every key filled in. Compares by its parts (``==``), pickles and copies.
+/// A Simulator copies the world it is given, so one World flown by several simulators (a
+/// batch) gives each the same start: the same seeds draw the same numbers.
+#[pyclass(name = "World", module = "handpos._handpos", frozen, eq)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct PyWorld {
+    current_m_s: Vector2<f64>,
+    drift: Option<Drift>,
+    limits: Option<ActuatorLimits<f64>>,
+    noise: Option<Noise>,
+    quadratic: Option<QuadraticDamping<f64>>,
+    lift: RudderLift,
+    waypoints: Option<Waypoints>,
+    /// Built from the parts above (and the anti-windup flag, which only it holds).
+    core: World<f64>,
+    path: Option<WaypointPath<f64>>,
+}
+
+impl PyWorld {
+    /// The paper's world: a constant current, nothing else.
+    pub fn paper(current_m_s: Vector2<f64>) -> PyResult<Self> {
+        Ok(Self {
+            current_m_s,
+            drift: None,
+            limits: None,
+            noise: None,
+            quadratic: None,
+            lift: RudderLift::Constant,
+            waypoints: None,
+            core: World::paper(current_m_s).map_err(to_pyerr)?,
+            path: None,
+        })
+    }
+
+    /// The core's world (current, actuators, anti-windup, sensors), to copy into a simulator.
+    pub fn core(&self) -> &World<f64> {
+        &self.core
+    }
+
+    /// The waypoint path, if any.
+    pub fn path(&self) -> Option<&WaypointPath<f64>> {
+        self.path.as_ref()
+    }
+
+    /// The plant: `vessel` with this world's quadratic damping and rudder lift.
+    pub fn plant(&self, vessel: Vessel<f64>) -> PyResult<Plant<f64>> {
+        Plant::new(vessel, self.quadratic, self.lift).map_err(to_pyerr)
+    }
+
+    /// The parts that differ from the paper's world, as keyword arguments of `World(...)`.
+    fn parts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        if let Some(v) = self.current_drift(py)? {
+            d.set_item("current_drift", v)?;
+        }
+        if let Some(v) = self.limits(py)? {
+            d.set_item("limits", v)?;
+        }
+        if self.core.anti_windup != self.limits.is_some() {
+            d.set_item("anti_windup", self.core.anti_windup)?;
+        }
+        if let Some(v) = self.noise(py)? {
+            d.set_item("noise", v)?;
+        }
+        if let Some(v) = self.quadratic_damping() {
+            d.set_item("quadratic_damping", v)?;
+        }
+        if self.lift != RudderLift::Constant {
+            d.set_item("rudder_lift", lift_name(self.lift))?;
+        }
+        if let Some(v) = self.waypoints(py)? {
+            d.set_item("waypoints", v)?;
+        }
+        Ok(d)
+    }
+}
+
+#[pymethods]
+impl PyWorld {
+    #[new]
+    #[pyo3(signature = (
+        current_m_s, *, current_drift = None, limits = None, anti_windup = None, noise = None,
+        quadratic_damping = None, rudder_lift = "constant", waypoints = None
+    ))]
+    // One argument per part of the world, each named and keyword-only.
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        current_m_s: &Bound<'_, PyAny>,
+        current_drift: Option<&Bound<'_, PyAny>>,
+        limits: Option<&Bound<'_, PyAny>>,
+        anti_windup: Option<&Bound<'_, PyAny>>,
+        noise: Option<&Bound<'_, PyAny>>,
+        quadratic_damping: Option<&Bound<'_, PyAny>>,
+        #[pyo3(from_py_with = convert::rudder_lift)] rudder_lift: &str,
+        waypoints: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let mean = vector2(current_m_s, "current_m_s")?;
+        let drift = drift(current_drift)?;
+        let current = current(mean, drift.as_ref())?;
+        let limits = self::limits(limits)?;
+        // Anti-windup is on by default where there are limits to wind up against.
+        let anti_windup = flag(anti_windup, "anti_windup")?.unwrap_or(limits.is_some());
+        let noise = self::noise(noise)?;
+        let sensors = sensors(noise.as_ref())?;
+        let quadratic = quadratic(quadratic_damping)?;
+        let lift = lift(rudder_lift)?;
+        let waypoints = self::waypoints(waypoints)?;
+        let path = waypoints.as_ref().map(Waypoints::path).transpose()?;
+        let actuators = limits.map_or(Actuators::Ideal, Actuators::Limited);
+        let core = World::paper(mean)
+            .map_err(to_pyerr)?
+            .with_current(current)
+            .with_actuators(actuators, anti_windup)
+            .with_sensors(sensors);
+        Ok(Self { current_m_s: mean, drift, limits, noise, quadratic, lift, waypoints, core, path })
+    }
+
+    /// The current ``(V_x, V_y)`` (NED, m/s): constant, or the mean of a drifting one.
+    #[getter]
+    fn current_m_s(&self) -> (f64, f64) {
+        (self.current_m_s.x, self.current_m_s.y)
+    }
+
+    /// The Gauss-Markov drift ``{"time_constant_s", "speed_sigma_m_s",
+    /// "direction_sigma_rad", "seed"}`` (s, m/s, rad), or None for a constant current.
+    #[getter]
+    fn current_drift<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(d) = &self.drift else { return Ok(None) };
+        let out = PyDict::new(py);
+        out.set_item("time_constant_s", d.time_constant_s)?;
+        out.set_item("speed_sigma_m_s", d.speed_sigma_m_s)?;
+        out.set_item("direction_sigma_rad", d.direction_sigma_rad)?;
+        out.set_item("seed", d.seed)?;
+        Ok(Some(out))
+    }
+
+    /// ``{"thrust_n": [min, max], "rudder_rad": [min, max]}`` (N, rad), or None for ideal
+    /// actuators.
+    #[getter]
+    fn limits<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(l) = &self.limits else { return Ok(None) };
+        let out = PyDict::new(py);
+        out.set_item("thrust_n", l.thrust_n().to_vec())?;
+        out.set_item("rudder_rad", l.rudder_rad().to_vec())?;
+        Ok(Some(out))
+    }
+
+    /// Whether the controller is told which input is saturated (conditional integration).
+    #[getter]
+    fn anti_windup(&self) -> bool {
+        self.core.anti_windup
+    }
+
+    /// The navigation noise's standard deviations ``{"position_m", "heading_rad",
+    /// "speed_m_s", "yaw_rate_rad_s"}`` and its ``"seed"``, or None for exact navigation.
+    #[getter]
+    fn noise<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(n) = &self.noise else { return Ok(None) };
+        let out = PyDict::new(py);
+        for (key, value) in NOISE_KEYS.iter().zip([n.position_m, n.heading_rad, n.speed_m_s, n.yaw_rate_rad_s]) {
+            out.set_item(*key, value)?;
+        }
+        out.set_item("seed", n.seed)?;
+        Ok(Some(out))
+    }
+
+    /// The plant's quadratic damping ``(X_uu, Y_vv, N_rr)`` (kg/m, kg/m, kg m^2), or None.
+    #[getter]
+    fn quadratic_damping(&self) -> Option<(f64, f64, f64)> {
+        self.quadratic.map(|q| (q.x_uu, q.y_vv, q.n_rr))
+    }
+
+    /// How the rudder's force depends on the speed: ``"constant"`` (the model's) or
+    /// ``"speed_squared"``.
+    #[getter]
+    fn rudder_lift(&self) -> &'static str {
+        lift_name(self.lift)
+    }
+
+    /// The waypoint path ``{"points_m", "speeds_m_s", "t0_s", "switch_distance_m"}``, or None
+    /// for the controller's own line.
+    #[getter]
+    fn waypoints<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(w) = &self.waypoints else { return Ok(None) };
+        let out = PyDict::new(py);
+        let points: Vec<Vec<f64>> = w.points_m.iter().map(|p| vec![p.x, p.y]).collect();
+        out.set_item("points_m", points)?;
+        match &w.speeds_m_s {
+            Speeds::Uniform(u) => out.set_item("speeds_m_s", *u)?,
+            Speeds::PerLeg(v) => out.set_item("speeds_m_s", PyList::new(py, v)?)?,
+        }
+        out.set_item("t0_s", w.t0_s)?;
+        out.set_item("switch_distance_m", w.switch_distance_m)?;
+        Ok(Some(out))
+    }
+
+    /// ``World((V_x, V_y), part=...)`` with the parts that differ from the paper's world.
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let mut out = format!("World(({:?}, {:?})", self.current_m_s.x, self.current_m_s.y);
+        for (key, value) in self.parts(py)?.iter() {
+            out.push_str(&format!(", {}={}", key, value.repr()?));
+        }
+        out.push(')');
+        Ok(out)
+    }
+
+    /// A World from ``current_m_s`` and the dict of its other parts (for unpickling).
+    #[classmethod]
+    fn _from_parts<'py>(cls: &Bound<'py, PyType>, current_m_s: &Bound<'py, PyAny>, parts: &Bound<'py, PyDict>) -> PyResult<Bound<'py, PyAny>> {
+        cls.call((current_m_s,), Some(parts))
+    }
+
+    /// Pickling and ``copy.deepcopy``: rebuilt from its arguments by ``World._from_parts``.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let restore = py.get_type::<Self>().getattr("_from_parts")?;
+        let args = (self.current_m_s(), self.parts(py)?).into_pyobject(py)?;
+        Ok((restore, args))
+    }
+}
+
+/// The `world` argument of a Simulator: a `World`, or a plain current `[V_x, V_y]` (NED,
+/// m/s) for the paper's world.
+pub fn world_arg(obj: &Bound<'_, PyAny>) -> PyResult<Py<PyWorld>> {
+    if let Ok(w) = obj.cast::<PyWorld>() {
+        return Ok(w.clone().unbind());
+    }
+    let current = vector2(obj, "world").map_err(|e| {
+        let why = e.value(obj.py()).str().map(|s| s.to_string()).unwrap_or_default();
+        config_error(format!("{why} (world is a handpos.World or the current [V_x, V_y], m/s)"))
+    })?;
+    Py::new(obj.py(), PyWorld::paper(current)?)
 }
 
 /// The limits a condition report checks the steady inputs against, `{"thrust_n": [min, max]
