@@ -21,7 +21,7 @@ from handpos._atomic import atomic_write_bytes, atomic_write_text
 from handpos._sweep_spec import SEEDS, Builder, SweepError, SweepSpec, Table, Target
 
 if TYPE_CHECKING:
-    from handpos._handpos import Simulator
+    from handpos._handpos import Simulator, World
 
 __all__ = ["STATE_DIR", "Execution", "chunk_payload", "run_chunk"]
 
@@ -68,8 +68,8 @@ def chunk_payload(spec: SweepSpec, runs: Sequence[int] | np.ndarray, values: Tab
 
 def run_chunk(payload: Mapping[str, Any],
               progress: Callable[[int], object] | None = None) -> Table:
-    """Run one chunk (a pure function of its plain payload): build each run's Simulator and
-    run them all in one ``run_batch`` call. Returns the rows by column, with ``run``. A
+    """Run one chunk (a pure function of its plain payload): build each run's Simulator (in
+    a World built once per distinct world) and run them all in one ``run_batch`` call. Returns the rows by column, with ``run``. A
     KeyboardInterrupt carries ``.partial``: the finished rows, the same way."""
     from handpos import _handpos as native
 
@@ -77,10 +77,19 @@ def run_chunk(payload: Mapping[str, Any],
     targets = {n: Target(t, k, tuple(i)) for n, (t, k, i) in payload["columns"].items()}
     runs = list(payload["runs"])
     simulators: list[Simulator] = []
+    # One World per distinct world of the chunk (a sweep of gains or starts flies every run in
+    # the base's), keyed by its arguments: equal keys are equal worlds (a key that differs
+    # only in how a number is written builds one more World, never a wrong one).
+    worlds: dict[str, World] = {}
     for row, run in enumerate(runs):
         assign = {n: (targets[n], int(v[row]) if n in SEEDS else float(v[row]))
                   for n, v in payload["values"].items()}
-        _, _, simulator = builder.scenario(assign, f"run {run}").build()
+        scenario = builder.scenario(assign, f"run {run}")
+        key = repr(scenario._world_parts())
+        world = worlds.get(key)
+        if world is None:
+            world = worlds[key] = scenario.world()
+        _, _, simulator = scenario.build(world)
         simulators.append(simulator)
     run_ids = np.asarray(runs, dtype=np.int64)
     try:

@@ -43,7 +43,7 @@ from handpos.result import Result
 
 if TYPE_CHECKING:
     from handpos._handpos import (Condition, ConditionReport, Controller, IlosController,
-                                  Simulator, Vessel)
+                                  Simulator, Vessel, World)
 
 from handpos._handpos import ConfigError
 
@@ -775,10 +775,13 @@ class Scenario:
         raise ScenarioError(f"{self.source}: [{table}]: {err}", source=self.source,
                             table=table) from err
 
-    def build(self) -> tuple[Vessel, Controller | IlosController, Simulator]:
+    def build(self, world: World | None = None
+              ) -> tuple[Vessel, Controller | IlosController, Simulator]:
         """Native objects for this scenario: the vessel the controller believes, the controller
-        (an IlosController for ``mode = "ilos"``) and the simulator (whose plant, current, actuators, sensors and path come from
-        ``[plant]``, ``[current]``, ``[actuators]``, ``[noise]`` and ``[trajectory]``). Errors of
+        (an IlosController for ``mode = "ilos"``) and the simulator, flown in ``world`` (default
+        :meth:`world`: ``[current]``, ``[actuators]``, ``[noise]``, ``[plant]``'s quadratic
+        damping and rudder lift, the waypoints of ``[trajectory]``; a caller that builds many
+        scenarios of one world, as a sweep does, passes the World it built once). Errors of
         the native constructors (ModelError, ConfigError) become a ScenarioError naming the
         table, chained to the original."""
         from handpos import _handpos as native
@@ -794,17 +797,12 @@ class Scenario:
         except native.HandposError as err:
             self._fail("vessel", err)
         trajectory = self.trajectory
-        waypoints: dict[str, Any] | None = None
         try:
             if isinstance(trajectory, WaypointsConfig):
                 # The controller starts on the first leg; the simulator switches legs.
                 (x0, y0), (x1, y1) = trajectory.points_m[0], trajectory.points_m[1]
                 line = native.Line(trajectory.points_m[0], math.atan2(y1 - y0, x1 - x0),
                                    trajectory.speeds_m_s[0], t0_s=trajectory.t0_s)
-                waypoints = {"points_m": [list(p) for p in trajectory.points_m],
-                             "speeds_m_s": list(trajectory.speeds_m_s),
-                             "t0_s": trajectory.t0_s,
-                             "switch_distance_m": trajectory.switch_distance_m}
             else:
                 line = native.Line(trajectory.start_m, trajectory.course_rad,
                                    trajectory.speed_m_s)
@@ -817,7 +815,6 @@ class Scenario:
                 plant_vessel = vessel.scaled(plant.mass_scale, plant.damping_scale)
         except native.HandposError as err:
             self._fail("plant", err)
-        world = self._world(waypoints)
         c = self.controller
         controller: Controller | IlosController
         try:
@@ -833,24 +830,39 @@ class Scenario:
         except native.HandposError as err:
             self._fail("controller", err)
         state = self._initial_state(c.hand_distance_m)
+        if world is None:
+            world = self.world()
         try:
-            simulator = native.Simulator(
-                plant_vessel,
-                controller,
-                self.current.velocity_m_s,
-                state,
-                self.simulation.dt_s,
-                sampling=self.simulation.sampling,
-                **world,
-            )
+            simulator = native.Simulator(plant_vessel, controller, world, state,
+                                         self.simulation.dt_s,
+                                         sampling=self.simulation.sampling)
         except native.HandposError as err:
             self._fail_simulator(err)
         return vessel, controller, simulator
 
-    def _world(self, waypoints: dict[str, Any] | None) -> dict[str, Any]:
-        """The native Simulator's world arguments from [plant], [actuators], [current],
-        [noise] and the waypoints of [trajectory]."""
-        world: dict[str, Any] = {"waypoints": waypoints, "rudder_lift": self.plant.rudder_lift}
+    def world(self) -> World:
+        """The native World of this scenario: the current of ``[current]``, the limits of
+        ``[actuators]``, ``[noise]``, ``[plant]``'s quadratic damping and rudder lift and the
+        waypoints of ``[trajectory]`` (what the simulator flies in besides the vessel, the
+        controller, the start and the step). A bad part is a ScenarioError naming its table."""
+        from handpos import _handpos as native
+
+        current, parts = self._world_parts()
+        try:
+            return native.World(current, **parts)
+        except native.HandposError as err:
+            self._fail_simulator(err)
+
+    def _world_parts(self) -> tuple[Vec2, dict[str, Any]]:
+        """The arguments of :meth:`world`'s ``World(current_m_s, **parts)``, plain values only
+        (equal arguments, equal worlds: a sweep keys the worlds it built by them)."""
+        world: dict[str, Any] = {"rudder_lift": self.plant.rudder_lift}
+        trajectory = self.trajectory
+        if isinstance(trajectory, WaypointsConfig):
+            world["waypoints"] = {"points_m": [list(p) for p in trajectory.points_m],
+                                  "speeds_m_s": list(trajectory.speeds_m_s),
+                                  "t0_s": trajectory.t0_s,
+                                  "switch_distance_m": trajectory.switch_distance_m}
         if any(v != 0.0 for v in self.plant.quadratic_damping):
             world["quadratic_damping"] = list(self.plant.quadratic_damping)
         actuators = self.actuators
@@ -872,7 +884,7 @@ class Scenario:
             world["noise"] = {"position_m": noise.position_m, "heading_rad": noise.heading_rad,
                               "speed_m_s": noise.speed_m_s, "yaw_rate_rad_s": noise.yaw_rate_rad_s,
                               "seed": noise.seed}
-        return world
+        return self.current.velocity_m_s, world
 
     def _position_key(self) -> str:
         return "hand_position" if self.initial.hand_position_m is not None else "position"
