@@ -312,7 +312,7 @@ def make_controller(**overrides: Any) -> Any:
 
 def make_simulator(**overrides: Any) -> Any:
     vessel, _ = paper_objects()
-    options: dict[str, Any] = {"current_m_s": (-0.05, 0.16),
+    options: dict[str, Any] = {"world": (-0.05, 0.16),
                                "initial_state": (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), "dt_s": 0.01,
                                "sampling": "hold"}
     options.update(overrides)

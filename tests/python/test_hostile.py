@@ -351,7 +351,7 @@ def test_controller_update(mode: str, updates: list[tuple[Any, Any]]) -> None:
 # ------------------------------------------------------------------------------ Simulator
 SIMULATOR_NEEDLES = {
     "vessel": ("vessel",), "controller": ("controller",),
-    "current_m_s": ("current_m_s", "current"),
+    "world": ("world", "current"),
     "initial_state": ("initial_state", "initial state"),
     "dt_s": ("dt_s", "dt (s)"), "sampling": ("sampling",), "t0_s": ("t0_s", "t0 (s)"),
 }
@@ -359,7 +359,7 @@ SIMULATOR_NEEDLES = {
 
 def simulator_args() -> dict[str, Any]:
     return {"vessel": handpos.Vessel.lauv(), "controller": handpos.Controller(**controller_args()),
-            "current_m_s": (-0.05, 0.16), "initial_state": PAPER_STATE, "dt_s": 0.05,
+            "world": (-0.05, 0.16), "initial_state": PAPER_STATE, "dt_s": 0.05,
             "sampling": "hold", "t0_s": 0.0}
 
 

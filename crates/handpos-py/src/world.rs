@@ -174,7 +174,7 @@ enum Speeds {
     PerLeg(Vec<f64>),
 }
 
-/// A waypoint path as given, every key filled in.
+/// A waypoint path as given, every key filled in (in a World, one speed per leg).
 #[derive(Debug, Clone, PartialEq)]
 struct Waypoints {
     points_m: Vec<Vector2<f64>>,
@@ -266,7 +266,7 @@ fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
 /// A Simulator copies the world it is given, so one World flown by several simulators (a
 /// batch) gives each the same start: the same seeds draw the same numbers.
 #[pyclass(name = "World", module = "handpos._handpos", frozen, eq)]
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct PyWorld {
     current_m_s: Vector2<f64>,
     drift: Option<Drift>,
@@ -278,6 +278,21 @@ pub struct PyWorld {
     /// Built from the parts above (and the anti-windup flag, which only it holds).
     core: World<f64>,
     path: Option<WaypointPath<f64>>,
+}
+
+/// Equal parts: the core's values are built from them (a path of one speed and one of that
+/// speed per leg are one path, though the core may hold them apart).
+impl PartialEq for PyWorld {
+    fn eq(&self, other: &Self) -> bool {
+        self.current_m_s == other.current_m_s
+            && self.drift == other.drift
+            && self.limits == other.limits
+            && self.core.anti_windup == other.core.anti_windup
+            && self.noise == other.noise
+            && self.quadratic == other.quadratic
+            && self.lift == other.lift
+            && self.waypoints == other.waypoints
+    }
 }
 
 impl PyWorld {
@@ -368,8 +383,14 @@ impl PyWorld {
         let sensors = sensors(noise.as_ref())?;
         let quadratic = quadratic(quadratic_damping)?;
         let lift = lift(rudder_lift)?;
-        let waypoints = self::waypoints(waypoints)?;
+        let mut waypoints = self::waypoints(waypoints)?;
         let path = waypoints.as_ref().map(Waypoints::path).transpose()?;
+        // One speed for all legs is that speed on each: the same path, an equal World.
+        if let Some(w) = waypoints.as_mut()
+            && let Speeds::Uniform(u) = w.speeds_m_s
+        {
+            w.speeds_m_s = Speeds::PerLeg(vec![u; w.points_m.len().saturating_sub(1)]);
+        }
         let actuators = limits.map_or(Actuators::Ideal, Actuators::Limited);
         let core = World::paper(mean)
             .map_err(to_pyerr)?
@@ -441,8 +462,8 @@ impl PyWorld {
         lift_name(self.lift)
     }
 
-    /// The waypoint path ``{"points_m", "speeds_m_s", "t0_s", "switch_distance_m"}``, or None
-    /// for the controller's own line.
+    /// The waypoint path ``{"points_m", "speeds_m_s" (one per leg), "t0_s",
+    /// "switch_distance_m"}``, or None for the controller's own line.
     #[getter]
     fn waypoints<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
         let Some(w) = &self.waypoints else { return Ok(None) };
