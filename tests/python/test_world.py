@@ -227,7 +227,7 @@ def test_a_bad_part_of_a_world_is_refused_by_its_name() -> None:
         with pytest.raises(handpos.ConfigError, match=needle):
             World(CURRENT, **parts)
     with pytest.raises(handpos.ConfigError, match=r"current_m_s\[0\]"):
-        World(("a", 0.0))
+        World(("a", 0.0))  # type: ignore[arg-type]
     with pytest.raises(TypeError):
         World(CURRENT, limit=LIMITS)  # type: ignore[call-arg]  # no such part
     # Neither a World nor a current: the Simulator names its world argument.
@@ -284,3 +284,34 @@ def test_a_plain_current_is_the_papers_world() -> None:
     assert (a["current_x"] == CURRENT[0]).all() and (a["current_y"] == CURRENT[1]).all()
     np.testing.assert_array_equal(a["thrust"], a["thrust_cmd"])
     np.testing.assert_array_equal(plain.current_m_s, CURRENT)
+
+
+def test_a_sweep_builds_one_world_per_distinct_world_and_the_runs_are_their_own(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A chunk of 12 runs over 2 currents builds 2 Worlds, and each row is the row of its run
+    built alone (its own World, from its own scenario)."""
+    from handpos import _sweep_run, sweeps
+
+    spec = sweeps.load_sweep({
+        "base": "paper", "seed": 3, "samples": 2, "duration_s": 20.0,
+        "vary": {"initial.heading_deg": {"grid": [0.0, 270.0, 3]},
+                 "current.velocity[1]": {"values": [0.0, 0.16]}}})
+    built: list[World] = []
+    world_of = handpos.Scenario.world
+
+    def counted(self: handpos.Scenario) -> World:
+        built.append(world_of(self))
+        return built[-1]
+
+    monkeypatch.setattr(handpos.Scenario, "world", counted)
+    values = {"run": np.arange(spec.runs, dtype=np.int64), **spec.values()}
+    rows = _sweep_run.run_chunk(_sweep_run.chunk_payload(spec, range(12), values, workers=1))
+    assert len(rows["run"]) == 12 and len(built) == 2
+    assert {w.current_m_s for w in built} == {(-0.05, 0.0), (-0.05, 0.16)}
+    monkeypatch.undo()
+    alone = handpos._handpos.run_batch([spec.scenario(r).build()[2] for r in range(12)],
+                                       spec.duration_s, workers=1)
+    for key, column in alone.items():
+        if np.asarray(column).dtype.kind == "f":
+            assert np.array_equal(np.asarray(column), rows[key], equal_nan=True), key
+    assert np.array_equal(np.asarray(alone["converged"]), rows["converged"])
