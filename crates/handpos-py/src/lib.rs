@@ -1054,7 +1054,8 @@ impl PySimulator {
         if !sim.is_paper_world() {
             return Err(HandposError::new_err(
                 "a Simulator with limits, a plant beyond the model, a drifting current, noise or \
-                 waypoints cannot be pickled or copied yet: build a new one from the same arguments",
+                 waypoints cannot be pickled or copied yet: build a new one from the same arguments \
+                 (its world, Simulator.world, pickles)",
             ));
         }
         let e = sim.envelope();
