@@ -50,7 +50,7 @@ import re
 import sys
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -181,26 +181,26 @@ def unit_warnings(scenario: Scenario) -> list[str]:
     return found
 
 
-def _positive(text: str) -> float:
-    """A tolerance's value: a finite number > 0, else an error naming it."""
+def _option_number(text: str, ok: Callable[[float], bool], expected: str) -> float:
+    """An option's number, if ``ok(value)``; else an argparse error saying what it expects
+    (NaN, which nothing accepts, for text that is no number)."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"must be {expected}, got {text!r}")
     return value
+
+
+def _positive(text: str) -> float:
+    """A tolerance's value: a finite number > 0, else an error naming it."""
+    return _option_number(text, lambda v: math.isfinite(v) and v > 0, "a number > 0")
 
 
 def _fraction(text: str) -> float:
     """``--window-fraction``'s value: a number in (0, 1], else an error naming it."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0 < value <= 1:
-        raise argparse.ArgumentTypeError(f"must be a number in (0, 1], got {text!r}")
-    return value
+    return _option_number(text, lambda v: 0 < v <= 1, "a number in (0, 1]")
 
 
 def _whole_number(text: str) -> int:

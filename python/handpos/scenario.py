@@ -520,7 +520,7 @@ def simulate(
     thrust_limits_n: Sequence[float] | None = None,
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
-    check: Callable[[Simulator, Mapping[str, Any]], ConditionReport] | None = None,
+    check: Callable[[Simulator, Mapping[str, Any]], Mapping[str, Any]] | None = None,
 ) -> Result:
     """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives
     (:func:`handpos._running.run_fields`, as :meth:`handpos.Result.from_simulator` gives it);
@@ -970,7 +970,7 @@ class Scenario:
         plant = simulator.vessel
         trajectory = self.trajectory
         if not isinstance(trajectory, WaypointsConfig):
-            return with_line_entry(flown, controller.line)
+            return cast("ConditionReport", with_line_entry(flown, controller.line))
         legs: list[ConditionReport] = []
         points = trajectory.points_m
         for i in range(len(points) - 1):

@@ -342,19 +342,8 @@ impl<T: Real> Simulator<T> {
         let leg = flight.as_ref().map_or(0, |f| f.leg);
         let current_m_s = world.current.velocity_m_s();
         let (hand_position_m, error_m) = truth(&world.sensors, &controller, t0_s, &initial, &output);
-        let sample = Sample {
-            step: 0,
-            t_s: t0_s,
-            state: initial,
-            measured,
-            hand_position_m,
-            error_m,
-            output,
-            applied_f,
-            saturation,
-            current_m_s,
-            leg,
-        };
+        let sample =
+            Sample { step: 0, t_s: t0_s, state: initial, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
         Ok(Self {
             plant,
@@ -709,19 +698,8 @@ impl<T: Real> Simulator<T> {
         let leg = self.flight.as_ref().map_or(0, |f| f.leg);
         let (hand_position_m, error_m) = truth(&self.world.sensors, &self.controller, t_next, &state, &output);
         // Only now, with the step accepted: a failed step leaves the sample as it was.
-        self.sample = Sample {
-            step,
-            t_s: t_next,
-            state,
-            measured,
-            hand_position_m,
-            error_m,
-            output,
-            applied_f,
-            saturation,
-            current_m_s,
-            leg,
-        };
+        self.sample =
+            Sample { step, t_s: t_next, state, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };
         self.position_carry = carry;
         Ok(&self.sample)
     }
