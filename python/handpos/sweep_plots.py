@@ -14,9 +14,9 @@ paths are (:mod:`handpos.plots`): east (y) to the right, north (x) up, equal asp
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -199,6 +199,15 @@ def _draw_metric(ax: Axes, result: SweepResult, keys: list[str], metric: str,
         ax.grid(True, alpha=0.4)
         ax.set_title(title)
         return
+    _draw_map(ax, table, keys, value, what, lambda n: f"no value ({n})", log=True)
+    ax.set_title(title)
+
+
+def _draw_map(ax: Axes, table: Mapping[str, Any], keys: list[str], value: np.ndarray, what: str,
+              missing: Callable[[int], str], *, log: bool) -> None:
+    """``value`` over the two ``keys`` in colour (the median where runs share a point, on a
+    log scale if ``log`` and the values span decades), the runs without one as red crosses
+    labelled ``missing(count)``, in the frame of :func:`_frame`."""
     x = np.asarray(table[keys[0]], dtype=np.float64)
     y = np.asarray(table[keys[1]], dtype=np.float64)
     px, py, groups, single = _points(x, y)
@@ -206,17 +215,16 @@ def _draw_metric(ax: Axes, result: SweepResult, keys: list[str], metric: str,
     xs, ys = (x, y) if single else (px, py)
     known = np.isfinite(shown)
     marks = ax.scatter(xs[known], ys[known], c=shown[known], cmap="viridis",
-                       norm=_norm(shown), s=_size(len(xs)), marker="o" if single else "s",
-                       linewidths=0)
+                       norm=_norm(shown) if log else None, s=_size(len(xs)),
+                       marker="o" if single else "s", linewidths=0)
     if known.any():
         ax.figure.colorbar(marks, ax=ax, label=what
                            + ("" if single else " (median over the other keys)"))
     if (~known).any():
         ax.scatter(xs[~known], ys[~known], c=_NOT_CONVERGED, marker="x",
-                   s=_size(len(xs)) * 1.5, label=f"no value ({int((~known).sum())})")
+                   s=_size(len(xs)) * 1.5, label=missing(int((~known).sum())))
         ax.legend(loc="upper right", fontsize="small", framealpha=0.9)
     _frame(ax, keys)
-    ax.set_title(title)
 
 
 def region_figure(result: SweepResult) -> Figure:
@@ -253,22 +261,7 @@ def settling_figure(result: SweepResult) -> Figure:
         ax.legend(loc="upper right", fontsize="small")
         ax.grid(True, alpha=0.4)
     else:
-        x = np.asarray(table[keys[0]], dtype=np.float64)
-        y = np.asarray(table[keys[1]], dtype=np.float64)
-        px, py, groups, single = _points(x, y)
-        value = settle if single else _median_at(groups, len(px), settle)
-        xs, ys = (x, y) if single else (px, py)
-        known = np.isfinite(value)
-        marks = ax.scatter(xs[known], ys[known], c=value[known], cmap="viridis",
-                           s=_size(len(xs)), marker="o" if single else "s", linewidths=0)
-        if known.any():
-            figure.colorbar(marks, ax=ax, label="settling time [s]"
-                            + ("" if single else " (median over the other keys)"))
-        if (~known).any():
-            ax.scatter(xs[~known], ys[~known], c=_NOT_CONVERGED, marker="x",
-                       s=_size(len(xs)) * 1.5, label="not converged")
-            ax.legend(loc="upper right", fontsize="small", framealpha=0.9)
-        _frame(ax, keys)
+        _draw_map(ax, table, keys, settle, "settling time [s]", lambda _: "not converged", log=False)
     ax.set_title("Settling time of the converged runs")
     return figure
 

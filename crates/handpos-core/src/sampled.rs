@@ -354,9 +354,9 @@ pub const CHATTER_STEPS: u64 = 5;
 
 /// More switches than this in the second half of a pre-flight run is an input oscillating
 /// between its limits. A turn at the start may swing the rudder from one limit to the other
-/// many times (the LAUV-sized test USV with `l = 0.3 m`: 15 switches in its first seconds,
-/// then none; it converges); a limit cycle goes on switching every few steps for as long as
-/// it lasts, so only the second half is counted.
+/// many times and still converge (the test USV of `tests/sampled_loop.rs` with its limits and
+/// `l = 0.3 m` does so for most of a minute); a limit cycle goes on switching every few steps
+/// for as long as it lasts, so only the second half is counted.
 pub const MAX_LIMIT_SWITCHES: u32 = 10;
 
 impl Preflight {
