@@ -151,6 +151,9 @@ def run_table(summary: Mapping[str, Any]) -> list[str]:
     # Mission rows: only when they say something (limits given; a settling time recorded).
     if summary.get("actuators") is not None:
         rows.append(["time at an actuator limit [s]", "", number(summary.get("saturated_time_s"))])
+    if summary.get("schedule_delay_s"):  # a reference that waited (wait_distance)
+        rows.append(["behind schedule (the reference waited) [s]", "0",
+                     number(summary["schedule_delay_s"])])
     if "settling_time_s" in summary:
         # None: the errors did not stay below 0.5 m for the verdict's window before the end.
         settling = summary.get("settling_time_s")

@@ -161,6 +161,13 @@ class ControlOutput(TypedDict):
     current_estimate_m_s: FloatArray  # NED; NaN where not observable (path following)
     cross_current_estimate_m_s: float  # across the line, to starboard; both modes
     gap_s: float | None  # the interval not integrated (longer than max_gap_s), else None
+    schedule_delay_s: float  # how long a waiting reference has waited (s); 0 without one
+    approach_active: bool  # the outer loop's demand was shaped (integral states held next)
+
+class ApproachDict(TypedDict):
+    steerage_speed_m_s: float  # least speed of h's demanded velocity along the heading
+    approach_speed_m_s: float  # largest closing speed of the outer loop's correction
+    wait_distance_m: float | None  # tracking reference slows beyond it, stops at twice it
 
 @final
 class Controller:
@@ -177,7 +184,20 @@ class Controller:
         kv: ArrayLike2,
         ki: ArrayLike2,
         mode: Literal["tracking", "path_following"] = "tracking",
-    ) -> Controller: ...
+        *,
+        steerage_speed_m_s: float | None = None,
+        approach_speed_m_s: float | None = None,
+        wait_distance_m: float | None = None,
+    ) -> Controller:
+        """``steerage_speed_m_s`` turns on the shaping of the outer loop for getting under way
+        (least speed along the heading; ``approach_speed_m_s`` bounds the closing speed,
+        default the line's speed; ``wait_distance_m``: a tracking reference that waits)."""
+    @property
+    def approach(self) -> ApproachDict | None:
+        """The shaping for getting under way, or None (the paper's law)."""
+    @property
+    def schedule_delay_s(self) -> float:
+        """How long a waiting reference has waited so far (s)."""
     def update(self, t_s: float, state: ArrayLike2) -> ControlOutput:
         """One sample: integrates the error since the last call (trapezoid) and returns inputs."""
     def reset(self) -> None: ...

@@ -143,6 +143,8 @@ class VesselModel(_Table):
 
 HAND_POSITION_KEYS: tuple[str, ...] = ("hand_distance", "kp", "kv", "ki")
 """The keys of ``[controller]`` in the hand-position modes (tracking, path_following)."""
+#: The optional keys of the outer loop's shaping for getting under way (hand-position modes).
+UNDERWAY_KEYS: tuple[str, ...] = ("steerage_speed", "approach_speed", "wait_distance")
 ILOS_KEYS: tuple[str, ...] = ("lookahead", "sigma", "surge_gain", "heading_gain", "yaw_rate_gain")
 """The keys of ``[controller]`` with ``mode = "ilos"``."""
 ILOS_DEFAULTS: dict[str, float] = {"lookahead": 4.0, "sigma": 0.5, "surge_gain": 0.5,
@@ -183,7 +185,8 @@ class ControllerModel(_Table):
 
     model_config = ConfigDict(json_schema_extra={"if": {
         "properties": {"mode": {"const": "ilos"}}, "required": ["mode"]},
-        "then": {"not": {"anyOf": [{"required": [k]} for k in HAND_POSITION_KEYS]}},
+        "then": {"not": {"anyOf": [{"required": [k]}
+                                   for k in HAND_POSITION_KEYS + UNDERWAY_KEYS]}},
         "else": {"required": list(HAND_POSITION_KEYS),
                  "not": {"anyOf": [{"required": [k]} for k in ILOS_KEYS]}}})
 
@@ -204,6 +207,23 @@ class ControllerModel(_Table):
     ki: PositiveVec2 | SkipJsonSchema[None] = Field(
         default=None, description=_HAND_SCHEMA["ki"] + " Tracking and path following only "
         "(required there).")
+    steerage_speed: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="m/s. Getting under way from any start (crate::approach of "
+        "the core): the least speed along the heading the outer loop asks of h, so that a "
+        "demand pointing astern turns the vehicle instead of asking a propeller that does not "
+        "reverse for thrust astern, and the fins keep the speed they steer with. Giving it "
+        "turns the shaping on (off by default: the paper's law). A third to a half of the "
+        "line's speed; below |[u_d, 0] - V| so that it is inactive at the steady state.")
+    approach_speed: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="m/s. With steerage_speed: the largest magnitude of the "
+        "outer loop's velocity correction (k_p e + k_I int e) / k_v, how fast h closes on its "
+        "reference. Default: the line's speed. Must exceed the current's speed (the integral "
+        "term's share of the correction is the current estimate).")
+    wait_distance: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="m. With steerage_speed, tracking: the reference slows when "
+        "h is more than this behind it (or off the line) and stops at twice this distance, "
+        "instead of running away from a vehicle that cannot keep up; the run reports the "
+        "delay (schedule_delay). Default: the reference never waits.")
     lookahead: Positive | SkipJsonSchema[None] = _ilos_field("lookahead", _ILOS_SCHEMA["lookahead"])
     sigma: Positive | SkipJsonSchema[None] = _ilos_field("sigma", _ILOS_SCHEMA["sigma"])
     surge_gain: Positive | SkipJsonSchema[None] = _ilos_field("surge_gain",
@@ -217,7 +237,7 @@ class ControllerModel(_Table):
     def _keys_of_the_mode(self) -> ControllerModel:
         given = self.model_fields_set
         if self.mode == "ilos":
-            for key in HAND_POSITION_KEYS:
+            for key in HAND_POSITION_KEYS + UNDERWAY_KEYS:
                 if key in given:
                     raise _problem(key, "belongs to the hand-position modes (mode = "
                                         '"tracking" or "path_following"), not to mode = "ilos" '
@@ -230,6 +250,13 @@ class ControllerModel(_Table):
         for key in HAND_POSITION_KEYS:
             if getattr(self, key) is None:
                 raise _problem(key, "missing required key")
+        for key in UNDERWAY_KEYS[1:]:
+            if key in given and self.steerage_speed is None:
+                raise _problem(key, "needs steerage_speed (the shaping for getting under way "
+                                    "is on only with it)")
+        if "wait_distance" in given and self.mode != "tracking":
+            raise _problem("wait_distance", 'is for mode = "tracking" (a path-following '
+                                            "reference has no schedule to wait on)")
         return self
 
 

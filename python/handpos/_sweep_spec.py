@@ -240,6 +240,10 @@ class SweepModel(_Model):
                                   "show.")
     vary: dict[str, AxisModel] = Field(default_factory=dict, description="Dotted scenario key "
                                        "(with [i] for a vector's entry) -> how it varies.")
+    set: dict[str, Any] = Field(default_factory=dict, description="Dotted scenario key "
+                                "(table.key) -> the value every run has, set on the base before "
+                                "the varied keys (e.g. \"controller.mode\" = \"path_following\"): "
+                                "one base scenario for the sweeps that differ in a fixed key.")
 
 
 def _where(loc: Sequence[object]) -> str:
@@ -567,6 +571,30 @@ def _base_scenario(name: str, folder: Path | None, source: str) -> Scenario:
                      f"{', '.join(_shipped_files())})", source=source, key="base")
 
 
+def _with_fixed_keys(base: Scenario, fixed: Mapping[str, Any], source: str) -> Scenario:
+    """``base`` with the sweep's ``set`` keys (``table.key = value``) set, validated as a
+    scenario; a bad key or value is a SweepError naming it."""
+    data = base.to_dict()
+    for name, value in fixed.items():
+        table, dot, key = name.partition(".")
+        if not dot or not table or not key or "." in key or "[" in name:
+            raise SweepError(f'{source}: set."{name}": a key is table.key (a whole key, no [i])',
+                             source=source, key=name)
+        if name in _FIXED_KEYS:
+            raise SweepError(f'{source}: set."{name}": {_FIXED_KEYS[name]}', source=source,
+                             key=name)
+        entry = data.setdefault(table, {})
+        if not isinstance(entry, dict):
+            raise SweepError(f'{source}: set."{name}": [{table}] is not a table', source=source,
+                             key=name)
+        entry[key] = value
+    try:
+        return Scenario.from_dict(data, base.source)
+    except ScenarioError as err:
+        raise SweepError(f"{source}: set: {err}", source=source,
+                         key=next(iter(fixed), None)) from None
+
+
 def load_sweep(path_or_dict: str | os.PathLike[str] | Mapping[str, Any],
                source: str | None = None) -> SweepSpec:
     """Read and validate a sweep file (or a dict shaped like one; a relative ``base`` path is
@@ -585,6 +613,8 @@ def load_sweep(path_or_dict: str | os.PathLike[str] | Mapping[str, Any],
     except ValidationError as err:
         raise _sweep_error(err, source) from None
     base_scenario = _base_scenario(model.base, folder, source)
+    if model.set:
+        base_scenario = _with_fixed_keys(base_scenario, model.set, source)
     if model.duration_s is not None:  # every run's scenario says the duration it runs for
         data = base_scenario.to_dict()
         data["simulation"]["duration"] = model.duration_s

@@ -170,6 +170,9 @@ def mission_summary(
       the run, when it then stays there for at least ``settling_window_s`` (the verdict's
       window; default :data:`SETTLING_WINDOW_FRACTION` of the recorded span), also given as
       ``settling_window_s``; ``None`` if it never does (:func:`settling_time`);
+    * ``schedule_delay_s``: how far behind the line's schedule the run ended (the last
+      ``schedule_delay``: the time a tracking reference with a ``wait_distance`` waited for
+      the vehicle); ``None`` when not recorded;
     * ``actuators``: ``{"thrust_n": [min, max] or None, "rudder_rad": ...}``, or ``None``
       without limits; ``waypoints_m``: the path's points ``[x, y]``, or ``None`` for a line.
     """
@@ -184,6 +187,7 @@ def mission_summary(
         settling_window_s = SETTLING_WINDOW_FRACTION * (float(t[-1]) - t0 if n else 0.0)
     summary: dict[str, Any] = {
         "saturated_time_s": None,
+        "schedule_delay_s": None,
         "settling_time_s": None,
         "settling_window_s": settling_window_s,
         "current_estimate_error_m_s": [None, None],
@@ -202,6 +206,8 @@ def mission_summary(
         every = max(round(spacing / dt_s), 1) if dt_s > 0 and spacing > 0 else 1
         steps = int(np.count_nonzero(saturated)) * every
         summary["saturated_time_s"] = clean_time(steps * dt_s, dt_s)
+    if n and "schedule_delay" in data:
+        summary["schedule_delay_s"] = float(data["schedule_delay"][-1])
     if n and "current_x" in data and "current_y" in data:
         summary["current_estimate_error_m_s"] = [
             float(data["current_x_est"][-1]) - float(data["current_x"][-1]),

@@ -122,6 +122,17 @@ class ControllerConfig:
     kp: Vec2
     kv: Vec2
     ki: Vec2
+    #: Getting under way from any start (``steerage_speed`` etc.; None: the paper's law).
+    steerage_speed_m_s: float | None = None
+    approach_speed_m_s: float | None = None
+    wait_distance_m: float | None = None
+
+    def approach_kwargs(self) -> dict[str, float]:
+        """The keyword arguments of ``handpos.Controller`` for the shaping, those given."""
+        keys = {"steerage_speed_m_s": self.steerage_speed_m_s,
+                "approach_speed_m_s": self.approach_speed_m_s,
+                "wait_distance_m": self.wait_distance_m}
+        return {k: v for k, v in keys.items() if v is not None}
 
 
 @dataclass(frozen=True)
@@ -405,7 +416,9 @@ def _controller(c: _schema.ControllerModel) -> AnyController:
     # The model has checked that the hand-position keys are there.
     assert c.hand_distance is not None and c.kp and c.kv and c.ki
     return ControllerConfig(mode=c.mode, hand_distance_m=c.hand_distance, kp=c.kp, kv=c.kv,
-                            ki=c.ki)
+                            ki=c.ki, steerage_speed_m_s=c.steerage_speed,
+                            approach_speed_m_s=c.approach_speed,
+                            wait_distance_m=c.wait_distance)
 
 
 def _compare(model: _schema.CompareModel) -> CompareConfig:
@@ -659,8 +672,11 @@ class Scenario:
             return {"mode": c.mode, "lookahead": c.lookahead_m, "sigma": c.sigma_m_s,
                     "surge_gain": c.surge_gain_1_s, "heading_gain": c.heading_gain_1_s2,
                     "yaw_rate_gain": c.yaw_rate_gain_1_s}
+        shaping = {"steerage_speed": c.steerage_speed_m_s, "approach_speed": c.approach_speed_m_s,
+                   "wait_distance": c.wait_distance_m}
         return {"mode": c.mode, "hand_distance": c.hand_distance_m, "kp": list(c.kp),
-                "kv": list(c.kv), "ki": list(c.ki)}
+                "kv": list(c.kv), "ki": list(c.ki),
+                **{k: v for k, v in shaping.items() if v is not None}}
 
     def _compare_dict(self) -> dict[str, dict[str, Any]]:
         """``[compare]``'s sub-tables, each with the keys given (empty ones left out)."""
@@ -815,7 +831,8 @@ class Scenario:
                     yaw_rate_gain_1_s=c.yaw_rate_gain_1_s)
             else:
                 controller = native.Controller(
-                    vessel, line, c.hand_distance_m, c.kp, c.kv, c.ki, mode=c.mode
+                    vessel, line, c.hand_distance_m, c.kp, c.kv, c.ki, mode=c.mode,
+                    **c.approach_kwargs()
                 )
         except native.HandposError as err:
             self._fail("controller", err)

@@ -16,6 +16,8 @@ own keys, ``initial.heading_deg``), with an index for a vector's entry
     "initial.hand_position[1]" = { uniform = [-100.0, 100.0] }     # random
     "initial.hand_position" = { disk = { centre = [0.0, 0.0], radius = 100.0 } }  # random
     "controller.kv" = { values = [[2.0, 2.0], [5.0, 5.0]] }          # a vector: every entry
+    [set]                 # optional: keys every run has, set on the base (any TOML value)
+    "controller.mode" = "path_following"
     [criterion]           # optional: the convergence criterion (these are the defaults)
     window_fraction = 0.1
     position_tolerance_m = 0.1

@@ -93,9 +93,9 @@ def test_paper_run_files(paper_run: tuple[Completed, Path]) -> None:
             "t,x,y,psi,u_r,v_r,r,hx,hy,ref_x,ref_y,tau_u,tau_r,thrust,rudder,"
             "current_x_est,current_y_est,cross_track_error,along_track_error,thrust_cmd,rudder_cmd,"
             "integral_along,integral_cross,mu_along,mu_cross,current_cross_est,current_x,current_y,"
-            "leg,thrust_sat,rudder_sat")
+            "leg,thrust_sat,rudder_sat,schedule_delay")
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert table.shape == (60_001, 31)
+    assert table.shape == (60_001, 32)
     assert np.isfinite(table).all()
     np.testing.assert_allclose(table[:, 0], np.arange(60_001) * 0.01, atol=1e-9)
     for name in FIGURES:
@@ -289,7 +289,7 @@ def test_ctrl_c_during_the_run_writes_what_was_recorded(
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["interrupted"] is True
     table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert 1 < table.shape[0] <= 100_001 and table.shape[1] == 31
+    assert 1 < table.shape[0] <= 100_001 and table.shape[1] == 32
     assert summary["steps"] == table.shape[0] - 1
     np.testing.assert_array_equal(table[:, 0], np.arange(table.shape[0]) * 0.01)
 
@@ -538,4 +538,4 @@ def test_a_waypoint_scenario_runs_from_the_command_line(tmp_path: Path) -> None:
     completed = run_cli(["run", str(path), "--out", str(tmp_path / "o")])
     assert completed.code == 0, completed.err
     table = np.loadtxt(tmp_path / "o" / "trajectory.csv", delimiter=",", skiprows=1)
-    assert table.shape[1] == 31
+    assert table.shape[1] == 32

@@ -214,6 +214,23 @@ impl<T: Real> Autopilot<T> {
         }
     }
 
+    /// Moves a waiting reference's schedule on to `t_s` (hand position with an
+    /// [`crate::approach::Approach`] only; see [`Controller::schedule_delay_s`]).
+    pub(crate) fn advance_schedule(&mut self, t_s: f64) -> Result<(), Error> {
+        match self {
+            Autopilot::HandPosition(c) => c.advance_schedule(t_s),
+            Autopilot::Ilos(_) => Ok(()),
+        }
+    }
+
+    /// How long the reference has waited so far (s; 0 for ILOS, whose path has no schedule).
+    pub fn schedule_delay_s(&self) -> f64 {
+        match self {
+            Autopilot::HandPosition(c) => c.schedule_delay_s(),
+            Autopilot::Ilos(_) => 0.0,
+        }
+    }
+
     /// Adopts the integral states of `output` (an evaluation at `t_s`).
     pub fn set_integral(&mut self, t_s: f64, output: &ControlOutput<T>) {
         match self {

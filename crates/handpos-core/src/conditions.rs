@@ -308,7 +308,44 @@ pub fn check_conditions<T: Real>(
     ];
 
     let steady_state = SteadyState::on_line(k, line.course_rad(), crab, u_rel);
-    Ok(ConditionReport::of(&conditions, steady_state, eq13_max_speed(controller.mode(), eq13_bound, v), eq13_bound))
+    let mut report = ConditionReport::of(&conditions, steady_state, eq13_max_speed(controller.mode(), eq13_bound, v), eq13_bound);
+    if let Some(approach) = controller.approach() {
+        for condition in approach_conditions(approach, controller.mode(), v, u_rel) {
+            report.push(condition);
+        }
+    }
+    Ok(report)
+}
+
+/// The shaping for getting under way ([`crate::approach`]) is inactive at the steady state,
+/// so that the closed loop there is the paper's: at the steady state `mu = 0`, so the demanded
+/// velocity of `h` through the water is its velocity, `w = [u_d, 0] - V` in tracking and
+/// `[u_d, -V_y]` in path following (line frame), and the correction `c = [u_d, 0] - w` is the
+/// current `V` (its cross part `[0, V_y]` in path following); the vessel moves along its
+/// heading (`v_r = 0`), so `w`'s part along the heading is all of it, `U_d`.
+fn approach_conditions<T: Real>(approach: &crate::approach::Approach<T>, mode: Mode, v: Vector2<T>, u_rel: T) -> [Condition<T>; 2] {
+    let correction = match mode {
+        Mode::Tracking => v.norm(),
+        Mode::PathFollowing => v.y.abs(),
+    };
+    [
+        Condition::new(
+            "approach_speed_above_current",
+            "crate::approach, steady state",
+            "approach speed > |c| at the steady state, c = V (tracking) or V_y (path following): the bound on the outer loop's correction is not reached there",
+            approach.approach_speed_m_s(),
+            Relation::Greater,
+            correction,
+        ),
+        Condition::new(
+            "steerage_below_steady_speed",
+            "crate::approach, steady state",
+            "steerage speed < U_d, the demanded speed of h along the heading at the steady state: the steerage shaping is inactive there",
+            approach.steerage_speed_m_s(),
+            Relation::Less,
+            u_rel,
+        ),
+    ]
 }
 
 /// The conditions of the ILOS stability theorem (Borhaug, Pavlov, Pettersen, CDC 2008,

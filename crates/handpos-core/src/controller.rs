@@ -4,10 +4,11 @@
 use nalgebra::Vector2;
 
 use crate::actuators::Saturation;
+use crate::approach::Approach;
 use crate::error::{finite, finite_time, no_overflow, positive, Error};
 use crate::line::Line;
 use crate::vessel::{Coefficients, Vessel, VesselState};
-use crate::real::{c, Real};
+use crate::real::{c, to_f64, Real};
 
 /// The default [`Controller::max_gap_s`] (s): 1 s, some 10 to 100 periods of a marine
 /// autopilot; the outer loop's slowest poles (about -0.025 1/s with the paper's gains) barely
@@ -108,6 +109,12 @@ pub struct ControlOutput<T: Real> {
     /// [`Controller::max_gap_s`]: the integral states were held over that interval instead of
     /// integrated across it (see [`Controller::update`]); `None` otherwise.
     pub gap_s: Option<f64>,
+    /// How far the reference is behind the line's schedule (s): the time a reference that
+    /// waits ([`Approach`]) has waited so far; 0 without one.
+    pub schedule_delay_s: f64,
+    /// Whether the outer loop's demand was shaped ([`Approach`]: bounded or turned for
+    /// steerage) at this evaluation; the integral states are held over the next interval then.
+    pub approach_active: bool,
 }
 
 /// The controller of the paper for one vessel, one line and one set of gains.
@@ -136,6 +143,12 @@ pub struct Controller<T: Real> {
     saturation: Saturation,
     /// Reciprocals taken once here, so that the law multiplies instead of dividing.
     inv: Reciprocals<T>,
+    /// The shaping of the outer loop for getting under way; `None`: the paper's law.
+    approach: Option<Approach<T>>,
+    /// How long a waiting reference has waited (s); `line`'s time origin is moved by it.
+    schedule_delay_s: f64,
+    /// Whether the last update's demand was shaped (the integral states are then held).
+    approach_active: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,6 +164,8 @@ struct Reciprocals<T: Real> {
     rudder_per_tau_r: T,
     /// `[k_Ix / k_vx, k_Iy / k_vy]` (eq. 23 corrected).
     current_per_integral: Vector2<T>,
+    /// `[1 / k_vx, 1 / k_vy]`, for the outer loop's velocity correction ([`Approach`]).
+    kv: Vector2<T>,
 }
 
 impl<T: Real> Controller<T> {
@@ -173,6 +188,7 @@ impl<T: Real> Controller<T> {
             thrust_per_tau_u: T::one() / k.tau_u_per_thrust,
             rudder_per_tau_r: T::one() / k.tau_r_per_rudder,
             current_per_integral: gains.ki.component_div(&gains.kv),
+            kv: Vector2::new(T::one() / gains.kv.x, T::one() / gains.kv.y),
         };
         // Positive finite inputs can still have infinite reciprocals (subnormal l or k_v).
         finite("1 / hand distance l (1/m)", inv.hand_distance)?;
@@ -182,6 +198,8 @@ impl<T: Real> Controller<T> {
         finite("rudder per unit tau_r (1 / actuation effect)", inv.rudder_per_tau_r)?;
         finite("ki x / kv x", inv.current_per_integral.x)?;
         finite("ki y / kv y", inv.current_per_integral.y)?;
+        finite("1 / kv x", inv.kv.x)?;
+        finite("1 / kv y", inv.kv.y)?;
         Ok(Self {
             inv,
             k,
@@ -193,7 +211,53 @@ impl<T: Real> Controller<T> {
             last: None,
             max_gap_s: DEFAULT_MAX_GAP_S,
             saturation: Saturation::NONE,
+            approach: None,
+            schedule_delay_s: 0.0,
+            approach_active: false,
         })
+    }
+
+    /// This controller with the outer loop's demand shaped for getting under way from any
+    /// start ([`Approach`]; `None`: the paper's law), from the next update on.
+    pub fn with_approach(mut self, approach: Option<Approach<T>>) -> Self {
+        self.set_approach(approach);
+        self
+    }
+
+    /// Sets the shaping of [`Controller::with_approach`].
+    pub fn set_approach(&mut self, approach: Option<Approach<T>>) {
+        self.approach = approach;
+        self.approach_active = false;
+    }
+
+    /// Whether the last update's demand was shaped, so that the next update holds the
+    /// integral states (with [`Controller::schedule_delay_s`], the state of the shaping).
+    pub fn approach_active(&self) -> bool {
+        self.approach_active
+    }
+
+    /// Restores a saved [`Controller::schedule_delay_s`] (s, finite, >= 0) and
+    /// [`Controller::approach_active`] for a controller whose line is already the line as
+    /// flown ([`Controller::line`] of the saved one): the line is not moved again.
+    pub fn restore_approach(&mut self, schedule_delay_s: f64, active: bool) -> Result<(), Error> {
+        if !(schedule_delay_s >= 0.0 && schedule_delay_s.is_finite()) {
+            return Err(Error::InvalidParameter { name: "schedule delay (s)", value: schedule_delay_s, expected: "finite and >= 0" });
+        }
+        self.schedule_delay_s = schedule_delay_s;
+        self.approach_active = active && self.approach.is_some();
+        Ok(())
+    }
+
+    /// The shaping of the outer loop, if any.
+    pub fn approach(&self) -> Option<&Approach<T>> {
+        self.approach.as_ref()
+    }
+
+    /// How long a waiting reference ([`Approach::wait_distance_m`]) has waited so far (s): how
+    /// far the run is behind the line's schedule. [`Controller::line`] is the line as flown,
+    /// its time origin later by this much.
+    pub fn schedule_delay_s(&self) -> f64 {
+        self.schedule_delay_s
     }
 
     /// The reference line.
@@ -236,6 +300,11 @@ impl<T: Real> Controller<T> {
     pub fn reset(&mut self) {
         self.integral_m_s = Vector2::zeros();
         self.last = None;
+        if self.schedule_delay_s != 0.0 {
+            self.line = self.line.with_time_origin(self.line.t0_s() - self.schedule_delay_s).unwrap_or(self.line);
+            self.schedule_delay_s = 0.0;
+        }
+        self.approach_active = false;
     }
 
     /// Anti-windup: tells the controller which applied input was held at which limit over the
@@ -325,10 +394,14 @@ impl<T: Real> Controller<T> {
     /// over is the old cross-line current projected on the new line's cross axis. The trapezoid
     /// restarts at the next update: the old line's error is not integrated into the new one.
     ///
+    /// A reference that has waited ([`Controller::schedule_delay_s`]) stays as late on the new
+    /// line: its time origin is moved by the delay.
+    ///
     /// Fails, leaving the controller unchanged, if `t_s` is not finite or earlier than the
     /// previous update.
     pub fn set_line(&mut self, line: Line<T>, t_s: f64) -> Result<(), Error> {
         checked_switch_time(t_s, self.last.map(|(t_last, _)| t_last))?;
+        let line = if self.schedule_delay_s != 0.0 { line.with_time_origin(line.t0_s() + self.schedule_delay_s)? } else { line };
         let current_ned = self.line.vector_to_ned(&self.integral_m_s.component_mul(&self.inv.current_per_integral));
         self.line = line;
         self.integral_m_s = self.integral_for_current(&current_ned);
@@ -430,6 +503,9 @@ impl<T: Real> Controller<T> {
     /// (the simulator gets them by angle addition within its step).
     #[inline(always)]
     pub(crate) fn update_trig(&mut self, t_s: f64, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
+        if self.approach.is_some() {
+            return self.update_shaped(t_s, state, trig);
+        }
         let coords = self.coordinates(self.line.elapsed(t_s), state, trig);
         let rate_now = self.integral_rate(&coords.error);
         let (integral, gap_s) = match self.last {
@@ -456,12 +532,69 @@ impl<T: Real> Controller<T> {
         Ok(out)
     }
 
+    /// [`Controller::update_trig`] with an [`Approach`]: the reference's schedule moves on by
+    /// the wait of the previous sample, and a shaped demand holds the integral states (see
+    /// [`crate::approach`]). A separate function, so that the paper's update is the code it was.
+    #[inline(never)]
+    fn update_shaped(&mut self, t_s: f64, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
+        if let Some((t_last, _)) = self.last {
+            if t_s < t_last {
+                return Err(Error::TimeWentBackwards { t_s, last_t_s: t_last });
+            }
+        }
+        let saved = (self.line, self.schedule_delay_s);
+        self.advance_schedule(t_s)?;
+        let coords = self.coordinates(self.line.elapsed(t_s), state, trig);
+        let rate_now = self.integral_rate(&coords.error);
+        let (integral, gap_s) = match self.last {
+            None => (self.integral_m_s, None),
+            Some((t_last, _)) if t_s - t_last > self.max_gap_s => (self.integral_m_s, Some(t_s - t_last)),
+            Some(_) if self.approach_active => (self.integral_m_s, None),
+            Some((t_last, rate_last)) => {
+                let increment = (rate_last + rate_now) * (c::<T>(t_s - t_last) * c(0.5));
+                (self.integral_m_s + self.unwound(increment, coords.sin, coords.cos), None)
+            }
+        };
+        let mut out = self.law(&coords, state, &integral);
+        out.gap_s = gap_s;
+        out.schedule_delay_s = self.schedule_delay_s;
+        let checked = no_overflow("controller output tau_u", out.tau.x)
+            .and_then(|_| no_overflow("controller output tau_r", out.tau.y))
+            .and_then(|_| no_overflow("controller output thrust", out.f.x))
+            .and_then(|_| no_overflow("controller output rudder", out.f.y));
+        if let Err(e) = checked {
+            (self.line, self.schedule_delay_s) = saved;
+            return Err(e);
+        }
+        self.integral_m_s = integral;
+        self.last = Some((t_s, rate_now));
+        self.approach_active = out.approach_active;
+        Ok(out)
+    }
+
+    /// Moves a waiting reference's schedule on to `t_s`: by `(1 - g) (t_s - t_last)`, with `g`
+    /// ([`Approach::reference_speed_scale`]) of the error at the previous update (in tracking
+    /// the integral rate is the error). Nothing in path following or without a wait distance.
+    pub(crate) fn advance_schedule(&mut self, t_s: f64) -> Result<(), Error> {
+        let (Some(approach), Some((t_last, error_last)), Mode::Tracking) = (&self.approach, self.last, self.mode) else {
+            return Ok(());
+        };
+        let wait = 1.0 - to_f64(approach.reference_speed_scale(&error_last));
+        if wait > 0.0 && t_s > t_last {
+            let delay = wait * (t_s - t_last);
+            self.line = self.line.with_time_origin(self.line.t0_s() + delay)?;
+            self.schedule_delay_s += delay;
+        }
+        Ok(())
+    }
+
     /// Adopts the integral states of `output`, an [`Controller::evaluate`] at time `t_s`, for
     /// a caller that integrates them itself (as the continuous-sampling simulator does); the
     /// next [`Controller::update`] integrates from there.
     pub fn set_integral(&mut self, t_s: f64, output: &ControlOutput<T>) {
         self.integral_m_s = output.integral_m_s;
         self.last = Some((t_s, output.integral_rate_m));
+        self.approach_active = output.approach_active;
     }
 
     /// The hand position `h = p + l (cos psi, sin psi)` (NED, m) of `state` and its error
@@ -541,13 +674,18 @@ impl<T: Real> Controller<T> {
         let (u, v, r) = (state.velocity.x, state.velocity.y, state.velocity.z);
         let (e, ev) = (&q.error, &q.velocity_error);
 
-        // eq. (12b) / (34b).
-        let mu_cross = -g.kv.y * ev.y - g.kp.y * e.y - g.ki.y * integral_m_s.y;
-        let mu_along = match self.mode {
-            Mode::Tracking => -g.kv.x * ev.x - g.kp.x * e.x - g.ki.x * integral_m_s.x, // (12a)
-            Mode::PathFollowing => -g.kv.x * ev.x,                                      // (34a)
+        let (mu, shaped_active) = match &self.approach {
+            None => {
+                // eq. (12b) / (34b).
+                let mu_cross = -g.kv.y * ev.y - g.kp.y * e.y - g.ki.y * integral_m_s.y;
+                let mu_along = match self.mode {
+                    Mode::Tracking => -g.kv.x * ev.x - g.kp.x * e.x - g.ki.x * integral_m_s.x, // (12a)
+                    Mode::PathFollowing => -g.kv.x * ev.x,                                      // (34a)
+                };
+                (Vector2::new(mu_along, mu_cross), false)
+            }
+            Some(approach) => self.shaped_outer_loop(approach, q, integral_m_s),
         };
-        let mu = Vector2::new(mu_along, mu_cross);
 
         // eq. (5)/(8) in body axes (with `l r^2` in the surge row, docs/ERRATA.md item 2):
         // d/dt xi_34 = R(psi) ([a1, a2] + [tau_u, l tau_r]).
@@ -570,7 +708,31 @@ impl<T: Real> Controller<T> {
             current_estimate_m_s: self.current_from_integral(integral_m_s),
             cross_current_estimate_m_s: integral_m_s.y * self.inv.current_per_integral.y,
             gap_s: None,
+            schedule_delay_s: 0.0,
+            approach_active: shaped_active,
         }
+    }
+
+    /// The outer loop of eq. (12) / (34) written as a velocity loop, `mu = -k_v (xi_34 - w)`,
+    /// with the demanded velocity `w` shaped by `approach` (see [`crate::approach`]).
+    #[inline(never)]
+    fn shaped_outer_loop(&self, approach: &Approach<T>, q: &Coordinates<T>, integral_m_s: &Vector2<T>) -> (Vector2<T>, bool) {
+        let g = &self.gains;
+        let (e, ev) = (&q.error, &q.velocity_error);
+        let u_d = self.line.speed_m_s();
+        let cross = (g.kp.y * e.y + g.ki.y * integral_m_s.y) * self.inv.kv.y;
+        let (reference, correction) = match self.mode {
+            Mode::Tracking => (
+                Vector2::new(u_d * approach.reference_speed_scale(e), T::zero()),
+                Vector2::new((g.kp.x * e.x + g.ki.x * integral_m_s.x) * self.inv.kv.x, cross),
+            ),
+            Mode::PathFollowing => (Vector2::new(u_d, T::zero()), Vector2::new(T::zero(), cross)),
+        };
+        let shaped = approach.shape(reference, correction, q.sin, q.cos);
+        // xi_34 = ev + [u_d, 0] (eq. 6, 12).
+        let xi34 = ev + Vector2::new(u_d, T::zero());
+        let mu = -(xi34 - shaped.velocity_m_s).component_mul(&g.kv);
+        (mu, shaped.active)
     }
 
     /// eq. (23), corrected (docs/ERRATA.md item 5): at steady state `k_Ii int e_i = k_vi V_i` per axis

@@ -436,6 +436,8 @@ impl<T: Real> IlosController<T> {
             current_estimate_m_s: None,
             cross_current_estimate_m_s: cross_current,
             gap_s: None,
+            schedule_delay_s: 0.0,
+            approach_active: false,
         }
     }
 

@@ -31,7 +31,8 @@
 //! 1. `real`, `random`: the float type, `c`, `to_f64`, `wrap_pi`; the seeded random streams;
 //! 2. `error`, `trig`, `rk4`: the error type and its checks (`finite`, `positive`,
 //!    `no_overflow`, `finite_time`); the near-step `sin`, `cos`; the integrator;
-//! 3. `vessel`, `line`, `actuators`, `environment`: the model, the line, the limits, the current;
+//! 3. `vessel`, `line`, `approach`, `actuators`, `environment`: the model, the line, the shaping
+//!    of the outer loop for getting under way, the limits, the current;
 //! 4. `plant`, `sensors`, `controller`: the plant's extra forces, the navigation, the control law;
 //! 5. `ilos`, `verdict`, `integration`: the baseline controller, the verdict, the hold step;
 //! 6. `conditions`: the conditions of the controllers (using the plant and the limits);
@@ -59,6 +60,7 @@ compile_error!("handpos-core needs a source of sin/cos: enable the `std` (defaul
 pub use nalgebra;
 
 pub mod actuators;
+pub mod approach;
 pub mod autopilot;
 pub mod conditions;
 pub mod controller;
@@ -84,6 +86,7 @@ pub use conditions::{
     ConditionReport, Relation, SteadyState, SAMPLED_STEP_MARGIN,
 };
 pub use conditions::steady_input_conditions;
+pub use approach::Approach;
 pub use actuators::{ActuatorLimits, Actuators, Saturation, Side};
 pub use autopilot::Autopilot;
 pub use ilos::{IlosController, IlosGains};

@@ -447,6 +447,7 @@ impl<T: Real> Simulator<T> {
     /// restores.
     pub fn is_paper_world(&self) -> bool {
         self.plant.is_linear()
+            && self.controller.hand_position().is_some_and(|c| c.approach().is_none())
             && matches!(self.world.current, Current::Constant(_))
             && matches!(self.world.actuators, Actuators::Ideal)
             && !self.world.anti_windup
@@ -640,7 +641,10 @@ impl<T: Real> Simulator<T> {
                     let trig = y6[2].sin_cos();
                     let out = controller.evaluate_elapsed(elapsed_now + t, &VesselState::from_vector(&y6), &integral, trig);
                     let (f, saturation) = world.actuators.apply(&out.f);
-                    let rate = if world.anti_windup {
+                    let rate = if out.approach_active {
+                        // A shaped demand holds the integral states (crate::approach).
+                        Vector2::zeros()
+                    } else if world.anti_windup {
                         controller.unwound_rate(&out, trig, saturation)
                     } else {
                         out.integral_rate_m
@@ -666,6 +670,8 @@ impl<T: Real> Simulator<T> {
                     }
                 }
                 let trig = state.heading_rad.sin_cos();
+                // A waiting reference's schedule moves on by the wait at the step's start.
+                self.controller.advance_schedule(t_next)?;
                 let elapsed = self.controller.line().elapsed(t_next);
                 let mut output = self.controller.evaluate_elapsed(elapsed, &state, &integral, trig);
                 self.controller.set_integral(t_next, &output);
@@ -675,6 +681,7 @@ impl<T: Real> Simulator<T> {
                     output = self.controller.evaluate_elapsed(elapsed, &state, &self.controller.integral(), trig);
                     self.controller.set_integral(t_next, &output);
                 }
+                output.schedule_delay_s = self.controller.schedule_delay_s();
                 for (what, x) in [
                     ("controller output tau_u", output.tau.x),
                     ("controller output tau_r", output.tau.y),
@@ -711,14 +718,16 @@ impl<T: Real> Simulator<T> {
         let Some(flight) = &mut self.flight else {
             return Ok(false);
         };
-        if self.controller.mode() == Mode::Tracking && t_s < flight.leg_end_s {
+        // A reference that has waited is that much behind the path's schedule.
+        let schedule_s = t_s - self.controller.schedule_delay_s();
+        if self.controller.mode() == Mode::Tracking && schedule_s < flight.leg_end_s {
             return Ok(false);
         }
         let waypoints = flight.path.waypoints();
         let (leg, leg_start_s) = waypoints.next_leg(
             self.controller.mode(),
             (flight.leg, flight.leg_start_s),
-            t_s,
+            schedule_s,
             measured,
             self.controller.hand_distance_m(),
             flight.path.switch_distance_m(),

@@ -7,7 +7,7 @@
 //! `numbers.Real` (numpy's float and int scalars); a bool, a complex, a string or `None` is not.
 
 use handpos_core::nalgebra::{Matrix3, Matrix3x2, Vector2};
-use handpos_core::{Coefficients, ControlOutput, Controller, Sample, Vessel, VesselState};
+use handpos_core::{Approach, Coefficients, ControlOutput, Controller, Sample, Vessel, VesselState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyUntypedArray};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -243,6 +243,8 @@ pub fn output_dict<'py>(py: Python<'py>, o: &ControlOutput<f64>) -> PyResult<Bou
     d.set_item("current_estimate_m_s", array2(py, &est))?;
     d.set_item("cross_current_estimate_m_s", o.cross_current_estimate_m_s)?;
     d.set_item("gap_s", o.gap_s)?;
+    d.set_item("schedule_delay_s", o.schedule_delay_s)?;
+    d.set_item("approach_active", o.approach_active)?;
     Ok(d)
 }
 
@@ -276,6 +278,9 @@ pub fn controller_state<'py>(py: Python<'py>, c: &Controller<f64>) -> PyResult<B
     d.set_item("max_gap_s", c.max_gap_s())?;
     d.set_item("integral_m_s", (integral.x, integral.y))?;
     d.set_item("last_update", c.last_update().map(|(t_s, rate)| (t_s, (rate.x, rate.y))))?;
+    d.set_item("approach", c.approach().map(|a| (a.steerage_speed_m_s(), a.approach_speed_m_s(), a.wait_distance_m())))?;
+    d.set_item("schedule_delay_s", c.schedule_delay_s())?;
+    d.set_item("approach_active", c.approach_active())?;
     Ok(d)
 }
 
@@ -301,6 +306,21 @@ pub fn restore_controller_state(c: &mut Controller<f64>, state: &Bound<'_, PyAny
     };
     let mut restored = c.clone();
     restored.set_max_gap_s(max_gap_s).map_err(crate::errors::to_pyerr)?;
+    // Saved since the approach shaping came; older pickles have neither key.
+    if let Ok(Some(approach)) = state.get_item("approach").map(|a| (!a.is_none()).then_some(a)) {
+        let [steer, closing, wait] = match items(&approach)?.map(<[Bound<'_, PyAny>; 3]>::try_from) {
+            Some(Ok(parts)) => parts,
+            _ => return Err(config_error(format!("approach must be None or (steerage, approach, wait), got {}", describe(&approach)))),
+        };
+        let wait = if wait.is_none() { None } else { Some(number(&wait, "wait_distance_m")?) };
+        let a = Approach::new(number(&steer, "steerage_speed_m_s")?, number(&closing, "approach_speed_m_s")?, wait)
+            .map_err(crate::errors::to_pyerr)?;
+        restored.set_approach(Some(a));
+    }
+    if let (Ok(delay), Ok(active)) = (state.get_item("schedule_delay_s"), state.get_item("approach_active")) {
+        let active = active.extract::<bool>().map_err(|_| config_error(format!("approach_active must be a bool, got {}", describe(&active))))?;
+        restored.restore_approach(number(&delay, "schedule_delay_s")?, active).map_err(crate::errors::to_pyerr)?;
+    }
     restored.restore(integral, last).map_err(crate::errors::to_pyerr)?;
     *c = restored;
     Ok(())

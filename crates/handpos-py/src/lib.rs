@@ -18,7 +18,7 @@ mod world;
 use handpos_core::nalgebra::Vector2;
 use handpos_core::verdict::{ConvergenceCriterion, ConvergenceMonitor, Verdict};
 use handpos_core::{
-    check_conditions, steady_input_conditions, ActuatorLimits, Actuators, Autopilot, Plant, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
+    check_conditions, steady_input_conditions, ActuatorLimits, Actuators, Approach, Autopilot, Plant, ConditionReport, Controller, Envelope, Frame, Gains, Line, Mode,
     Sampling, Simulator, Vessel,
 };
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
@@ -353,7 +353,9 @@ struct PyController(Controller<f64>);
 #[pymethods]
 impl PyController {
     #[new]
-    #[pyo3(signature = (vessel, line, hand_distance_m, kp, kv, ki, mode = "tracking"))]
+    #[pyo3(signature = (vessel, line, hand_distance_m, kp, kv, ki, mode = "tracking", *,
+                        steerage_speed_m_s = None, approach_speed_m_s = None, wait_distance_m = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         #[pyo3(from_py_with = vessel_arg)] vessel: Vessel<f64>,
         #[pyo3(from_py_with = line_arg)] line: Line<f64>,
@@ -362,10 +364,35 @@ impl PyController {
         kv: &Bound<'_, PyAny>,
         ki: &Bound<'_, PyAny>,
         #[pyo3(from_py_with = convert::mode)] mode: &str,
+        steerage_speed_m_s: Option<&Bound<'_, PyAny>>,
+        approach_speed_m_s: Option<&Bound<'_, PyAny>>,
+        wait_distance_m: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mode = mode_from_name(mode)?;
         let gains = Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? };
-        Controller::new(&vessel, line, hand_distance_m, gains, mode).map(Self).map_err(to_pyerr)
+        let approach = approach_arg(line.speed_m_s(), steerage_speed_m_s, approach_speed_m_s, wait_distance_m)?;
+        let controller = Controller::new(&vessel, line, hand_distance_m, gains, mode).map_err(to_pyerr)?;
+        Ok(Self(controller.with_approach(approach)))
+    }
+
+    /// The shaping of the outer loop for getting under way (``crate::approach`` of the core),
+    /// as ``{"steerage_speed_m_s", "approach_speed_m_s", "wait_distance_m"}``, or None for the
+    /// paper's law.
+    #[getter]
+    fn approach<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(a) = self.0.approach() else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("steerage_speed_m_s", a.steerage_speed_m_s())?;
+        d.set_item("approach_speed_m_s", a.approach_speed_m_s())?;
+        d.set_item("wait_distance_m", a.wait_distance_m())?;
+        Ok(Some(d))
+    }
+
+    /// How long a waiting reference has waited so far (s): how far behind the line's schedule
+    /// the run is (0 without ``wait_distance_m``).
+    #[getter]
+    fn schedule_delay_s(&self) -> f64 {
+        self.0.schedule_delay_s()
     }
 
     /// One sample of the sampled controller at time ``t_s`` (s, the line's clock) and
@@ -545,6 +572,35 @@ impl PyController {
         };
         steady.report_dict(py, &report.map_err(to_pyerr)?)
     }
+}
+
+/// The shaping of a Controller's outer loop from its keyword arguments: on when
+/// `steerage_speed_m_s` is given, the approach speed defaulting to the line's speed; the other
+/// two without it are refused by name.
+fn approach_arg<'a, 'py>(
+    line_speed_m_s: f64,
+    steerage_speed_m_s: Option<&'a Bound<'py, PyAny>>,
+    approach_speed_m_s: Option<&'a Bound<'py, PyAny>>,
+    wait_distance_m: Option<&'a Bound<'py, PyAny>>,
+) -> PyResult<Option<Approach<f64>>> {
+    fn given<'a, 'py>(x: Option<&'a Bound<'py, PyAny>>) -> Option<&'a Bound<'py, PyAny>> {
+        x.filter(|v| !v.is_none())
+    }
+    let Some(steerage) = given(steerage_speed_m_s) else {
+        for (name, v) in [("approach_speed_m_s", approach_speed_m_s), ("wait_distance_m", wait_distance_m)] {
+            if given(v).is_some() {
+                return Err(config_error(format!("{name} needs steerage_speed_m_s (the shaping of the outer loop is on only with it)")));
+            }
+        }
+        return Ok(None);
+    };
+    let steerage = convert::number(steerage, "steerage_speed_m_s")?;
+    let closing = match given(approach_speed_m_s) {
+        Some(v) => convert::number(v, "approach_speed_m_s")?,
+        None => line_speed_m_s,
+    };
+    let wait = given(wait_distance_m).map(|v| convert::number(v, "wait_distance_m")).transpose()?;
+    Approach::new(steerage, closing, wait).map(Some).map_err(to_pyerr)
 }
 
 /// The error of a controller's `update` at `t_s` and `state`: finite inputs whose output

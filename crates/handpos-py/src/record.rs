@@ -12,8 +12,10 @@ use pyo3::types::{PyDict, PySlice};
 /// simulator with navigation noise (without it they are the true ones). `thrust` and `rudder`
 /// are the inputs applied (clamped by the actuators), `thrust_cmd` and `rudder_cmd` the
 /// controller's commands; `current_x`/`current_y` the true current, `leg` the active leg of a
-/// waypoint path, `thrust_sat`/`rudder_sat` +1 at the upper limit, -1 at the lower, 0 free.
-pub const RUN_KEYS: [&str; 35] = [
+/// waypoint path, `thrust_sat`/`rudder_sat` +1 at the upper limit, -1 at the lower, 0 free,
+/// `schedule_delay` how long a waiting reference has waited so far (s; 0 unless the
+/// controller's `wait_distance_m` is set).
+pub const RUN_KEYS: [&str; 36] = [
     "t",
     "x",
     "y",
@@ -45,6 +47,7 @@ pub const RUN_KEYS: [&str; 35] = [
     "leg",
     "thrust_sat",
     "rudder_sat",
+    "schedule_delay",
     "hx_meas",
     "hy_meas",
     "cross_track_error_meas",
@@ -113,10 +116,10 @@ fn address_space_limit() -> Option<u64> {
     line["Max address space".len()..].split_whitespace().next()?.parse().ok()
 }
 
-/// A recording is one row-major table, a row of 35 floats a sample: recording a sample is one
+/// A recording is one row-major table, a row of 36 floats a sample: recording a sample is one
 /// store, where pushing to 31 vectors checked 31 capacities per sample (recording cost more
 /// than the step itself: 290 against 130 ns a step). Python gets the table as one
-/// `(samples, 35)` numpy array that owns this buffer, and each key a column view of it
+/// `(samples, 36)` numpy array that owns this buffer, and each key a column view of it
 /// (strided, no copy).
 pub struct Recorder {
     rows: Vec<[f64; RUN_KEYS.len()]>,
@@ -201,6 +204,7 @@ impl Recorder {
             s.leg as f64,
             f64::from(s.saturation.thrust.sign()),
             f64::from(s.saturation.rudder.sign()),
+            o.schedule_delay_s,
             o.hand_position_m.x,
             o.hand_position_m.y,
             o.error_m.y,
@@ -210,7 +214,7 @@ impl Recorder {
         self.last_step = Some(s.step);
     }
 
-    /// The recording as a dict of column views of one `(samples, 35)` array: every key of
+    /// The recording as a dict of column views of one `(samples, 36)` array: every key of
     /// [`RUN_KEYS`], or the first [`EXACT_KEYS`] after [`Recorder::for_sensors`] with exact
     /// navigation (whose measured columns would repeat the true ones).
     pub fn into_dict(mut self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
