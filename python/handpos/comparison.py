@@ -135,6 +135,9 @@ def controllers(scenario: Scenario) -> dict[str, ControllerConfig | IlosConfig]:
     ``[compare]`` table's, else the scenario's own for its mode, else the defaults."""
     own = scenario.controller
     out: dict[str, ControllerConfig | IlosConfig] = {}
+    # The scenario's shaping for getting under way (steerage_speed ...) is flown by both
+    # hand-position rows, the waiting reference by tracking only (it has the schedule).
+    shaping = own if isinstance(own, ControllerConfig) else PAPER_GAINS
     for mode in ("tracking", "path_following"):
         base = own if isinstance(own, ControllerConfig) and own.mode == mode else PAPER_GAINS
         given = getattr(scenario.compare, mode)
@@ -142,7 +145,10 @@ def controllers(scenario: Scenario) -> dict[str, ControllerConfig | IlosConfig]:
             mode=mode,  # type: ignore[arg-type]
             hand_distance_m=(given.hand_distance_m if given.hand_distance_m is not None
                              else base.hand_distance_m),
-            kp=given.kp or base.kp, kv=given.kv or base.kv, ki=given.ki or base.ki)
+            kp=given.kp or base.kp, kv=given.kv or base.kv, ki=given.ki or base.ki,
+            steerage_speed_m_s=shaping.steerage_speed_m_s,
+            approach_speed_m_s=shaping.approach_speed_m_s,
+            wait_distance_m=shaping.wait_distance_m if mode == "tracking" else None)
     base_ilos = own if isinstance(own, IlosConfig) else IlosConfig()
     given_ilos = scenario.compare.ilos
     out["ilos"] = IlosConfig(**{
@@ -313,8 +319,10 @@ def _gains(c: ControllerConfig | IlosConfig) -> dict[str, Any]:
     if isinstance(c, IlosConfig):
         return {"lookahead": c.lookahead_m, "sigma": c.sigma_m_s, "surge_gain": c.surge_gain_1_s,
                 "heading_gain": c.heading_gain_1_s2, "yaw_rate_gain": c.yaw_rate_gain_1_s}
+    shaping = {"steerage_speed": c.steerage_speed_m_s, "approach_speed": c.approach_speed_m_s,
+               "wait_distance": c.wait_distance_m}
     return {"hand_distance": c.hand_distance_m, "kp": list(c.kp), "kv": list(c.kv),
-            "ki": list(c.ki)}
+            "ki": list(c.ki), **{k: v for k, v in shaping.items() if v is not None}}
 
 
 def _csv_cell(value: Any) -> str:
