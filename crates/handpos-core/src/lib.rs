@@ -94,7 +94,7 @@ pub use random::RandomStream;
 pub use sensors::{NavigationNoise, Sensors};
 pub use error::Error;
 pub use line::Line;
-pub use reference::{LegSpeeds, Mission, WaypointPath, Waypoints, MAX_WAYPOINTS};
+pub use reference::{LegSpeeds, Mission, OwnedMission, WaypointPath, Waypoints, MAX_WAYPOINTS};
 pub use sampled::{add_preflight, check_sampled, largest_stable_loop_dt_s, preflight, sampled_loop, Preflight, SampledLoop};
 pub use simulator::{Envelope, Sample, Sampling, Simulator, World};
 pub use vessel::{Coefficients, Frame, Vessel, VesselState};

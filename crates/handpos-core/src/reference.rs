@@ -26,6 +26,7 @@
 
 use nalgebra::Vector2;
 
+use crate::actuators::Saturation;
 use crate::conditions::check_conditions;
 use crate::controller::{ControlOutput, Controller, Gains, Mode};
 use crate::error::{finite, finite_time, Error};
@@ -281,8 +282,7 @@ impl<'a, T: Real> Waypoints<'a, T> {
     ) -> (usize, f64) {
         match mode {
             Mode::PathFollowing => {
-                let (sin, cos) = state.heading_rad.sin_cos();
-                let h = state.position_m + Vector2::new(cos, sin) * hand_distance_m;
+                let h = hand_position_m(state, hand_distance_m);
                 let (mut leg, mut start_s) = (leg, start_s);
                 while leg < self.last_leg() && self.along(leg, &h) >= self.length(leg) - switch_distance_m {
                     start_s += self.duration(leg);
@@ -331,6 +331,36 @@ impl<'a, T: Real> Waypoints<'a, T> {
         }
         (leg, start_s)
     }
+
+    /// Whether the last leg, active from `start_s`, is complete at `t_s` for `state`: by
+    /// time in tracking (the reference has reached the last waypoint, `t_s >= start_s +
+    /// L_last / u_last`), by the hand position in path following (it has reached the last
+    /// leg's finish line, `along_last(h) >= L_last - switch_distance_m`, the rule that ends
+    /// every other leg). See [`Mission::is_complete`].
+    pub(crate) fn last_leg_done(
+        &self,
+        mode: Mode,
+        start_s: f64,
+        t_s: f64,
+        state: &VesselState<T>,
+        hand_distance_m: T,
+        switch_distance_m: T,
+    ) -> bool {
+        let last = self.last_leg();
+        match mode {
+            Mode::PathFollowing => {
+                self.along(last, &hand_position_m(state, hand_distance_m)) >= self.length(last) - switch_distance_m
+            }
+            _ => t_s >= start_s + self.duration(last),
+        }
+    }
+}
+
+/// The hand position `h = p + l (cos psi, sin psi)` (eq. 6c-d, NED, m) that the legs' finish
+/// lines are crossed by.
+fn hand_position_m<T: Real>(state: &VesselState<T>, hand_distance_m: T) -> Vector2<T> {
+    let (sin, cos) = state.heading_rad.sin_cos();
+    state.position_m + Vector2::new(cos, sin) * hand_distance_m
 }
 
 fn check_speed<T: Real>(index: usize, speed: T) -> Result<(), Error> {
@@ -341,9 +371,60 @@ fn check_speed<T: Real>(index: usize, speed: T) -> Result<(), Error> {
     }
 }
 
+/// Where a mission is on its path: the active leg, when the reference passed its first
+/// waypoint, and whether the path is complete (shared by [`Mission`] and [`OwnedMission`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Progress {
+    leg: usize,
+    /// When the reference passes the active leg's first waypoint (s).
+    leg_start_s: f64,
+    /// Latched by [`Progress::update`]: see [`Mission::is_complete`].
+    complete: bool,
+}
+
+impl Progress {
+    fn start(t0_s: f64) -> Self {
+        Self { leg: 0, leg_start_s: t0_s, complete: false }
+    }
+
+    /// [`Mission::update`] for `controller` flying `waypoints` from this progress.
+    fn update<T: Real>(
+        &mut self,
+        waypoints: &Waypoints<'_, T>,
+        controller: &mut Controller<T>,
+        switch_distance_m: T,
+        t_s: f64,
+        state: &VesselState<T>,
+    ) -> Result<(ControlOutput<T>, usize), Error> {
+        let t_s = finite_time("mission time t (s)", t_s)?;
+        state.check_finite("mission state")?;
+        // Checked here, before the leg or the completion can change, so that a time going
+        // backwards leaves the mission unchanged (the controller would refuse it only after).
+        if let Some((last_t_s, _)) = controller.last_update() {
+            if t_s < last_t_s {
+                return Err(Error::TimeWentBackwards { t_s, last_t_s });
+            }
+        }
+        let (mode, l) = (controller.mode(), controller.hand_distance_m());
+        let (leg, start_s) = waypoints.next_leg(mode, (self.leg, self.leg_start_s), t_s, state, l, switch_distance_m);
+        if leg != self.leg {
+            // set_line checks the time and fails without changing the controller.
+            controller.set_line(waypoints.line(leg, start_s)?, t_s)?;
+            self.leg = leg;
+            self.leg_start_s = start_s;
+        }
+        if leg == waypoints.last_leg() && !self.complete {
+            self.complete = waypoints.last_leg_done(mode, start_s, t_s, state, l, switch_distance_m);
+        }
+        let out = controller.update(t_s, state)?;
+        Ok((out, self.leg))
+    }
+}
+
 /// The paper's controller flying a [`Waypoints`] path leg by leg: owns a [`Controller`] whose
 /// line is the active leg, and changes it with [`Controller::set_line`] (which keeps the NED
-/// current estimate) when the leg changes. No allocation.
+/// current estimate) when the leg changes. No allocation. ([`OwnedMission`] is the same over
+/// its own copy of the path.)
 ///
 /// The leg changes by time in [`Mode::Tracking`] ([`Waypoints::leg_at_time`]) and by the hand
 /// position's finish lines in [`Mode::PathFollowing`] (see the module documentation and
@@ -353,9 +434,7 @@ pub struct Mission<'a, T: Real> {
     controller: Controller<T>,
     waypoints: Waypoints<'a, T>,
     switch_distance_m: T,
-    leg: usize,
-    /// When the reference passes the active leg's first waypoint (s).
-    leg_start_s: f64,
+    progress: Progress,
 }
 
 impl<'a, T: Real> Mission<'a, T> {
@@ -376,7 +455,7 @@ impl<'a, T: Real> Mission<'a, T> {
     ) -> Result<Self, Error> {
         let switch_distance_m = waypoints.check_switch_distance(switch_distance_m)?;
         let controller = Controller::new(vessel, waypoints.line(0, waypoints.t0_s)?, hand_distance_m, gains, mode)?;
-        Ok(Self { controller, waypoints, switch_distance_m, leg: 0, leg_start_s: waypoints.t0_s })
+        Ok(Self { controller, waypoints, switch_distance_m, progress: Progress::start(waypoints.t0_s) })
     }
 
     /// One sample of the autopilot at time `t_s` (s): moves to the leg that is active now, then
@@ -396,35 +475,48 @@ impl<'a, T: Real> Mission<'a, T> {
     ///
     /// At a change of leg, [`Controller::set_line`] moves the integral states into the new
     /// leg's frame, keeping the NED current estimate (tracking) or the part of the cross-track
-    /// current the new leg can see (path following).
+    /// current the new leg can see (path following). The saturation given with
+    /// [`Mission::set_saturation`] is kept across it.
     ///
     /// Fails, with the mission unchanged, for a non-finite `t_s` or state or a time earlier
-    /// than the previous update; fails after the leg change (which then stands, being a
-    /// function of the time or position alone) if the law overflows.
+    /// than the previous update; fails after the leg change and the completion (which then
+    /// stand, being functions of the time or position alone) if the law overflows.
     pub fn update(&mut self, t_s: f64, state: &VesselState<T>) -> Result<(ControlOutput<T>, usize), Error> {
-        let t_s = finite_time("mission time t (s)", t_s)?;
-        state.check_finite("mission state")?;
-        let (leg, start_s) = self.waypoints.next_leg(
-            self.controller.mode(),
-            (self.leg, self.leg_start_s),
-            t_s,
-            state,
-            self.controller.hand_distance_m(),
-            self.switch_distance_m,
-        );
-        if leg != self.leg {
-            // set_line checks the time and fails without changing the controller.
-            self.controller.set_line(self.waypoints.line(leg, start_s)?, t_s)?;
-            self.leg = leg;
-            self.leg_start_s = start_s;
-        }
-        let out = self.controller.update(t_s, state)?;
-        Ok((out, self.leg))
+        self.progress.update(&self.waypoints, &mut self.controller, self.switch_distance_m, t_s, state)
+    }
+
+    /// Whether the path has been flown to its end, by the rule that ends every leg applied to
+    /// the last one ([`Mission::update`]):
+    /// - tracking: the reference has reached the last waypoint, i.e. an update came at
+    ///   `t_s >= leg_start_s(last) + L_last / u_last` (the sum of the leg durations after
+    ///   `t0_s`);
+    /// - path following: on the last leg, the hand position has reached its finish line,
+    ///   `along_last(h) >= L_last - switch_distance_m` (past the perpendicular through the
+    ///   last waypoint, or within the switch distance of it).
+    ///
+    /// Latched: once complete a mission stays complete (legs only advance too). The controller
+    /// goes on along the last leg's extension after it (module documentation); what to do at
+    /// the end (a new mission, loiter, surface) is the autopilot's.
+    pub fn is_complete(&self) -> bool {
+        self.progress.complete
+    }
+
+    /// Anti-windup for a waypoint flight: [`Controller::set_saturation`] on the mission's
+    /// controller (which input was held at which limit since the last update, from the
+    /// actuators' feedback or [`crate::ActuatorLimits::apply`]); kept across leg changes,
+    /// until set again.
+    pub fn set_saturation(&mut self, saturation: Saturation) {
+        self.controller.set_saturation(saturation);
+    }
+
+    /// The saturation last given with [`Mission::set_saturation`].
+    pub fn saturation(&self) -> Saturation {
+        self.controller.saturation()
     }
 
     /// The index of the active leg.
     pub fn leg(&self) -> usize {
-        self.leg
+        self.progress.leg
     }
 
     /// The controller, whose line is the active leg.
@@ -473,6 +565,78 @@ impl<'a, T: Real> Mission<'a, T> {
     pub fn predicted_steady_heading_rad(&self, current_m_s: Vector2<T>) -> Result<T, Error> {
         let steady = check_conditions(&self.controller, current_m_s)?.steady_state;
         Ok(wrap_pi(self.controller.line().course_rad() + steady.crab_angle_rad))
+    }
+}
+
+/// A [`Mission`] over its own copy of the path (a [`WaypointPath`], at most [`MAX_WAYPOINTS`]
+/// points, no allocation), with no lifetime: for an autopilot that cannot keep the slices of
+/// a [`Waypoints`] alive beside it (a binding, a task holding its mission in a static). It
+/// flies exactly as the [`Mission`] over the same points does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OwnedMission<T: Real> {
+    controller: Controller<T>,
+    path: WaypointPath<T>,
+    progress: Progress,
+}
+
+impl<T: Real> OwnedMission<T> {
+    /// [`Mission::new`] over `path`, whose switch distance it uses.
+    pub fn new(vessel: &Vessel<T>, path: WaypointPath<T>, hand_distance_m: T, gains: Gains<T>, mode: Mode) -> Result<Self, Error> {
+        let waypoints = path.waypoints();
+        let controller = Controller::new(vessel, waypoints.line(0, waypoints.t0_s)?, hand_distance_m, gains, mode)?;
+        let progress = Progress::start(waypoints.t0_s);
+        Ok(Self { controller, path, progress })
+    }
+
+    /// [`Mission::update`].
+    pub fn update(&mut self, t_s: f64, state: &VesselState<T>) -> Result<(ControlOutput<T>, usize), Error> {
+        let waypoints = self.path.waypoints();
+        self.progress.update(&waypoints, &mut self.controller, self.path.switch_distance_m(), t_s, state)
+    }
+
+    /// [`Mission::is_complete`].
+    pub fn is_complete(&self) -> bool {
+        self.progress.complete
+    }
+
+    /// [`Mission::set_saturation`].
+    pub fn set_saturation(&mut self, saturation: Saturation) {
+        self.controller.set_saturation(saturation);
+    }
+
+    /// The saturation last given with [`OwnedMission::set_saturation`].
+    pub fn saturation(&self) -> Saturation {
+        self.controller.saturation()
+    }
+
+    /// The index of the active leg.
+    pub fn leg(&self) -> usize {
+        self.progress.leg
+    }
+
+    /// The controller, whose line is the active leg.
+    pub fn controller(&self) -> &Controller<T> {
+        &self.controller
+    }
+
+    /// The path.
+    pub fn path(&self) -> &WaypointPath<T> {
+        &self.path
+    }
+
+    /// The current estimate (NED, m/s; `None` in path following): [`Controller::current_estimate_m_s`].
+    pub fn current_estimate_m_s(&self) -> Option<Vector2<T>> {
+        self.controller.current_estimate_m_s()
+    }
+
+    /// A bumpless start from a known current: [`Controller::set_current_estimate_m_s`].
+    pub fn set_current_estimate_m_s(&mut self, current_m_s: Vector2<T>) -> Result<(), Error> {
+        self.controller.set_current_estimate_m_s(current_m_s)
+    }
+
+    /// [`Controller::set_max_gap_s`].
+    pub fn set_max_gap_s(&mut self, max_gap_s: f64) -> Result<(), Error> {
+        self.controller.set_max_gap_s(max_gap_s)
     }
 }
 
