@@ -66,6 +66,39 @@ impl<T: Real> VesselState<T> {
         }
         Ok(())
     }
+
+    /// The state of the point `A` of the centre line `offset_m = x_A - x_P` ahead of the pivot
+    /// point (m, negative behind it): where a navigation system that reports at its antenna,
+    /// its IMU or the centre of gravity sees the vessel. Its inverse is
+    /// [`VesselState::pivot_from_point`]; for a point given from the model's origin (the centre
+    /// of gravity, say) take `offset_m` from [`Vessel::offset_from_pivot_m`].
+    ///
+    /// Rigid-body kinematics in the plane: the body rotates at `r` about the vertical, so a
+    /// point at body position `(d, 0)` from the pivot, `d = x_A - x_P`, is at
+    /// `p_A = p_P + d (cos psi, sin psi)` (NED) and moves at `nu_A = nu_P + (r e_z) x (d e_x) =
+    /// [u, v + d r, r]` (body axes): the surge `u` and the yaw rate `r` are the same at every
+    /// point, the sway grows by `d r`. The heading is the body's, the same everywhere. The
+    /// water's velocity is the same at every point (a uniform current), so the same holds for
+    /// the velocities relative to the water that [`VesselState::velocity`] holds, and for the
+    /// velocities over the ground alike. Exact, with no small-angle step.
+    pub fn at_point(&self, offset_m: T) -> Self {
+        let (sin, cos) = self.heading_rad.sin_cos();
+        let (u, v, r) = (self.velocity.x, self.velocity.y, self.velocity.z);
+        Self {
+            position_m: self.position_m + Vector2::new(cos, sin) * offset_m,
+            heading_rad: self.heading_rad,
+            velocity: Vector3::new(u, v + offset_m * r, r),
+        }
+    }
+
+    /// The pivot-point state (what the controller and the plant work with) from the state
+    /// `point` of the centre-line point `A` that lies `offset_m = x_A - x_P` ahead of the pivot
+    /// (m): the inverse of [`VesselState::at_point`], by the same rigid-body kinematics,
+    /// `p_P = p_A + (x_P - x_A) (cos psi, sin psi)`, `v_P = v_A + (x_P - x_A) r`, surge, yaw
+    /// rate and heading unchanged.
+    pub fn pivot_from_point(point: &Self, offset_m: T) -> Self {
+        point.at_point(-offset_m)
+    }
 }
 
 /// The scalar coefficients of eq. (3) and Appendix I, at the pivot point.
@@ -379,6 +412,14 @@ impl<T: Real> Vessel<T> {
     /// How far the pivot point lies ahead of the origin the matrices were given about (m).
     pub fn pivot_offset_m(&self) -> T {
         self.pivot_offset_m
+    }
+
+    /// How far the point `x_m` ahead of the origin the matrices were given about (m; the centre
+    /// of gravity for [`Vessel::lauv`], an antenna 0.3 m ahead of it at `x_m = 0.3`) lies ahead
+    /// of the pivot point: `x_m - pivot_offset_m` (m), the offset of
+    /// [`VesselState::at_point`] and [`VesselState::pivot_from_point`].
+    pub fn offset_from_pivot_m(&self, x_m: T) -> T {
+        x_m - self.pivot_offset_m
     }
 
     /// The vessel a controller believes in: the pivot-point model whose coefficients are `k`
