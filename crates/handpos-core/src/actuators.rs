@@ -10,6 +10,7 @@ use crate::real::{to_f64, Real};
 /// Where an input is with respect to its limits.
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Side {
     /// Inside its range: the command was applied as given.
     #[default]
@@ -35,6 +36,7 @@ impl Side {
 /// under-actuated vehicle of the paper has exactly these two inputs, and an autopilot builds
 /// this from its own actuator feedback.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Saturation {
     /// The thrust.
     pub thrust: Side,

@@ -36,6 +36,7 @@ pub(crate) fn checked_switch_time(t_s: f64, last_t_s: Option<f64>) -> Result<f64
 /// What the outer loop makes the hand position do.
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Mode {
     /// Track the moving reference point of the line (eq. 12, Theorem 1).
     Tracking,

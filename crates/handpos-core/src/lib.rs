@@ -23,7 +23,8 @@
 //! - [`simulator`]: plant plus controller stepped at a fixed rate, `hold` or `continuous` sampling;
 //! - [`conditions`]: the conditions of Theorem 1 / Corollary 1, the predicted steady state, and
 //!   the stability of the sampled outer loop;
-//! - [`verdict`]: whether a run has converged to that steady state (the criterion sweeps use).
+//! - [`verdict`]: whether a run has converged to that steady state (the criterion sweeps use);
+//! - [`telemetry`]: a record of one update for an autopilot's log (`serde` with that feature).
 //!
 //! Layers, bottom to top: a module uses only modules of lower layers (earlier lines), by
 //! their path (`crate::real::Real`, never the re-exports below), so the imports have no cycle
@@ -33,7 +34,8 @@
 //!    `no_overflow`, `finite_time`); the near-step `sin`, `cos`; the integrator;
 //! 3. `vessel`, `line`, `actuators`, `environment`: the model, the line, the limits, the current;
 //! 4. `plant`, `sensors`, `controller`: the plant's extra forces, the navigation, the control law;
-//! 5. `ilos`, `verdict`, `integration`: the baseline controller, the verdict, the hold step;
+//! 5. `ilos`, `verdict`, `integration`, `telemetry`: the baseline controller, the verdict, the
+//!    hold step, the record of an update;
 //! 6. `conditions`: the conditions of the controllers (using the plant and the limits);
 //! 7. `autopilot`, `reference`: either controller; the waypoint path flown leg by leg;
 //! 8. `simulator`: the run;
@@ -75,6 +77,7 @@ pub mod rk4;
 pub mod sampled;
 pub mod sensors;
 pub mod simulator;
+pub mod telemetry;
 mod trig;
 pub mod verdict;
 pub mod vessel;
@@ -97,6 +100,7 @@ pub use line::Line;
 pub use reference::{LegSpeeds, Mission, OwnedMission, WaypointPath, Waypoints, MAX_WAYPOINTS};
 pub use sampled::{add_preflight, check_sampled, largest_stable_loop_dt_s, preflight, sampled_loop, Preflight, SampledLoop};
 pub use simulator::{Envelope, Sample, Sampling, Simulator, World};
+pub use telemetry::Telemetry;
 pub use vessel::{Coefficients, Frame, Vessel, VesselState};
 
 pub use real::Real;

@@ -33,6 +33,7 @@ use crate::error::{finite, finite_time, Error};
 use crate::line::Line;
 use crate::vessel::{Vessel, VesselState};
 use crate::real::{to_f64, wrap_pi, Real};
+use crate::telemetry::Telemetry;
 
 /// The speeds of the legs of a [`Waypoints`] path.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -400,10 +401,10 @@ impl Progress {
         state.check_finite("mission state")?;
         // Checked here, before the leg or the completion can change, so that a time going
         // backwards leaves the mission unchanged (the controller would refuse it only after).
-        if let Some((last_t_s, _)) = controller.last_update() {
-            if t_s < last_t_s {
-                return Err(Error::TimeWentBackwards { t_s, last_t_s });
-            }
+        if let Some((last_t_s, _)) = controller.last_update()
+            && t_s < last_t_s
+        {
+            return Err(Error::TimeWentBackwards { t_s, last_t_s });
         }
         let (mode, l) = (controller.mode(), controller.hand_distance_m());
         let (leg, start_s) = waypoints.next_leg(mode, (self.leg, self.leg_start_s), t_s, state, l, switch_distance_m);
@@ -519,6 +520,14 @@ impl<'a, T: Real> Mission<'a, T> {
         self.progress.leg
     }
 
+    /// The log record of the update `out` at `t_s` (s), whose command was applied as
+    /// `applied_f`: [`Telemetry::new`] with this mission's mode, active leg and
+    /// [`Mission::saturation`] (call it after [`Mission::set_saturation`] for this command's
+    /// saturation, before it for the one this update integrated with).
+    pub fn telemetry(&self, t_s: f64, out: &ControlOutput<T>, applied_f: Vector2<T>) -> Telemetry<T> {
+        Telemetry::new(t_s, self.controller.mode(), self.progress.leg, out, applied_f, self.saturation())
+    }
+
     /// The controller, whose line is the active leg.
     pub fn controller(&self) -> &Controller<T> {
         &self.controller
@@ -612,6 +621,11 @@ impl<T: Real> OwnedMission<T> {
     /// The index of the active leg.
     pub fn leg(&self) -> usize {
         self.progress.leg
+    }
+
+    /// [`Mission::telemetry`].
+    pub fn telemetry(&self, t_s: f64, out: &ControlOutput<T>, applied_f: Vector2<T>) -> Telemetry<T> {
+        Telemetry::new(t_s, self.controller.mode(), self.progress.leg, out, applied_f, self.saturation())
     }
 
     /// The controller, whose line is the active leg.

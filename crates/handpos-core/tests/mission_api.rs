@@ -180,10 +180,11 @@ fn a_path_following_mission_completes_when_h_crosses_the_last_finish_line() {
         if m.leg() == 1 && switch_s.is_none() {
             switch_s = Some(t_s);
         }
-        if let Some(s) = switch_s {
-            if predicted_s.is_none() && t_s >= s + 30.0 {
-                predicted_s = Some(t_s + (300.0 - switch_m - along_last) / ground_speed_m_s);
-            }
+        if let Some(s) = switch_s
+            && predicted_s.is_none()
+            && t_s >= s + 30.0
+        {
+            predicted_s = Some(t_s + (300.0 - switch_m - along_last) / ground_speed_m_s);
         }
     });
     let (predicted, completed) = (predicted_s.unwrap(), completed_s.expect("the mission completes"));
