@@ -18,6 +18,7 @@ from handpos._handpos import (
     DivergenceError,
     HandposError,
     Line,
+    Mission,
     ModelError,
     Simulator,
     SimulatorBusyError,
@@ -26,6 +27,8 @@ from handpos._handpos import (
     __version__,
     check_conditions,
     judge_convergence,
+    pivot_state_from_point,
+    point_state_from_pivot,
 )
 
 from handpos.result import Result
@@ -59,6 +62,7 @@ __all__ = [
     "DivergenceError",
     "HandposError",
     "Line",
+    "Mission",
     "ModelError",
     "Result",
     "Scenario",
@@ -74,5 +78,7 @@ __all__ = [
     "compare",
     "Comparison",
     "judge_convergence",
+    "pivot_state_from_point",
+    "point_state_from_pivot",
     "sweep",
 ]

@@ -21,10 +21,13 @@ __all__ = [
     "Line",
     "Controller",
     "IlosController",
+    "Mission",
     "World",
     "Simulator",
     "check_conditions",
     "judge_convergence",
+    "pivot_state_from_point",
+    "point_state_from_pivot",
     "write_csv",
     "run_batch",
     "BATCH_COLUMNS",
@@ -106,6 +109,9 @@ class Vessel:
     def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     @property
     def pivot_offset_m(self) -> float: ...
+    def offset_from_pivot_m(self, x_m: float) -> float:
+        """How far the point ``x_m`` ahead of the model's origin lies ahead of the pivot point:
+        ``x_m - pivot_offset_m`` (m), the ``offset_m`` of ``pivot_state_from_point``."""
     @property
     def mass(self) -> FloatArray: ...
     @property
@@ -162,6 +168,69 @@ class ControlOutput(TypedDict):
     cross_current_estimate_m_s: float  # across the line, to starboard; both modes
     gap_s: float | None  # the interval not integrated (longer than max_gap_s), else None
 
+SideName = Literal["free", "upper", "lower"]
+
+class SaturationDict(TypedDict):
+    thrust: SideName
+    rudder: SideName
+
+class MissionOutput(ControlOutput):
+    leg: int  # the active leg, 0 first
+    complete: bool  # Mission.is_complete() after this update
+
+class WaypointsDict(TypedDict):
+    points_m: Sequence[ArrayLike2]  # NED (m), 2 to 64
+    speeds_m_s: float | Sequence[float]  # one for all legs, or one per leg
+    t0_s: NotRequired[float]  # when the reference is at the first waypoint (s)
+    switch_distance_m: NotRequired[float]  # finish line before each leg's end (m)
+
+@final
+class Mission:
+    """The paper's controller flying a waypoint path leg by leg (legs by time in tracking, by
+    the hand position's finish lines in path following), the current estimate carried over."""
+
+    def __new__(
+        cls,
+        vessel: Vessel,
+        waypoints: WaypointsDict | Mapping[str, Any],
+        hand_distance_m: float,
+        kp: ArrayLike2,
+        kv: ArrayLike2,
+        ki: ArrayLike2,
+        mode: Literal["tracking", "path_following"] = "tracking",
+    ) -> Mission: ...
+    def update(self, t_s: float, state: ArrayLike2) -> MissionOutput:
+        """One sample: the leg active now, then Controller.update; with "leg" and "complete"."""
+    def is_complete(self) -> bool:
+        """Whether the path has been flown to its end (latched)."""
+    def set_saturation(self, *, thrust: SideName, rudder: SideName) -> None:
+        """Anti-windup, as Controller.set_saturation; kept across leg changes."""
+    @property
+    def saturation(self) -> SaturationDict: ...
+    @property
+    def leg(self) -> int: ...
+    @property
+    def leg_count(self) -> int: ...
+    @property
+    def mode(self) -> str: ...
+    @property
+    def controller(self) -> Controller: ...
+    @property
+    def current_estimate_m_s(self) -> FloatArray: ...
+    def set_current_estimate_m_s(self, current_m_s: ArrayLike2) -> None: ...
+    @property
+    def max_gap_s(self) -> float: ...
+    @max_gap_s.setter
+    def max_gap_s(self, max_gap_s: float) -> None: ...
+
+def pivot_state_from_point(state: ArrayLike2, offset_m: float) -> FloatArray:
+    """The pivot point's state from the state at the centre-line point ``offset_m`` ahead of
+    it: ``p_P = p_A - d (cos psi, sin psi)``, ``v_P = v_A - d r``, ``d = offset_m``."""
+
+def point_state_from_pivot(state: ArrayLike2, offset_m: float) -> FloatArray:
+    """The state of the centre-line point ``offset_m`` ahead of the pivot point:
+    ``p_A = p_P + d (cos psi, sin psi)``, ``v_A = v_P + d r``, ``d = offset_m``."""
+
 @final
 class Controller:
     """Feedback linearization (eq. 9) with the PID outer loop of eq. 12 or eq. 34. Keeps a copy
@@ -187,6 +256,10 @@ class Controller:
         """Sets the integral states (line frame, m s)."""
     def set_current_estimate_m_s(self, current_m_s: ArrayLike2) -> None:
         """A bumpless start from a known current (NED, m/s)."""
+    def set_saturation(self, *, thrust: SideName, rudder: SideName) -> None:
+        """Anti-windup: which applied input was held at which limit since the last update."""
+    @property
+    def saturation(self) -> SaturationDict: ...
     @property
     def max_gap_s(self) -> float:
         """The longest interval between updates that is integrated (s)."""

@@ -189,6 +189,7 @@ arguments! {
     course_rad: f64 = number() as "course_rad";
     course_deg: f64 = number() as "course_deg";
     pivot_offset_m: f64 = number() as "pivot_offset_m";
+    x_m: f64 = number() as "x_m";
     speed_m_s: f64 = number() as "speed_m_s";
     t_s: f64 = number() as "t_s";
     hand_distance_m: f64 = number() as "hand_distance_m";

@@ -12,6 +12,7 @@ mod convert;
 mod csv;
 mod errors;
 mod ilos;
+mod mission;
 mod record;
 mod world;
 
@@ -115,6 +116,16 @@ impl PyVessel {
     #[getter]
     fn pivot_offset_m(&self) -> f64 {
         self.0.pivot_offset_m()
+    }
+
+    /// How far the point ``x_m`` ahead of the model's origin (m; the centre of gravity for
+    /// ``Vessel.lauv()``) lies ahead of the pivot point: ``x_m - pivot_offset_m``, the
+    /// ``offset_m`` of ``pivot_state_from_point`` and ``point_state_from_pivot``.
+    fn offset_from_pivot_m(&self, #[pyo3(from_py_with = convert::x_m)] x_m: f64) -> PyResult<f64> {
+        if !x_m.is_finite() {
+            return Err(config_error(format!("x_m must be a finite number, got {x_m:?}")));
+        }
+        Ok(self.0.offset_from_pivot_m(x_m))
     }
 
     /// M at the pivot point (3x3); the zeros of eq. (2) are exact (entries given below 1e-12
@@ -412,6 +423,23 @@ impl PyController {
     /// steady-state values in it, ``int e_i = k_vi V_i / k_Ii`` (eq. 23 corrected).
     fn set_current_estimate_m_s(&mut self, current_m_s: &Bound<'_, PyAny>) -> PyResult<()> {
         self.0.set_current_estimate_m_s(vector2(current_m_s, "current_m_s")?).map_err(to_pyerr)
+    }
+
+    /// Anti-windup: tells the controller which applied input was held at which limit over the
+    /// interval since the last update, each ``"free"``, ``"upper"`` or ``"lower"`` (what the
+    /// actuators or their limits made of the last command); kept until set again. The next
+    /// update drops an integral state's increment that would push a saturated input further
+    /// past its limit (conditional integration); nothing changes while both are ``"free"``.
+    #[pyo3(signature = (*, thrust, rudder))]
+    fn set_saturation(&mut self, thrust: &Bound<'_, PyAny>, rudder: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.0.set_saturation(mission::saturation_arg(thrust, rudder)?);
+        Ok(())
+    }
+
+    /// The saturation last set: ``{"thrust": side, "rudder": side}``.
+    #[getter]
+    fn saturation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        mission::saturation_dict(py, self.0.saturation())
     }
 
     /// The longest interval between updates that is integrated (s, > 0; default 1 s); a
@@ -1316,6 +1344,9 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ilos::PyIlosController>()?;
     m.add_class::<world::PyWorld>()?;
     m.add_class::<PySimulator>()?;
+    m.add_class::<mission::PyMission>()?;
+    m.add_function(wrap_pyfunction!(mission::pivot_state_from_point, m)?)?;
+    m.add_function(wrap_pyfunction!(mission::point_state_from_pivot, m)?)?;
     m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
     m.add_function(wrap_pyfunction!(judge_convergence, m)?)?;
     m.add_function(wrap_pyfunction!(csv::write_csv, m)?)?;

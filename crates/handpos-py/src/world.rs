@@ -228,6 +228,14 @@ fn waypoints(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Waypoints>> {
     Ok(Some(Waypoints { points_m, speeds_m_s, t0_s, switch_distance_m }))
 }
 
+/// The path of a `waypoints` dict as `World` takes it, for `handpos.Mission`.
+pub(crate) fn waypoint_path(obj: &Bound<'_, PyAny>) -> PyResult<WaypointPath<f64>> {
+    match waypoints(Some(obj))? {
+        Some(w) => w.path(),
+        None => Err(config_error("waypoints must be a dict {\"points_m\": [[x, y], ...], \"speeds_m_s\": ...}, got None".into())),
+    }
+}
+
 /// `True` or `False`, or None for the default.
 fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
     let Some(v) = obj.filter(|v| !v.is_none()) else { return Ok(None) };
