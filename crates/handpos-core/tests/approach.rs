@@ -156,3 +156,27 @@ fn lauv_with_real_actuators_gets_under_way_from_a_start_facing_away() {
         }
     }
 }
+
+/// A mission whose reference waits changes legs by its delayed schedule: with the vehicle held
+/// 50 m off the first leg (g = 0), the reference never reaches the leg's end, so the mission
+/// stays on leg 0 and is not complete long after the schedule says it should have finished.
+#[test]
+fn a_waiting_mission_changes_legs_by_its_delayed_schedule() {
+    use handpos_core::{Gains, LegSpeeds, Mission, Waypoints};
+    let points = [Vector2::new(0.0, 0.0), Vector2::new(20.0, 0.0), Vector2::new(20.0, 20.0)];
+    let waypoints = Waypoints::new(&points, LegSpeeds::Uniform(1.0), 0.0).unwrap();
+    let gains = Gains::uniform(0.5, 10.0, 0.007);
+    let mut waiting = Mission::new(&Vessel::lauv().unwrap(), waypoints, 1.0, gains, Mode::Tracking, 0.0).unwrap();
+    waiting.set_approach(Some(approach(Some(10.0))));
+    let mut scheduled = Mission::new(&Vessel::lauv().unwrap(), waypoints, 1.0, gains, Mode::Tracking, 0.0).unwrap();
+    let far = at(0.0, 50.0, 0.0, 0.0);
+    for k in 0..=600 {
+        let t_s = 0.1 * k as f64;
+        waiting.update(t_s, &far).unwrap();
+        scheduled.update(t_s, &far).unwrap();
+    }
+    // 60 s: the schedule (20 m + 20 m at 1 m/s) has ended; the waiting reference has not moved.
+    assert!(scheduled.is_complete() && scheduled.leg() == 1);
+    assert!(!waiting.is_complete() && waiting.leg() == 0);
+    assert!((waiting.controller().schedule_delay_s() - 60.0).abs() < 1e-9);
+}
