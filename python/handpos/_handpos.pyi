@@ -205,7 +205,13 @@ class Mission:
         kv: ArrayLike2,
         ki: ArrayLike2,
         mode: Literal["tracking", "path_following"] = "tracking",
-    ) -> Mission: ...
+        *,
+        steerage_speed_m_s: float | None = None,
+        approach_speed_m_s: float | None = None,
+        wait_distance_m: float | None = None,
+    ) -> Mission:
+        """The shaping keywords as Controller's (the approach speed defaults to the first
+        leg's speed); a waiting reference changes legs by its delayed schedule."""
     def update(self, t_s: float, state: ArrayLike2) -> MissionOutput:
         """One sample: the leg active now, then Controller.update; with "leg" and "complete"."""
     def is_complete(self) -> bool:

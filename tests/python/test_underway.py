@@ -164,3 +164,26 @@ def test_a_sweeps_set_keys_reach_every_run_and_bad_ones_are_refused_by_name() ->
         with pytest.raises(SweepError, match=needle):
             load_sweep({"base": "paper", "set": {"controller.mode": "path_following",
                                                  "controller.steerage_speed": 0.5, **bad}})
+
+
+def test_a_controllers_pickle_keeps_the_saturation_it_was_given() -> None:
+    c = controller(steerage_speed_m_s=0.5)
+    c.set_saturation(thrust="lower", rudder="upper")
+    for clone in (pickle.loads(pickle.dumps(c)), copy.deepcopy(c)):
+        assert clone.saturation == {"thrust": "lower", "rudder": "upper"}
+
+
+def test_a_python_mission_takes_the_shaping_and_waits_on_its_legs() -> None:
+    waypoints = {"points_m": [[0.0, 0.0], [20.0, 0.0], [20.0, 20.0]], "speeds_m_s": [1.0, 1.0]}
+    args = (handpos.Vessel.lauv(), waypoints, 1.0, (0.5, 0.5), (10.0, 10.0), (0.007, 0.007))
+    waiting = handpos.Mission(*args, steerage_speed_m_s=0.5, wait_distance_m=10.0)
+    scheduled = handpos.Mission(*args)
+    far = [0.0, 50.0, 0.0, 0.0, 0.0, 0.0]  # 50 m off the first leg, not moving
+    for k in range(601):
+        a, b = waiting.update(0.1 * k, far), scheduled.update(0.1 * k, far)
+    # After 60 s the 40 m path's schedule is over; the waiting reference has not left its start.
+    assert b["complete"] and b["leg"] == 1
+    assert not a["complete"] and a["leg"] == 0
+    assert a["schedule_delay_s"] == pytest.approx(60.0)
+    with pytest.raises(handpos.ConfigError, match="wait_distance_m needs steerage_speed_m_s"):
+        handpos.Mission(*args, wait_distance_m=10.0)

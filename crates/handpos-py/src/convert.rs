@@ -282,6 +282,7 @@ pub fn controller_state<'py>(py: Python<'py>, c: &Controller<f64>) -> PyResult<B
     d.set_item("approach", c.approach().map(|a| (a.steerage_speed_m_s(), a.approach_speed_m_s(), a.wait_distance_m())))?;
     d.set_item("schedule_delay_s", c.schedule_delay_s())?;
     d.set_item("approach_active", c.approach_active())?;
+    d.set_item("saturation", crate::mission::saturation_dict(py, c.saturation())?)?;
     Ok(d)
 }
 
@@ -321,6 +322,10 @@ pub fn restore_controller_state(c: &mut Controller<f64>, state: &Bound<'_, PyAny
     if let (Ok(delay), Ok(active)) = (state.get_item("schedule_delay_s"), state.get_item("approach_active")) {
         let active = active.extract::<bool>().map_err(|_| config_error(format!("approach_active must be a bool, got {}", describe(&active))))?;
         restored.restore_approach(number(&delay, "schedule_delay_s")?, active).map_err(crate::errors::to_pyerr)?;
+    }
+    if let Ok(saturation) = state.get_item("saturation") {
+        let side = |key: &str| -> PyResult<Bound<'_, PyAny>> { entry(&saturation, key, "Controller state saturation") };
+        restored.set_saturation(crate::mission::saturation_arg(&side("thrust")?, &side("rudder")?)?);
     }
     restored.restore(integral, last).map_err(crate::errors::to_pyerr)?;
     *c = restored;

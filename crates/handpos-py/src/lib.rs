@@ -605,7 +605,7 @@ impl PyController {
 /// The shaping of a Controller's outer loop from its keyword arguments: on when
 /// `steerage_speed_m_s` is given, the approach speed defaulting to the line's speed; the other
 /// two without it are refused by name.
-fn approach_arg<'a, 'py>(
+pub(crate) fn approach_arg<'a, 'py>(
     line_speed_m_s: f64,
     steerage_speed_m_s: Option<&'a Bound<'py, PyAny>>,
     approach_speed_m_s: Option<&'a Bound<'py, PyAny>>,

@@ -65,7 +65,9 @@ pub(crate) struct PyMission(OwnedMission<f64>);
 #[pymethods]
 impl PyMission {
     #[new]
-    #[pyo3(signature = (vessel, waypoints, hand_distance_m, kp, kv, ki, mode = "tracking"))]
+    #[pyo3(signature = (vessel, waypoints, hand_distance_m, kp, kv, ki, mode = "tracking", *,
+                        steerage_speed_m_s = None, approach_speed_m_s = None, wait_distance_m = None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         #[pyo3(from_py_with = vessel_arg)] vessel: Vessel<f64>,
         waypoints: &Bound<'_, PyAny>,
@@ -74,11 +76,19 @@ impl PyMission {
         kv: &Bound<'_, PyAny>,
         ki: &Bound<'_, PyAny>,
         #[pyo3(from_py_with = convert::mode)] mode: &str,
+        steerage_speed_m_s: Option<&Bound<'_, PyAny>>,
+        approach_speed_m_s: Option<&Bound<'_, PyAny>>,
+        wait_distance_m: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mode: Mode = mode_from_name(mode)?;
         let path = crate::world::waypoint_path(waypoints)?;
         let gains = Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? };
-        OwnedMission::new(&vessel, path, hand_distance_m, gains, mode).map(Self).map_err(to_pyerr)
+        // The closing speed defaults to the first leg's speed, as a Controller's to its line's.
+        let first_speed_m_s = path.waypoints().leg_line(0).map_err(to_pyerr)?.speed_m_s();
+        let approach = crate::approach_arg(first_speed_m_s, steerage_speed_m_s, approach_speed_m_s, wait_distance_m)?;
+        let mut mission = OwnedMission::new(&vessel, path, hand_distance_m, gains, mode).map_err(to_pyerr)?;
+        mission.set_approach(approach);
+        Ok(Self(mission))
     }
 
     /// One sample at time ``t_s`` (s) and ``state = [x m, y m, psi rad, u_r m/s, v_r m/s,
