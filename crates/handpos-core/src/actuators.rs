@@ -9,6 +9,7 @@ use crate::real::{to_f64, Real};
 
 /// Where an input is with respect to its limits.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Side {
     /// Inside its range: the command was applied as given.
@@ -34,6 +35,7 @@ impl Side {
 /// Which physical input is held at a limit, and at which. (Not `non_exhaustive`: an
 /// under-actuated vehicle of the paper has exactly these two inputs, and an autopilot builds
 /// this from its own actuator feedback.)
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Saturation {
     /// The thrust.
@@ -53,6 +55,7 @@ impl Saturation {
 }
 
 /// The range of each physical input: thrust (N) and rudder (rad), each `[min, max]`.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActuatorLimits<T: Real> {
     thrust_n: [T; 2],
@@ -103,6 +106,7 @@ impl<T: Real> ActuatorLimits<T> {
 
 /// The actuators of a run: ideal (the paper's assumption: any input is made) or limited.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Actuators<T: Real> {
     /// Every command is applied as given.
@@ -112,6 +116,15 @@ pub enum Actuators<T: Real> {
 }
 
 impl<T: Real> Actuators<T> {
+    /// Checks restored (deserialised) actuators as [`ActuatorLimits::new`] checks new ones.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        match self {
+            Actuators::Ideal => Ok(()),
+            Actuators::Limited(l) => ActuatorLimits::new(l.thrust_n, l.rudder_rad).map(|_| ()),
+        }
+    }
+
     /// The applied inputs and the saturation for the commanded ones.
     #[inline(always)]
     pub fn apply(&self, commanded: &Vector2<T>) -> (Vector2<T>, Saturation) {

@@ -16,6 +16,7 @@ use crate::real::Real;
 
 /// A controller the simulator flies.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Autopilot<T: Real> {
     /// The hand-position controller (eq. 9 with eq. 12 or 34).
@@ -37,6 +38,15 @@ impl<T: Real> From<IlosController<T>> for Autopilot<T> {
 }
 
 impl<T: Real> Autopilot<T> {
+    /// Checks a restored (deserialised) controller as its constructor checks a new one.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        match self {
+            Autopilot::HandPosition(c) => c.check_restored(),
+            Autopilot::Ilos(c) => c.check_restored(),
+        }
+    }
+
     /// The hand-position controller, if that is what this is.
     pub fn hand_position(&self) -> Option<&Controller<T>> {
         match self {

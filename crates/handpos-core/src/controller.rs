@@ -35,6 +35,7 @@ pub(crate) fn checked_switch_time(t_s: f64, last_t_s: Option<f64>) -> Result<f64
 
 /// What the outer loop makes the hand position do.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     /// Track the moving reference point of the line (eq. 12, Theorem 1).
@@ -45,6 +46,7 @@ pub enum Mode {
 }
 
 /// PID gains of the outer loop, per axis of the line frame (`x` along, `y` across).
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains<T: Real> {
     /// Position gains `[k_px, k_py]` (1/s^2).
@@ -75,6 +77,7 @@ impl<T: Real> Gains<T> {
 /// One evaluation of the control law, with the terms that made it (for logging and plots).
 /// Vectors marked "line frame" have x along the line and y across it.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlOutput<T: Real> {
     /// `[tau_u, tau_r]`, the model inputs of eq. (3) (eq. 9).
@@ -120,6 +123,7 @@ pub struct ControlOutput<T: Real> {
 ///
 /// Times are `f64` seconds on the autopilot's clock, whatever `T` (see [`Line`]); pass the
 /// clock the line's time origin ([`Line::with_time_origin`]) refers to.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Controller<T: Real> {
     k: Coefficients<T>,
@@ -138,6 +142,7 @@ pub struct Controller<T: Real> {
     inv: Reciprocals<T>,
 }
 
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Reciprocals<T: Real> {
     /// `1 / l` (1/m).
@@ -153,19 +158,12 @@ struct Reciprocals<T: Real> {
     current_per_integral: Vector2<T>,
 }
 
-impl<T: Real> Controller<T> {
-    /// A controller for `vessel` (only its coefficients are used: the model the controller
-    /// believes), tracking or following `line` with hand distance `hand_distance_m` (> 0).
-    pub fn new(
-        vessel: &Vessel<T>,
-        line: Line<T>,
-        hand_distance_m: T,
-        gains: Gains<T>,
-        mode: Mode,
-    ) -> Result<Self, Error> {
+impl<T: Real> Reciprocals<T> {
+    /// The reciprocals for coefficients `k`, hand distance `hand_distance_m` (> 0) and `gains`
+    /// (validated), each finite.
+    fn of(k: &Coefficients<T>, hand_distance_m: T, gains: &Gains<T>) -> Result<Self, Error> {
         positive("hand distance l (m)", hand_distance_m)?;
         gains.validate()?;
-        let k = *vessel.coefficients();
         let inv = Reciprocals {
             hand_distance: T::one() / hand_distance_m,
             m11: T::one() / k.m11,
@@ -182,6 +180,22 @@ impl<T: Real> Controller<T> {
         finite("rudder per unit tau_r (1 / actuation effect)", inv.rudder_per_tau_r)?;
         finite("ki x / kv x", inv.current_per_integral.x)?;
         finite("ki y / kv y", inv.current_per_integral.y)?;
+        Ok(inv)
+    }
+}
+
+impl<T: Real> Controller<T> {
+    /// A controller for `vessel` (only its coefficients are used: the model the controller
+    /// believes), tracking or following `line` with hand distance `hand_distance_m` (> 0).
+    pub fn new(
+        vessel: &Vessel<T>,
+        line: Line<T>,
+        hand_distance_m: T,
+        gains: Gains<T>,
+        mode: Mode,
+    ) -> Result<Self, Error> {
+        let k = *vessel.coefficients();
+        let inv = Reciprocals::of(&k, hand_distance_m, &gains)?;
         Ok(Self {
             inv,
             k,
@@ -194,6 +208,31 @@ impl<T: Real> Controller<T> {
             max_gap_s: DEFAULT_MAX_GAP_S,
             saturation: Saturation::NONE,
         })
+    }
+
+    /// Checks a restored (deserialised) controller as [`Controller::new`] checks a new one:
+    /// its line, hand distance, gains and coefficients, its reciprocals exactly those `new`
+    /// computes, and its state (integral, last update, largest gap) finite.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        self.line.check_restored()?;
+        self.k.check_finite()?;
+        if Reciprocals::of(&self.k, self.hand_distance_m, &self.gains)? != self.inv {
+            return Err(Error::InvalidParameter {
+                name: "controller reciprocals",
+                value: crate::real::to_f64(self.hand_distance_m),
+                expected: "those of its coefficients, hand distance and gains (the saved controller was altered)",
+            });
+        }
+        finite("controller integral x (m s)", self.integral_m_s.x)?;
+        finite("controller integral y (m s)", self.integral_m_s.y)?;
+        if let Some((t_s, error)) = self.last {
+            finite_time("controller last update t (s)", t_s)?;
+            finite("controller last error x (m)", error.x)?;
+            finite("controller last error y (m)", error.y)?;
+        }
+        checked_max_gap_s(self.max_gap_s)?;
+        Ok(())
     }
 
     /// The reference line.

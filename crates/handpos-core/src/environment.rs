@@ -43,6 +43,7 @@ use crate::real::{c, to_f64, Real};
 /// `x+ = e^(-h/T) x + sigma sqrt(1 - e^(-2h/T)) n` with `n ~ N(0, 1)`, so the statistics do not
 /// depend on the step. The current is held through the stages of a step and advanced after it
 /// ([`GaussMarkovCurrent::advance`]). It starts at its mean (both deviations 0).
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussMarkovCurrent<T: Real> {
     mean_m_s: Vector2<T>,
@@ -96,6 +97,38 @@ impl<T: Real> GaussMarkovCurrent<T> {
         })
     }
 
+    /// Checks a restored (deserialised) process as [`GaussMarkovCurrent::new`] checks a new
+    /// one (its mean finite, time constant > 0, sigmas >= 0), its state finite and its
+    /// direction `along` the unit vector of the mean that `new` computes.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        let fresh = Self::new(self.mean_m_s, self.time_constant_s, self.along_sigma_m_s, T::zero(), self.rng.clone())?;
+        if fresh.along != self.along {
+            return Err(Error::InvalidParameter {
+                name: "current direction (along the mean)",
+                value: to_f64(self.along.x),
+                expected: "the unit vector of the mean (the saved current was altered)",
+            });
+        }
+        for (name, x) in [
+            ("current across sigma (m/s)", self.across_sigma_m_s),
+            ("current along deviation (m/s)", self.along_deviation_m_s),
+            ("current across deviation (m/s)", self.across_deviation_m_s),
+            ("current x (m/s)", self.velocity_m_s.x),
+            ("current y (m/s)", self.velocity_m_s.y),
+        ] {
+            finite(name, x)?;
+        }
+        if self.across_sigma_m_s < T::zero() {
+            return Err(Error::InvalidParameter {
+                name: "current across sigma (m/s)",
+                value: to_f64(self.across_sigma_m_s),
+                expected: ">= 0",
+            });
+        }
+        Ok(())
+    }
+
     /// The current now (NED, m/s): the mean plus the deviations along and across it.
     #[inline]
     pub fn velocity_m_s(&self) -> Vector2<T> {
@@ -135,6 +168,7 @@ impl<T: Real> GaussMarkovCurrent<T> {
 
 /// The ocean current of a run.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Current<T: Real> {
     /// Constant (NED, m/s), as Theorem 1 assumes (Assumption 4).
@@ -144,6 +178,15 @@ pub enum Current<T: Real> {
 }
 
 impl<T: Real> Current<T> {
+    /// Checks a restored (deserialised) current as its constructors check a new one.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        match self {
+            Current::Constant(v) => Current::constant(*v).map(|_| ()),
+            Current::GaussMarkov(g) => g.check_restored(),
+        }
+    }
+
     /// A constant current (NED, m/s), checked finite.
     pub fn constant(velocity_m_s: Vector2<T>) -> Result<Self, Error> {
         finite("current x (m/s)", velocity_m_s.x)?;

@@ -61,6 +61,7 @@ use crate::vessel::{Coefficients, Vessel, VesselState};
 use crate::real::{c, to_f64, wrap_pi, Real};
 
 /// The gains of ILOS guidance and of its surge and yaw loops.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IlosGains<T: Real> {
     /// Lookahead distance `Delta` (m).
@@ -112,6 +113,7 @@ impl<T: Real> IlosGains<T> {
 /// reference in path following); `integral_m_s` = `[0, y_int]` (s); `integral_rate_m` =
 /// `[0, y_int']`; `cross_current_estimate_m_s` the learnt cross current;
 /// `current_estimate_m_s` `None`.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct IlosController<T: Real> {
     k: Coefficients<T>,
@@ -266,6 +268,32 @@ impl<T: Real> IlosController<T> {
     /// The longest interval between two updates that is integrated (s).
     pub fn max_gap_s(&self) -> f64 {
         self.max_gap_s
+    }
+
+    /// Checks a restored (deserialised) controller as [`IlosController::new`] checks a new
+    /// one: its line, gains and coefficients, its reciprocals exactly those `new` computes, and
+    /// its state (integral, last update, largest gap) finite.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        self.line.check_restored()?;
+        self.k.check_finite()?;
+        self.gains.validate()?;
+        let rudder_per_tau_r = finite("rudder per unit tau_r (1 / actuation effect)", T::one() / self.k.tau_r_per_rudder)?;
+        let thrust_per_tau_u = finite("thrust per unit tau_u (1 / actuation effect)", T::one() / self.k.tau_u_per_thrust)?;
+        if rudder_per_tau_r != self.rudder_per_tau_r || thrust_per_tau_u != self.thrust_per_tau_u {
+            return Err(Error::InvalidParameter {
+                name: "ILOS controller reciprocals",
+                value: to_f64(self.rudder_per_tau_r),
+                expected: "those of its coefficients (the saved controller was altered)",
+            });
+        }
+        finite("ILOS integral (s)", self.integral_s)?;
+        if let Some((t_s, rate)) = self.last {
+            finite_time("ILOS last update t (s)", t_s)?;
+            finite("ILOS last integral rate", rate)?;
+        }
+        checked_max_gap_s(self.max_gap_s)?;
+        Ok(())
     }
 
     /// Sets [`IlosController::max_gap_s`] (> 0).

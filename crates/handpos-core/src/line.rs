@@ -15,6 +15,7 @@ use crate::real::{c, Real};
 /// Times are `f64` whatever the working precision `T`: the controller is given the clock of
 /// the vehicle, and f32 cannot resolve a 20 ms step at t = 1e5 s (its spacing there is 7.8 ms).
 /// Only the time since the line's origin, `t - t0_s`, is turned into `T`.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Line<T: Real> {
     start_m: Vector2<T>,
@@ -43,6 +44,21 @@ impl<T: Real> Line<T> {
     pub fn with_time_origin(mut self, t0_s: f64) -> Result<Self, Error> {
         self.t0_s = finite_time("line time origin t0 (s)", t0_s)?;
         Ok(self)
+    }
+
+    /// Checks a restored (deserialised) line as [`Line::new`] and [`Line::with_time_origin`]
+    /// check a new one, its rotation exactly theirs.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        let rebuilt = Self::new(self.start_m, self.course_rad, self.speed_m_s)?.with_time_origin(self.t0_s)?;
+        if rebuilt != *self {
+            return Err(Error::InvalidParameter {
+                name: "line rotation",
+                value: crate::real::to_f64(self.course_rad),
+                expected: "R(course) of the line's course (the saved line was altered)",
+            });
+        }
+        Ok(())
     }
 
     /// The time at which the reference point is at the start (s).

@@ -14,6 +14,7 @@ use crate::real::{to_f64, Real};
 /// [`Vessel`] was given in (the centre for `Frame::Centre`). The force is computed there, from
 /// the velocities of that origin, and moved to the pivot point with the vessel
 /// (`tau_P = T' tau_O`, `nu_O = T nu_P`, `T = [[1,0,0],[0,1,-x_P],[0,0,1]]`).
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QuadraticDamping<T: Real> {
     /// `X_uu` (kg/m).
@@ -44,6 +45,7 @@ impl<T: Real> QuadraticDamping<T> {
 
 /// How the rudder's force depends on the speed.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RudderLift {
     /// As in the model: the actuation matrix's rudder column at every speed (the paper's).
@@ -56,6 +58,7 @@ pub enum RudderLift {
 }
 
 /// The vessel a simulator integrates.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plant<T: Real> {
     vessel: Vessel<T>,
@@ -80,6 +83,16 @@ impl<T: Real> Plant<T> {
     /// The linear part: the vessel's matrices at the pivot point.
     pub fn vessel(&self) -> &Vessel<T> {
         &self.vessel
+    }
+
+    /// Checks a restored (deserialised) plant as [`Plant::new`] checks a new one.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        self.vessel.check_restored()?;
+        if let Some(q) = &self.quadratic {
+            q.validate()?;
+        }
+        Ok(())
     }
 
     /// The quadratic damping, if any.

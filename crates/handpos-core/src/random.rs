@@ -2,19 +2,23 @@
 //! navigation), so that a run is reproducible: the same seed gives the same run, bit for bit,
 //! on any thread count (each part and each run of a sweep draws from its own stream).
 //!
-//! The generator is xoshiro256++ (Blackman and Vigna; `rand_xoshiro`, no_std): fast, 256 bits
-//! of state, and portable (its output is fixed by its definition, unlike `StdRng`). Normal
+//! The generator is xoshiro256++ (Blackman and Vigna): fast, 256 bits of state, and portable
+//! (its output is fixed by its definition, unlike `StdRng`). It is written out here rather
+//! than taken from `rand_xoshiro`, whose state cannot be read without its `serde` feature
+//! (which turns on serde's `std`): a saved simulator must carry its streams' state. The unit
+//! tests check it word for word against `rand_xoshiro`. Normal
 //! deviates come from the Box-Muller transform in f64, then are rounded to the working
 //! precision.
 
 use nalgebra::ComplexField;
-use rand_core::{Rng, SeedableRng};
-use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// One stream of random numbers, fixed by a seed and a stream index.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "RandomState", into = "RandomState"))]
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RandomStream {
-    rng: Xoshiro256PlusPlus,
+    /// The xoshiro256++ state words (never all zero).
+    state: [u64; 4],
     /// The second deviate of the last Box-Muller pair, not used yet.
     spare: Option<u64>,
 }
@@ -41,16 +45,22 @@ impl RandomStream {
             splitmix64(stream ^ 0x2545_F491_4F6C_DD1D),
             splitmix64(stream.wrapping_add(0x1405_7B7E_F767_814F)),
         ];
-        let mut bytes = [0u8; 32];
-        for (chunk, word) in bytes.chunks_exact_mut(8).zip(words) {
-            chunk.copy_from_slice(&word.to_le_bytes());
-        }
-        Self { rng: Xoshiro256PlusPlus::from_seed(bytes), spare: None }
+        Self { state: words, spare: None }
     }
 
-    /// The next 64 random bits.
+    /// The next 64 random bits: xoshiro256++ (Blackman and Vigna 2019, the reference C code
+    /// `xoshiro256plusplus.c`): `rotl(s0 + s3, 23) + s0`, then the state's linear step.
     pub fn next_u64(&mut self) -> u64 {
-        self.rng.next_u64()
+        let s = &mut self.state;
+        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
     }
 
     /// A uniform deviate in `(0, 1]` with 53 random bits (never 0, so that its logarithm is
@@ -70,5 +80,59 @@ impl RandomStream {
         let (sin, cos) = ComplexField::sin_cos(angle);
         self.spare = Some((radius * sin).to_bits());
         radius * cos
+    }
+}
+
+/// A [`RandomStream`] as saved: the generator's state and the spare normal deviate (the bits
+/// of an f64). Restoring refuses the all-zero state, from which xoshiro never leaves.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+struct RandomState {
+    state: [u64; 4],
+    spare: Option<u64>,
+}
+
+#[cfg(feature = "serde")]
+impl From<RandomStream> for RandomState {
+    fn from(r: RandomStream) -> Self {
+        Self { state: r.state, spare: r.spare }
+    }
+}
+
+#[cfg(feature = "serde")]
+impl TryFrom<RandomState> for RandomStream {
+    // A message, not `crate::error::Error`: this module is below the error module's layer.
+    type Error = &'static str;
+    fn try_from(r: RandomState) -> Result<Self, Self::Error> {
+        if r.state == [0; 4] {
+            return Err("invalid random stream state: all zero (xoshiro256++ never leaves the zero state)");
+        }
+        if r.spare.is_some_and(|bits| !f64::from_bits(bits).is_finite()) {
+            return Err("invalid random stream spare deviate: not finite");
+        }
+        Ok(Self { state: r.state, spare: r.spare })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RandomStream;
+    use rand_core::{Rng, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    #[test]
+    fn the_generator_is_xoshiro256plusplus_word_for_word() {
+        for (seed, stream) in [(0, 0), (1, 0), (0, 1), (42, 7), (u64::MAX, u64::MAX)] {
+            let ours = RandomStream::new(seed, stream);
+            let mut bytes = [0u8; 32];
+            for (chunk, word) in bytes.chunks_exact_mut(8).zip(ours.state) {
+                chunk.copy_from_slice(&word.to_le_bytes());
+            }
+            let mut reference = Xoshiro256PlusPlus::from_seed(bytes);
+            let mut ours = ours;
+            for _ in 0..10_000 {
+                assert_eq!(ours.next_u64(), reference.next_u64(), "seed {seed}, stream {stream}");
+            }
+        }
     }
 }

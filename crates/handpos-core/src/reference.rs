@@ -482,6 +482,12 @@ pub const MAX_WAYPOINTS: usize = 64;
 
 /// A [`Waypoints`] path that owns its points and speeds, in fixed-capacity arrays (no
 /// allocation), with the switch distance of path following: what a [`crate::Simulator`] flies.
+///
+/// With the `serde` feature it is saved as its points, its speeds (one for a uniform speed, one
+/// per leg otherwise), `t0_s` and the switch distance, and restored through
+/// [`WaypointPath::new`], so that a restored path is validated as a new one.
+#[cfg_attr(feature = "serde", derive(serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "SavedPath<T>", bound(deserialize = "T: serde::Deserialize<'de>")))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct WaypointPath<T: Real> {
     points_m: [Vector2<T>; MAX_WAYPOINTS],
@@ -534,5 +540,96 @@ impl<T: Real> WaypointPath<T> {
     /// The switch distance of path following (m).
     pub fn switch_distance_m(&self) -> T {
         self.switch_distance_m
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real + serde::Serialize> serde::Serialize for WaypointPath<T> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let speeds = if self.uniform { 1 } else { self.len - 1 };
+        let mut out = serializer.serialize_struct("WaypointPath", 5)?;
+        out.serialize_field("points_m", &self.points_m[..self.len])?;
+        out.serialize_field("speeds_m_s", &self.speeds_m_s[..speeds])?;
+        out.serialize_field("uniform", &self.uniform)?;
+        out.serialize_field("t0_s", &self.t0_s)?;
+        out.serialize_field("switch_distance_m", &self.switch_distance_m)?;
+        out.end()
+    }
+}
+
+/// A [`WaypointPath`] as saved (see its `Serialize`), before [`WaypointPath::new`] checks it.
+#[cfg(feature = "serde")]
+#[derive(serde::Deserialize)]
+#[serde(bound(deserialize = "T: serde::Deserialize<'de>"))]
+struct SavedPath<T: Real> {
+    points_m: UpTo<Vector2<T>>,
+    speeds_m_s: UpTo<T>,
+    uniform: bool,
+    t0_s: f64,
+    switch_distance_m: T,
+}
+
+/// A sequence of at most [`MAX_WAYPOINTS`] elements, read without allocating.
+#[cfg(feature = "serde")]
+struct UpTo<X>([Option<X>; MAX_WAYPOINTS], usize);
+
+#[cfg(feature = "serde")]
+impl<X: Copy> UpTo<X> {
+    /// The elements read, into `out` (of which the first `len` are overwritten); their number.
+    fn copy_into(&self, out: &mut [X; MAX_WAYPOINTS]) -> usize {
+        for (dst, src) in out.iter_mut().zip(self.0.iter().flatten()) {
+            *dst = *src;
+        }
+        self.1
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de, X: Copy + serde::Deserialize<'de>> serde::Deserialize<'de> for UpTo<X> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Elements<X>(core::marker::PhantomData<X>);
+        impl<'de, X: Copy + serde::Deserialize<'de>> serde::de::Visitor<'de> for Elements<X> {
+            type Value = UpTo<X>;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                write!(f, "a sequence of at most {MAX_WAYPOINTS} elements")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<UpTo<X>, A::Error> {
+                let mut out = UpTo([None; MAX_WAYPOINTS], 0);
+                while let Some(x) = seq.next_element()? {
+                    if out.1 == MAX_WAYPOINTS {
+                        return Err(serde::de::Error::invalid_length(out.1 + 1, &self));
+                    }
+                    out.0[out.1] = Some(x);
+                    out.1 += 1;
+                }
+                Ok(out)
+            }
+        }
+        deserializer.deserialize_seq(Elements(core::marker::PhantomData))
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real> TryFrom<SavedPath<T>> for WaypointPath<T> {
+    type Error = Error;
+    fn try_from(saved: SavedPath<T>) -> Result<Self, Error> {
+        let mut points = [Vector2::zeros(); MAX_WAYPOINTS];
+        let mut speeds = [T::zero(); MAX_WAYPOINTS];
+        let n_points = saved.points_m.copy_into(&mut points);
+        let n_speeds = saved.speeds_m_s.copy_into(&mut speeds);
+        let speeds = if saved.uniform {
+            if n_speeds != 1 {
+                return Err(Error::InvalidParameter {
+                    name: "number of saved waypoint speeds",
+                    value: n_speeds as f64,
+                    expected: "1 for a uniform speed",
+                });
+            }
+            LegSpeeds::Uniform(speeds[0])
+        } else {
+            LegSpeeds::PerLeg(&speeds[..n_speeds])
+        };
+        Self::new(&points[..n_points], speeds, saved.t0_s, saved.switch_distance_m)
     }
 }

@@ -10,6 +10,7 @@ use crate::real::{c, to_f64, Real};
 /// Zero-mean white Gaussian noise added to each measured component, independent between
 /// components and samples, with these standard deviations (each >= 0; 0 leaves that component
 /// exact).
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct NavigationNoise<T: Real> {
     position_m: T,
@@ -55,6 +56,7 @@ impl<T: Real> NavigationNoise<T> {
 
 /// What the controller is given each sample.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Sensors<T: Real> {
     /// The true state.
@@ -64,6 +66,17 @@ pub enum Sensors<T: Real> {
 }
 
 impl<T: Real> Sensors<T> {
+    /// Checks restored (deserialised) sensors as [`NavigationNoise::new`] checks new ones.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        match self {
+            Sensors::Exact => Ok(()),
+            Sensors::Noisy(n) => {
+                NavigationNoise::new(n.position_m, n.heading_rad, n.speed_m_s, n.yaw_rate_rad_s, n.rng.clone()).map(|_| ())
+            }
+        }
+    }
+
     /// The state the controller sees.
     #[inline(always)]
     pub fn measure(&mut self, truth: &VesselState<T>) -> VesselState<T> {

@@ -21,6 +21,7 @@ use crate::real::{c, to_f64, Real};
 
 /// How the controller is sampled inside a step.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Sampling {
     /// Once at the start of each step, its output held over the step (zero-order hold), as an
@@ -36,6 +37,7 @@ pub enum Sampling {
 /// with [`Error::Diverged`]. The defaults are far outside anything a marine vehicle does and
 /// far inside what floats hold, so they only catch runs that have blown up.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Envelope<T: Real> {
     /// Largest |x|, |y| of the pivot point (m). Default 1e7 (beyond the Earth's size).
@@ -89,6 +91,7 @@ impl<T: Real> Envelope<T> {
 /// computed from that (the output applied over the following step in `hold` sampling, clamped
 /// by the actuators).
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample<T: Real> {
     /// Steps taken so far.
@@ -121,6 +124,7 @@ pub struct Sample<T: Real> {
 /// The world a [`Simulator`] runs in beyond its plant and controller. [`World::paper`] is the
 /// paper's: a constant current, ideal actuators, exact navigation.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct World<T: Real> {
     /// The current.
@@ -163,13 +167,15 @@ impl<T: Real> World<T> {
 
 /// A waypoint path being flown: the path, the active leg and when its reference passed the
 /// leg's first waypoint.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 struct Flight<T: Real> {
     path: WaypointPath<T>,
     leg: usize,
     leg_start_s: f64,
     /// In tracking, when the reference leaves the active leg (s; infinite on the last leg):
-    /// the step needs no geometry before then.
+    /// the step needs no geometry before then. Not saved: restoring computes it again.
+    #[cfg_attr(feature = "serde", serde(skip))]
     leg_end_s: f64,
 }
 
@@ -194,6 +200,16 @@ impl<T: Real> Flight<T> {
 ///
 /// Invariant: [`Simulator::sample`] is always consistent, its output computed from its
 /// (measured) state.
+///
+/// With the `serde` feature a simulator serialises with its whole state (the controller's
+/// integral states, the drifting current and the noise with their random streams, the
+/// waypoint flight), so that a deserialised one continues bit for bit as the original would;
+/// it is checked as a constructed one is ([`Simulator::from_parts`]'s checks, and each part's
+/// constructor's), so that altered data fails with the value it names. A new part of the
+/// state needs only the same `cfg_attr(derive)` on its type (and a check of its own).
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+// The derived (de)serialisers as inherent functions; the trait impls below check the result.
+#[cfg_attr(feature = "serde", serde(remote = "Self"))]
 #[derive(Debug, Clone)]
 pub struct Simulator<T: Real> {
     plant: Plant<T>,
@@ -201,13 +217,16 @@ pub struct Simulator<T: Real> {
     world: World<T>,
     flight: Option<Flight<T>>,
     dt_s: T,
-    /// `dt_s` as f64, for the time of each step.
+    /// `dt_s` as f64, for the time of each step (not saved: restoring computes it again).
+    #[cfg_attr(feature = "serde", serde(skip))]
     dt_f64: f64,
     t0_s: f64,
     sampling: Sampling,
     envelope: Envelope<T>,
     sample: Sample<T>,
-    /// Whether positions are summed with compensation (f32 and other short floats).
+    /// Whether positions are summed with compensation (f32 and other short floats); not saved,
+    /// as it follows from `T`.
+    #[cfg_attr(feature = "serde", serde(skip))]
     compensate: bool,
     /// The rounding error of the position sums so far (Kahan), NED (m).
     position_carry: Vector2<T>,
@@ -739,5 +758,97 @@ impl<T: Real> Simulator<T> {
             on_sample(self.step()?);
         }
         Ok(())
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real + serde::Serialize> serde::Serialize for Simulator<T> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        Simulator::serialize(self, serializer)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de, T: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Simulator<T> {
+    /// The derived deserialiser, then [`Simulator::restored`]: a failed check is the format's
+    /// custom error, its message the [`Error`]'s.
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        Simulator::deserialize(deserializer)?.restored().map_err(serde::de::Error::custom)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real> Simulator<T> {
+    /// A deserialised simulator checked as a constructed one, with the fields that are not
+    /// saved computed again: the checks of [`Simulator::from_parts`] (times, envelope, the
+    /// sample's time, state and output), those of every part's constructor, and the waypoint
+    /// flight's leg inside its path.
+    fn restored(mut self) -> Result<Self, Error> {
+        self.dt_f64 = check_times(self.dt_s, self.t0_s)?;
+        self.compensate = c::<T>(1.0 + 1e-10) == T::one();
+        let e = self.envelope;
+        Envelope::new(e.max_position_m, e.max_speed_m_s, e.max_yaw_rate_rad_s, e.max_heading_rad)?;
+        self.plant.check_restored()?;
+        self.controller.check_restored()?;
+        self.world.current.check_restored()?;
+        self.world.actuators.check_restored()?;
+        self.world.sensors.check_restored()?;
+        if self.sampling == Sampling::Continuous && matches!(self.world.sensors, Sensors::Noisy(_)) {
+            return Err(Error::InvalidParameter {
+                name: "navigation noise with continuous sampling",
+                value: to_f64(self.dt_s),
+                expected: "hold sampling (noise is drawn at the controller's sampling instants)",
+            });
+        }
+        let s = &self.sample;
+        if s.t_s != self.t0_s + self.dt_f64 * (s.step as f64) {
+            return Err(Error::InvalidParameter {
+                name: "sample time t (s)",
+                value: s.t_s,
+                expected: "t0 + dt * step, as the simulator computes it",
+            });
+        }
+        s.state.check_finite("sample state")?;
+        s.measured.check_finite("sample measured state")?;
+        if let Some((what, value)) = self.envelope.violation(&s.state) {
+            return Err(Error::InvalidParameter { name: what, value: to_f64(value), expected: "inside the envelope in the sample" });
+        }
+        let o = &s.output;
+        for (what, v) in [
+            ("sample output tau", o.tau),
+            ("sample output f", o.f),
+            ("sample output mu", o.mu),
+            ("sample output hand position (m)", o.hand_position_m),
+            ("sample output reference (m)", o.reference_m),
+            ("sample output error (m)", o.error_m),
+            ("sample output velocity error (m/s)", o.velocity_error_m_s),
+            ("sample output integral (m s)", o.integral_m_s),
+            ("sample output integral rate (m)", o.integral_rate_m),
+            ("sample output current estimate (m/s)", o.current_estimate_m_s.unwrap_or_else(Vector2::zeros)),
+            ("sample hand position (m)", s.hand_position_m),
+            ("sample error (m)", s.error_m),
+            ("sample applied input", s.applied_f),
+            ("sample current (m/s)", s.current_m_s),
+            ("position carry (m)", self.position_carry),
+        ] {
+            finite(what, v.x)?;
+            finite(what, v.y)?;
+        }
+        finite("sample output cross current estimate (m/s)", o.cross_current_estimate_m_s)?;
+        if let Some(flight) = &mut self.flight {
+            let last_leg = flight.path.waypoints().last_leg();
+            if flight.leg > last_leg || s.leg != flight.leg {
+                return Err(Error::InvalidParameter {
+                    name: "waypoint leg",
+                    value: flight.leg as f64,
+                    expected: "a leg of the path (0 to the number of waypoints - 2), the sample's leg",
+                });
+            }
+            finite_time("leg start t (s)", flight.leg_start_s)?;
+            flight.leg_end_s = Flight::end_of(&flight.path, flight.leg, flight.leg_start_s);
+        } else if s.leg != 0 {
+            return Err(Error::InvalidParameter { name: "sample leg", value: s.leg as f64, expected: "0 without a waypoint path" });
+        }
+        Ok(self)
     }
 }

@@ -13,6 +13,7 @@ pub const MAX_PIVOT_RADII: f64 = 100.0;
 
 /// Where the origin of the given matrices lies.
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Frame {
     /// Any point on the centre line (e.g. the centre of gravity): the pivot point is found and
@@ -25,6 +26,7 @@ pub enum Frame {
 /// Pose and relative velocities of the vessel (eq. 1): `position_m` is the pivot point in NED,
 /// `heading_rad` is psi, `velocity` is `nu_r = [u_r (m/s), v_r (m/s), r (rad/s)]`, the body-frame
 /// velocity relative to the water.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VesselState<T: Real> {
     /// Pivot point `[x, y]` in NED (m).
@@ -73,6 +75,7 @@ impl<T: Real> VesselState<T> {
 /// `det = m22 m33 - m23^2` in every denominator (the printed eq. 40-41 drop the square; see
 /// `docs/ERRATA.md` item 1).
 #[non_exhaustive]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[allow(missing_docs)] // the fields are the paper's symbols
 pub struct Coefficients<T: Real> {
@@ -105,6 +108,24 @@ pub struct Coefficients<T: Real> {
 }
 
 impl<T: Real> Coefficients<T> {
+    /// Fails on the first coefficient that is not finite (a saved model restored).
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_finite(&self) -> Result<(), Error> {
+        let k = self;
+        for (name, x) in [
+            ("coefficient m11", k.m11), ("coefficient m22", k.m22), ("coefficient m23", k.m23),
+            ("coefficient m33", k.m33), ("coefficient d11", k.d11), ("coefficient d22", k.d22),
+            ("coefficient d23", k.d23), ("coefficient d32", k.d32), ("coefficient d33", k.d33),
+            ("coefficient b11", k.b11), ("coefficient b22", k.b22), ("coefficient b32", k.b32),
+            ("coefficient det", k.det), ("coefficient X1", k.x1), ("coefficient X2", k.x2),
+            ("coefficient Y1", k.y1), ("coefficient Y2", k.y2),
+            ("coefficient tau_u per thrust", k.tau_u_per_thrust), ("coefficient tau_r per rudder", k.tau_r_per_rudder),
+        ] {
+            crate::error::finite(name, x)?;
+        }
+        Ok(())
+    }
+
     /// eq. (39): `F_ur = ((m22 v_r + m23 r) r - d11 u_r) / m11`.
     #[inline]
     pub fn f_ur(&self, u_r: T, v_r: T, r: T) -> T {
@@ -151,6 +172,7 @@ const STRUCTURAL_ZEROS: [(usize, usize); 4] = [(0, 1), (0, 2), (1, 0), (2, 0)];
 
 /// A 3-DOF vessel (eq. 1-2), stored at its pivot point (Assumption 5), with the zeros of
 /// eq. (2) exact in `M`, `D` and `B`.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, PartialEq)]
 pub struct Vessel<T: Real> {
     mass: Matrix3<T>,
@@ -270,6 +292,21 @@ impl<T: Real> Vessel<T> {
         }
         Self::from_matrices(mass, unsigned, actuation, Frame::Pivot)?;
         Self::assemble(mass, damping, actuation, pivot_offset_m)
+    }
+
+    /// Checks a restored (deserialised) vessel: its pivot model is valid and its derived parts
+    /// (inverse mass, coefficients) are exactly those [`Vessel::from_pivot_model`] computes.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        let rebuilt = Self::from_pivot_model(self.mass, self.damping, self.actuation, self.pivot_offset_m)?;
+        if rebuilt != *self {
+            return Err(Error::InvalidParameter {
+                name: "vessel inverse mass or coefficients",
+                value: to_f64(self.pivot_offset_m),
+                expected: "those of its pivot model (the saved vessel was altered)",
+            });
+        }
+        Ok(())
     }
 
     /// The same vessel with its mass matrix times `mass_scale` and its damping times
