@@ -182,26 +182,6 @@ def test_a_simulator_pickled_at_step_0_runs_as_a_fresh_one():
     assert_same_arrays(a.run(20.0), c.run(20.0))
 
 
-def test_an_inconsistent_saved_simulator_is_refused_with_the_value_named():
-    sim = paper_objects()[3]
-    sim.run(1.0)
-    restore, args = sim.__reduce__()
-    args = list(args)
-    sample = dict(args[7])
-    for change, named in [
-        ({"t_s": sample["t_s"] + 1e-9}, "sample time"),
-        ({"state": [0.0] * 5}, "sample state"),
-        ({"step": -1}, "step"),
-        ({"output": {**sample["output"], "f": [float("inf"), 0.0]}}, "thrust"),
-        ({"output": {k: v for k, v in sample["output"].items() if k != "mu"}}, "mu"),
-    ]:
-        bad = list(args)
-        bad[7] = {**sample, **change}
-        with pytest.raises(handpos.HandposError, match=named):
-            restore(*bad)
-    assert_same_arrays(restore(*args).run(1.0), sim.run(1.0))
-
-
 def test_simulator_controller_is_a_copy_with_the_present_integral_states():
     _, _, ctrl, sim = paper_objects()
     sim.run(60.0)

@@ -90,12 +90,12 @@ def test_bad_world_arguments_are_refused_by_name() -> None:
                   0.01, sampling="continuous")
 
 
-def test_a_simulator_beyond_the_paper_world_says_it_cannot_be_pickled_yet() -> None:
+def test_a_simulator_beyond_the_paper_world_pickles() -> None:
+    # Every world kind, continuing bit for bit: tests/python/test_pickle_worlds.py.
     import pickle
 
-    with pytest.raises(handpos.HandposError, match="cannot be pickled"):
-        pickle.dumps(simulator(limits=LIMITS))
-    pickle.dumps(simulator())  # the paper's world still pickles
+    sim = simulator(limits=LIMITS)
+    assert pickle.loads(pickle.dumps(sim)).world == sim.world
 
 
 def test_a_scaled_vessel_keeps_its_pivot_point() -> None:

@@ -835,6 +835,9 @@ impl<T: Real> Simulator<T> {
             finite(what, v.y)?;
         }
         finite("sample output cross current estimate (m/s)", o.cross_current_estimate_m_s)?;
+        if let Some(gap_s) = o.gap_s {
+            finite_time("sample output gap (s)", gap_s)?;
+        }
         if let Some(flight) = &mut self.flight {
             let last_leg = flight.path.waypoints().last_leg();
             if flight.leg > last_leg || s.leg != flight.leg {

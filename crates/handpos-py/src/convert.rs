@@ -7,7 +7,7 @@
 //! `numbers.Real` (numpy's float and int scalars); a bool, a complex, a string or `None` is not.
 
 use handpos_core::nalgebra::{Matrix3, Matrix3x2, Vector2};
-use handpos_core::{Coefficients, ControlOutput, Controller, Sample, Vessel, VesselState};
+use handpos_core::{Coefficients, ControlOutput, Controller, Vessel, VesselState};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyUntypedArray};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -353,35 +353,9 @@ pub fn initial_state(
     }
 }
 
-fn pair(v: &Vector2<f64>) -> (f64, f64) {
-    (v.x, v.y)
-}
-
-/// A simulator's sample, every field of its output included, for `Simulator._from_parts`.
-pub fn sample_state<'py>(py: Python<'py>, s: &Sample<f64>) -> PyResult<Bound<'py, PyDict>> {
-    let o = &s.output;
-    let out = PyDict::new(py);
-    out.set_item("tau", pair(&o.tau))?;
-    out.set_item("f", pair(&o.f))?;
-    out.set_item("mu", pair(&o.mu))?;
-    out.set_item("hand_position_m", pair(&o.hand_position_m))?;
-    out.set_item("reference_m", pair(&o.reference_m))?;
-    out.set_item("error_m", pair(&o.error_m))?;
-    out.set_item("velocity_error_m_s", pair(&o.velocity_error_m_s))?;
-    out.set_item("integral_m_s", pair(&o.integral_m_s))?;
-    out.set_item("integral_rate_m", pair(&o.integral_rate_m))?;
-    out.set_item("current_estimate_m_s", o.current_estimate_m_s.as_ref().map(pair))?;
-    out.set_item("cross_current_estimate_m_s", o.cross_current_estimate_m_s)?;
-    out.set_item("gap_s", o.gap_s)?;
-    let d = PyDict::new(py);
-    d.set_item("step", s.step)?;
-    d.set_item("t_s", s.t_s)?;
-    d.set_item("state", s.state.to_vector().as_slice().to_vec())?;
-    d.set_item("output", out)?;
-    Ok(d)
-}
-
-/// The sample [`sample_state`] saved, as `Simulator::from_parts` takes it. The output is
+/// The sample a paper-world pickle of before the serde form saved (a dict of `step`, `t_s`,
+/// `state` and `output`, every field of the output), as `Simulator::from_parts` takes it, so
+/// that such pickles still load. The output is
 /// `controller`'s law at the sample, then every field overwritten with the saved value (a
 /// `ControlOutput` cannot be built field by field outside the core).
 pub fn sample_from_state(

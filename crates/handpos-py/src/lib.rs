@@ -13,6 +13,7 @@ mod csv;
 mod errors;
 mod ilos;
 mod record;
+mod saved;
 mod world;
 
 use handpos_core::nalgebra::Vector2;
@@ -1037,43 +1038,26 @@ impl PySimulator {
             .map_err(to_pyerr)
     }
 
-    /// Pickling and ``copy.deepcopy``: plant, controller (its whole state), current, step,
-    /// sampling, t0_s, envelope, the present sample (step, time, state and the output applied
-    /// next) and the position carry, rebuilt by ``Simulator._from_parts`` so that the copy
-    /// continues bit for bit as the original.
+    /// A simulator from the bytes ``__reduce__`` saves and the World it was built in (for
+    /// unpickling): checked as a new one, HandposError naming a value that is not.
+    #[classmethod]
+    fn _from_saved(_cls: &Bound<'_, PyType>, data: &[u8], world: Py<world::PyWorld>) -> PyResult<Self> {
+        saved::from_bytes(data).map(|s| Self(s, None, world))
+    }
+
+    /// Pickling and ``copy.deepcopy``, in any world and with either controller: the whole
+    /// state (plant, controller with its integral states, the world's current, limits, noise
+    /// and their random streams, the waypoint flight and its leg, step, time, envelope, the
+    /// present sample) as bytes, and the World it was built in, rebuilt by
+    /// ``Simulator._from_saved`` so that the copy continues bit for bit as the original.
+    /// (Pickles of the paper's world made before this still load, by ``_from_parts``.)
     #[allow(clippy::type_complexity)]
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
         let py = slf.py();
         let this = not_running(slf)?;
-        let sim = &this.0;
-        let Some(controller) = sim.controller() else {
-            return Err(HandposError::new_err(
-                "a Simulator flying an IlosController cannot be pickled or copied yet: build a new one from the same arguments",
-            ));
-        };
-        if !sim.is_paper_world() {
-            return Err(HandposError::new_err(
-                "a Simulator with limits, a plant beyond the model, a drifting current, noise or \
-                 waypoints cannot be pickled or copied yet: build a new one from the same arguments \
-                 (its world, Simulator.world, pickles)",
-            ));
-        }
-        let e = sim.envelope();
-        let current = sim.current_m_s();
-        let carry = sim.position_carry();
-        let args = (
-            Py::new(py, PyVessel(sim.vessel().clone()))?,
-            Py::new(py, PyController(controller.clone()))?,
-            (current.x, current.y),
-            sim.dt_s(),
-            sampling_name(sim.sampling()),
-            sim.t0_s(),
-            (e.max_position_m, e.max_speed_m_s, e.max_yaw_rate_rad_s, e.max_heading_rad),
-            convert::sample_state(py, sim.sample())?,
-            (carry.x, carry.y),
-        )
-            .into_pyobject(py)?;
-        Ok((py.get_type::<Self>().getattr("_from_parts")?, args))
+        let data = saved::to_bytes(&this.0)?;
+        let args = (pyo3::types::PyBytes::new(py, &data), this.2.clone_ref(py)).into_pyobject(py)?;
+        Ok((py.get_type::<Self>().getattr("_from_saved")?, args))
     }
 
     /// Steps for `duration_s` (whole steps) with the GIL released, and returns the samples
