@@ -189,6 +189,9 @@ fn refused(sim: &Simulator<f64>, alter: impl FnOnce(&mut Value)) -> String {
     }
 }
 
+/// A change made to a saved simulator.
+type Alteration = Box<dyn FnOnce(&mut Value)>;
+
 #[test]
 fn altered_data_is_refused_with_the_value_it_names() {
     let everything = World::paper(current())
@@ -201,7 +204,7 @@ fn altered_data_is_refused_with_the_value_it_names() {
         sim.step().unwrap();
     }
     let nan = || Value::Float(f64::NAN);
-    let cases: Vec<(&str, Box<dyn FnOnce(&mut Value)>)> = vec![
+    let cases: Vec<(&str, Alteration)> = vec![
         ("dt (s)", Box::new(|v| *field(v, "dt_s") = Value::Float(-0.01))),
         ("sample time t (s)", Box::new(|v| *field(field(v, "sample"), "t_s") = Value::Float(1.5))),
         ("sample state", Box::new(move |v| *field(field(field(v, "sample"), "state"), "heading_rad") = nan())),
