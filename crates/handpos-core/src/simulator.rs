@@ -206,10 +206,8 @@ impl<T: Real> Flight<T> {
 /// waypoint flight), so that a deserialised one continues bit for bit as the original would;
 /// it is checked as a constructed one is ([`Simulator::from_parts`]'s checks, and each part's
 /// constructor's), so that altered data fails with the value it names. A new part of the
-/// state needs only the same `cfg_attr(derive)` on its type (and a check of its own).
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-// The derived (de)serialisers as inherent functions; the trait impls below check the result.
-#[cfg_attr(feature = "serde", serde(remote = "Self"))]
+/// state needs only the same `cfg_attr(derive)` on its type (and a check of its own); a new
+/// field here, a line in `SavedSimulator` too (else restoring does not compile).
 #[derive(Debug, Clone)]
 pub struct Simulator<T: Real> {
     plant: Plant<T>,
@@ -217,16 +215,13 @@ pub struct Simulator<T: Real> {
     world: World<T>,
     flight: Option<Flight<T>>,
     dt_s: T,
-    /// `dt_s` as f64, for the time of each step (not saved: restoring computes it again).
-    #[cfg_attr(feature = "serde", serde(skip))]
+    /// `dt_s` as f64, for the time of each step.
     dt_f64: f64,
     t0_s: f64,
     sampling: Sampling,
     envelope: Envelope<T>,
     sample: Sample<T>,
-    /// Whether positions are summed with compensation (f32 and other short floats); not saved,
-    /// as it follows from `T`.
-    #[cfg_attr(feature = "serde", serde(skip))]
+    /// Whether positions are summed with compensation (f32 and other short floats).
     compensate: bool,
     /// The rounding error of the position sums so far (Kahan), NED (m).
     position_carry: Vector2<T>,
@@ -761,10 +756,35 @@ impl<T: Real> Simulator<T> {
     }
 }
 
+/// The fields of a [`Simulator`] as saved, for serde's derive (`remote`): its (de)serialisers
+/// are this private type's, so that the only public way to deserialise a simulator is the
+/// checked one below. `dt_f64` and `compensate` follow from `dt_s` and `T`, and are computed
+/// again on restoring.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(remote = "Simulator", rename = "Simulator")]
+#[serde(bound(serialize = "T: serde::Serialize", deserialize = "T: serde::Deserialize<'de>"))]
+struct SavedSimulator<T: Real> {
+    plant: Plant<T>,
+    controller: Autopilot<T>,
+    world: World<T>,
+    flight: Option<Flight<T>>,
+    dt_s: T,
+    #[serde(skip)]
+    dt_f64: f64,
+    t0_s: f64,
+    sampling: Sampling,
+    envelope: Envelope<T>,
+    sample: Sample<T>,
+    #[serde(skip)]
+    compensate: bool,
+    position_carry: Vector2<T>,
+}
+
 #[cfg(feature = "serde")]
 impl<T: Real + serde::Serialize> serde::Serialize for Simulator<T> {
     fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        Simulator::serialize(self, serializer)
+        SavedSimulator::serialize(self, serializer)
     }
 }
 
@@ -773,7 +793,7 @@ impl<'de, T: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for Simulat
     /// The derived deserialiser, then [`Simulator::restored`]: a failed check is the format's
     /// custom error, its message the [`Error`]'s.
     fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        Simulator::deserialize(deserializer)?.restored().map_err(serde::de::Error::custom)
+        SavedSimulator::deserialize(deserializer)?.restored().map_err(serde::de::Error::custom)
     }
 }
 

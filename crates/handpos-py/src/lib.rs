@@ -804,8 +804,10 @@ struct Judged {
 /// integral states) and steps its own copy; ``controller`` returns a copy of that one, so
 /// the object passed in never changes; the world is copied too (one World flown by several
 /// simulators starts each the same). Its controller's ``max_gap_s`` is raised to at least
-/// 1.5 dt_s. Pickling and ``copy.deepcopy`` keep the whole state (sample, controller, time,
-/// step count, envelope): a copy continues exactly as the original does.
+/// 1.5 dt_s. Pickling and ``copy.deepcopy`` keep the whole state, in any world and with
+/// either controller (sample, controller, time, step count, envelope, the drifting current and
+/// the noise with their random streams, the waypoint leg): a copy continues exactly as the
+/// original does.
 ///
 /// Threads: ``run`` releases the GIL while it steps, so other threads run meanwhile, but the
 /// simulator is in use until ``run`` returns. Reading it then (``state``, ``output``,
