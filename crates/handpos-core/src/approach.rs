@@ -67,6 +67,7 @@ use crate::real::Real;
 /// documentation for the derivation). Off by default: a [`crate::Controller`] without it is the
 /// paper's law, bit for bit.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Approach<T: Real> {
     steerage_speed_m_s: T,
     approach_speed_m_s: T,
@@ -97,6 +98,12 @@ impl<T: Real> Approach<T> {
             positive("wait distance (m)", d)?;
         }
         Ok(Self { steerage_speed_m_s, approach_speed_m_s, wait_distance_m })
+    }
+
+    /// Checks a restored (deserialised) shaping as [`Approach::new`] checks a new one.
+    #[cfg(feature = "serde")]
+    pub(crate) fn check_restored(&self) -> Result<(), Error> {
+        Self::new(self.steerage_speed_m_s, self.approach_speed_m_s, self.wait_distance_m).map(|_| ())
     }
 
     /// The least speed along the heading of the demanded velocity of `h` (m/s).
