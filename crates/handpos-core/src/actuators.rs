@@ -1,10 +1,11 @@
 //! Actuator limits: the thrust and rudder a vehicle can make, applied to the commanded inputs,
 //! and which input is held at which limit, for the controller's anti-windup
-//! ([`crate::Controller::set_saturation`]).
+//! ([`crate::Controller::set_saturation`]); and the actuators' dynamics
+//! ([`ActuatorDynamics`]): rate limits and first-order lags of the fin servo and the thruster.
 
 use nalgebra::Vector2;
 
-use crate::error::{finite, Error};
+use crate::error::{finite, positive, Error};
 use crate::real::{to_f64, Real};
 
 /// Where an input is with respect to its limits.
@@ -119,5 +120,166 @@ impl<T: Real> Actuators<T> {
             Actuators::Ideal => (*commanded, Saturation::NONE),
             Actuators::Limited(limits) => limits.apply(commanded),
         }
+    }
+}
+
+/// The dynamics of the two actuators (issue 18): a rate limit (thrust N/s, rudder rad/s) and a
+/// first-order lag (time constant, s) for each of the thruster and the fin servo, each
+/// optional. With the magnitude limits ([`Actuators`]) they make the actuator; the simulator
+/// carries its state, the output `a` (`[thrust N, rudder rad]`), from one step to the next.
+///
+/// # The discrete actuator
+///
+/// Per input, over a step `dt` with the command `u_k` held (zero-order hold) from the output
+/// `a_k`, in this order:
+/// 1. the magnitude limit on the command: `c_k = clamp(u_k, min, max)` (a servo is asked for
+///    no more than its travel; the lag then never pulls the output past a stop);
+/// 2. the lag, integrated exactly over the step for the held `c_k`
+///    (`T a' = c - a`): `e_k = a_k + (1 - exp(-dt/T)) (c_k - a_k)`; without a lag `e_k = c_k`;
+/// 3. the rate limit: `a_{k+1} = a_k + clamp(e_k - a_k, -R dt, R dt)`, so that
+///    `|a_{k+1} - a_k| <= R dt`; without one `a_{k+1} = e_k`;
+/// 4. the magnitude limit on the output (a no-op but for rounding: `a_{k+1}` lies between two
+///    values inside the range).
+///
+/// The plant sees `a_{k+1}`, the output at the step's end, held over the step: the inputs it
+/// is given (and `Sample::applied_f`, trajectory.csv's `thrust`, `rudder`) are the actuator's
+/// output at the sampling instants, which never differ by more than `R dt` from one to the
+/// next, and the lag's samples are exact (a step command gives `a_k = u (1 - exp(-k dt/T))`).
+/// Without lag and rate limit this is the ideal (clamped) actuator held as today. What it
+/// approximates: over the step the true output follows `u + (a_k - u) exp(-s/T)`, whose mean is
+/// `u + (a_k - u) (T/dt) (1 - exp(-dt/T))`; the held end value exceeds it (towards `u`) by
+/// `(u - a_k) (h/2 - h^2/3 + O(h^3))`, `h = dt/T`: to first order the plant sees the lag's curve
+/// half a step early, the same half step by which the zero-order hold of the ideal actuator's
+/// command leads a continuous one's. (At 10 Hz with `T = 0.5 s`, `h = 0.2`: the impulse of a
+/// step is that of the curve half a step later within 0.1 % of the gap `u - a_k`.)
+///
+/// # Saturation, for the anti-windup
+///
+/// An input is `Upper` (`Lower`) when its command is above (below) its magnitude range, as
+/// without dynamics, or else when the rate limit held its output short of the command in that
+/// direction (`e_k - a_k` beyond `R dt`): the integral states then cannot move the input for a
+/// while and would wind up. A pure lag does not count: it is linear and stable, so every change
+/// of the command moves the output by `1 - exp(-dt/T)` of it within the step and all of it in
+/// time; the loop through it stays closed (its phase lag is the linear loop's business, not
+/// windup), and marking every step whose output differs from its command would stop the
+/// integral states in every transient and delay the current estimate in a drifting current.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorDynamics<T: Real> {
+    thrust_rate_n_s: Option<T>,
+    rudder_rate_rad_s: Option<T>,
+    thrust_time_constant_s: Option<T>,
+    rudder_time_constant_s: Option<T>,
+    initial_f: Option<Vector2<T>>,
+}
+
+impl<T: Real> ActuatorDynamics<T> {
+    /// Rate limits (thrust N/s, rudder rad/s) and lag time constants (s), each `None` or
+    /// finite and `> 0`. The output starts at the first command, clamped (as if the actuator
+    /// had been holding it); [`ActuatorDynamics::starting_at`] gives another start.
+    pub fn new(
+        thrust_rate_n_s: Option<T>,
+        rudder_rate_rad_s: Option<T>,
+        thrust_time_constant_s: Option<T>,
+        rudder_time_constant_s: Option<T>,
+    ) -> Result<Self, Error> {
+        let check = |name, x: Option<T>| x.map(|x| positive(name, x)).transpose();
+        Ok(Self {
+            thrust_rate_n_s: check("thrust rate limit (N/s)", thrust_rate_n_s)?,
+            rudder_rate_rad_s: check("rudder rate limit (rad/s)", rudder_rate_rad_s)?,
+            thrust_time_constant_s: check("thrust time constant (s)", thrust_time_constant_s)?,
+            rudder_time_constant_s: check("rudder time constant (s)", rudder_time_constant_s)?,
+            initial_f: None,
+        })
+    }
+
+    /// These dynamics with the output starting at `initial_f` = `[thrust N, rudder rad]`
+    /// (finite; inside the magnitude limits, which the simulator checks): `[0, 0]` for a
+    /// vehicle at rest with its thruster off and its fin centred.
+    pub fn starting_at(mut self, initial_f: Vector2<T>) -> Result<Self, Error> {
+        finite("initial thrust (N)", initial_f.x)?;
+        finite("initial rudder (rad)", initial_f.y)?;
+        self.initial_f = Some(initial_f);
+        Ok(self)
+    }
+
+    /// The thrust rate limit (N/s), if any.
+    pub fn thrust_rate_n_s(&self) -> Option<T> {
+        self.thrust_rate_n_s
+    }
+
+    /// The rudder rate limit (rad/s), if any.
+    pub fn rudder_rate_rad_s(&self) -> Option<T> {
+        self.rudder_rate_rad_s
+    }
+
+    /// The thruster's lag time constant (s), if any.
+    pub fn thrust_time_constant_s(&self) -> Option<T> {
+        self.thrust_time_constant_s
+    }
+
+    /// The fin servo's lag time constant (s), if any.
+    pub fn rudder_time_constant_s(&self) -> Option<T> {
+        self.rudder_time_constant_s
+    }
+
+    /// The output at the start, if given (else the first command, clamped).
+    pub fn initial_f(&self) -> Option<Vector2<T>> {
+        self.initial_f
+    }
+
+    /// The per-step constants for the step `dt_s` (> 0): `1 - exp(-dt/T)` and `R dt`.
+    pub fn discretized(&self, dt_s: T) -> Result<ActuatorStep<T>, Error> {
+        positive("dt (s)", dt_s)?;
+        // -expm1(-dt/T) is 1 - exp(-dt/T) without the cancellation of a short step.
+        let lag = |t: Option<T>| t.map(|t| -((-dt_s / t).exp_m1()));
+        let rate = |r: Option<T>| r.map(|r| r * dt_s);
+        Ok(ActuatorStep {
+            lag_fraction: [lag(self.thrust_time_constant_s), lag(self.rudder_time_constant_s)],
+            max_change: [rate(self.thrust_rate_n_s), rate(self.rudder_rate_rad_s)],
+        })
+    }
+}
+
+/// [`ActuatorDynamics`] for one step `dt`: per input (thrust, rudder) the lag's fraction
+/// `1 - exp(-dt/T)` and the rate limit's largest change `R dt`, `None` where absent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorStep<T: Real> {
+    lag_fraction: [Option<T>; 2],
+    max_change: [Option<T>; 2],
+}
+
+impl<T: Real> ActuatorStep<T> {
+    /// The output at the end of a step from the output `a` with the command `commanded` held
+    /// (`[thrust N, rudder rad]` each), through `actuators`' magnitude limits, and the
+    /// saturation for the anti-windup (see [`ActuatorDynamics`]).
+    #[inline]
+    pub fn apply(&self, actuators: &Actuators<T>, a: &Vector2<T>, commanded: &Vector2<T>) -> (Vector2<T>, Saturation) {
+        let (target, magnitude) = actuators.apply(commanded);
+        let mut out = target;
+        let mut sides = [magnitude.thrust, magnitude.rudder];
+        for i in 0..2 {
+            let mut next = match self.lag_fraction[i] {
+                Some(fraction) => a[i] + fraction * (target[i] - a[i]),
+                None => target[i],
+            };
+            if let Some(max) = self.max_change[i] {
+                let change = next - a[i];
+                if change > max {
+                    next = a[i] + max;
+                    if sides[i] == Side::Free {
+                        sides[i] = Side::Upper;
+                    }
+                } else if change < -max {
+                    next = a[i] - max;
+                    if sides[i] == Side::Free {
+                        sides[i] = Side::Lower;
+                    }
+                }
+            }
+            out[i] = next;
+        }
+        // Inside the range already but for rounding (between two values inside it).
+        let (out, _) = actuators.apply(&out);
+        (out, Saturation { thrust: sides[0], rudder: sides[1] })
     }
 }

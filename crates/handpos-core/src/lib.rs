@@ -84,7 +84,7 @@ pub use conditions::{
     ConditionReport, Relation, SteadyState, SAMPLED_STEP_MARGIN,
 };
 pub use conditions::steady_input_conditions;
-pub use actuators::{ActuatorLimits, Actuators, Saturation, Side};
+pub use actuators::{ActuatorDynamics, ActuatorLimits, ActuatorStep, Actuators, Saturation, Side};
 pub use autopilot::Autopilot;
 pub use ilos::{IlosController, IlosGains};
 pub use controller::{ControlOutput, Controller, Gains, Mode};

@@ -41,7 +41,11 @@
 //! What it covers: the neighbourhood of the steady state, in the constant current given, with
 //! the inputs inside their limits (the limits and the navigation noise are not part of `F`).
 //! What it does not: the transient from a start far away, saturated inputs, rate limits,
-//! noise; a pre-flight run of the scenario covers those ([`preflight`]).
+//! noise; a pre-flight run of the scenario covers those ([`preflight`]). Nor the actuators'
+//! lags ([`crate::ActuatorDynamics`]): the map is that of instant actuators, its state has no
+//! actuator output, so the phase lag a slow servo adds to the loop is not in the radius (the
+//! rate limits do not bind near a steady state, but a lag acts there). A pre-flight run flies
+//! the world's actuators, lags included, and is the check for them.
 
 use nalgebra::{linalg::Schur, SMatrix, SVector, Vector2, Vector3};
 
@@ -399,11 +403,13 @@ impl SwitchCounter {
 /// passes, as the paper's ideal actuators may yaw a vessel at tens of rad/s for a few steps and
 /// still converge), counting the switches of each applied input between its limits in the
 /// second half: the transient that the local condition of [`sampled_loop`] does not cover. The
-/// simulator is advanced (fly a copy to keep the original). Only the magnitude limits can
-/// switch: with ideal actuators the count is 0 and only the envelope speaks.
+/// simulator is advanced (fly a copy to keep the original). Only the magnitude limits and the
+/// rate limits ([`crate::ActuatorDynamics`]) can switch: a rate-limited input that slews one
+/// way and then the other every few steps is a limit cycle too. With ideal actuators the count
+/// is 0 and only the envelope speaks.
 pub fn preflight<T: Real>(sim: &mut Simulator<T>, steps: u64) -> Preflight {
     let counted_from = sim.sample().step + steps / 2;
-    let limited = !matches!(sim.world().actuators, Actuators::Ideal);
+    let limited = !matches!(sim.world().actuators, Actuators::Ideal) || sim.world().actuator_dynamics.is_some();
     let (mut thrust, mut rudder) = (SwitchCounter::default(), SwitchCounter::default());
     let mut outcome =
         Preflight { steps_flown: 0, steps_planned: steps, diverged: None, limit_switches: 0, switching_input: "" };

@@ -6,7 +6,7 @@
 
 use nalgebra::{SVector, Vector2, Vector6};
 
-use crate::actuators::{Actuators, Saturation};
+use crate::actuators::{ActuatorDynamics, ActuatorStep, Actuators, Saturation};
 use crate::autopilot::Autopilot;
 use crate::controller::{ControlOutput, Controller, Mode};
 use crate::environment::Current;
@@ -108,9 +108,12 @@ pub struct Sample<T: Real> {
     pub error_m: Vector2<T>,
     /// Control output at the measured state; `output.f` is the commanded input.
     pub output: ControlOutput<T>,
-    /// The input applied: `output.f` clamped by the actuators (`[thrust N, rudder rad]`).
+    /// The input applied over the following step (`[thrust N, rudder rad]`): `output.f`
+    /// clamped by the actuators, or with [`World::actuator_dynamics`] the actuator's output at
+    /// the step's end ([`ActuatorDynamics`]).
     pub applied_f: Vector2<T>,
-    /// Which applied input is at a limit.
+    /// Which applied input is at a limit: its magnitude limit, or its rate limit
+    /// ([`ActuatorDynamics`]); what the controller's anti-windup is told.
     pub saturation: Saturation,
     /// The true current over the following step (NED, m/s).
     pub current_m_s: Vector2<T>,
@@ -125,8 +128,11 @@ pub struct Sample<T: Real> {
 pub struct World<T: Real> {
     /// The current.
     pub current: Current<T>,
-    /// The actuators.
+    /// The actuators' magnitude limits.
     pub actuators: Actuators<T>,
+    /// The actuators' rate limits and lags (`None`: each command is applied at once, the
+    /// paper's assumption and the default).
+    pub actuator_dynamics: Option<ActuatorDynamics<T>>,
     /// Whether the controller is told which input is saturated (conditional integration,
     /// [`Controller::set_saturation`]).
     pub anti_windup: bool,
@@ -138,7 +144,13 @@ impl<T: Real> World<T> {
     /// The paper's world: the constant current `current_m_s` (NED, m/s), ideal actuators,
     /// exact navigation.
     pub fn paper(current_m_s: Vector2<T>) -> Result<Self, Error> {
-        Ok(Self { current: Current::constant(current_m_s)?, actuators: Actuators::Ideal, anti_windup: false, sensors: Sensors::Exact })
+        Ok(Self {
+            current: Current::constant(current_m_s)?,
+            actuators: Actuators::Ideal,
+            actuator_dynamics: None,
+            anti_windup: false,
+            sensors: Sensors::Exact,
+        })
     }
 
     /// This world with another current.
@@ -151,6 +163,13 @@ impl<T: Real> World<T> {
     pub fn with_actuators(mut self, actuators: Actuators<T>, anti_windup: bool) -> Self {
         self.actuators = actuators;
         self.anti_windup = anti_windup;
+        self
+    }
+
+    /// This world with actuator dynamics (rate limits, lags; `None` for none), beside the
+    /// magnitude limits of [`World::with_actuators`].
+    pub fn with_actuator_dynamics(mut self, dynamics: Option<ActuatorDynamics<T>>) -> Self {
+        self.actuator_dynamics = dynamics;
         self
     }
 
@@ -207,6 +226,9 @@ pub struct Simulator<T: Real> {
     sampling: Sampling,
     envelope: Envelope<T>,
     sample: Sample<T>,
+    /// The world's actuator dynamics for the step `dt_s`, if any; their state, the output,
+    /// is `sample.applied_f`.
+    actuator: Option<ActuatorStep<T>>,
     /// Whether positions are summed with compensation (f32 and other short floats).
     compensate: bool,
     /// The rounding error of the position sums so far (Kahan), NED (m).
@@ -278,7 +300,9 @@ impl<T: Real> Simulator<T> {
     /// no step of the simulator counts as a gap.
     ///
     /// Navigation noise needs `hold` sampling (a controller evaluated inside every RK4 stage
-    /// has no sampling instants to draw noise at).
+    /// has no sampling instants to draw noise at), and so do actuator dynamics (their output is
+    /// stepped at the sampling instants, [`ActuatorDynamics`]); an initial actuator output
+    /// ([`ActuatorDynamics::starting_at`]) must be inside the magnitude limits.
     ///
     /// Positions are summed with Kahan's compensation when `T` is shorter than f64 (f32): the
     /// plant's position grows by some 0.01 m a step, and at 600 m f32 rounds each increment by
@@ -301,6 +325,14 @@ impl<T: Real> Simulator<T> {
                 name: "navigation noise with continuous sampling",
                 value: to_f64(dt_s),
                 expected: "hold sampling (noise is drawn at the controller's sampling instants)",
+            });
+        }
+        let actuator = world.actuator_dynamics.map(|d| d.discretized(dt_s)).transpose()?;
+        if sampling == Sampling::Continuous && actuator.is_some() {
+            return Err(Error::InvalidParameter {
+                name: "actuator dynamics with continuous sampling",
+                value: to_f64(dt_s),
+                expected: "hold sampling (the actuator's output is stepped at the controller's sampling instants)",
             });
         }
         initial.check_finite("initial state")?;
@@ -335,7 +367,24 @@ impl<T: Real> Simulator<T> {
             flight = Some(Flight::new(path, leg, leg_start_s));
         }
         let output = controller.update(t0_s, &measured)?;
-        let (applied_f, saturation) = world.actuators.apply(&output.f);
+        let (applied_f, saturation) = match (&actuator, world.actuator_dynamics.and_then(|d| d.initial_f())) {
+            (None, _) => world.actuators.apply(&output.f),
+            (Some(step), start) => {
+                let start = match start {
+                    None => world.actuators.apply(&output.f).0,
+                    Some(a0) => {
+                        let (clamped, _) = world.actuators.apply(&a0);
+                        for (name, x, y) in [("initial thrust (N)", a0.x, clamped.x), ("initial rudder (rad)", a0.y, clamped.y)] {
+                            if x != y {
+                                return Err(Error::InvalidParameter { name, value: to_f64(x), expected: "inside the actuator limits" });
+                            }
+                        }
+                        a0
+                    }
+                };
+                step.apply(&world.actuators, &start, &output.f)
+            }
+        };
         if world.anti_windup {
             controller.set_saturation(saturation);
         }
@@ -356,6 +405,7 @@ impl<T: Real> Simulator<T> {
             sampling,
             envelope,
             sample,
+            actuator,
             compensate,
             position_carry: Vector2::zeros(),
         })
@@ -437,6 +487,7 @@ impl<T: Real> Simulator<T> {
             sampling,
             envelope,
             sample,
+            actuator: None,
             compensate,
             position_carry,
         })
@@ -449,6 +500,7 @@ impl<T: Real> Simulator<T> {
         self.plant.is_linear()
             && matches!(self.world.current, Current::Constant(_))
             && matches!(self.world.actuators, Actuators::Ideal)
+            && self.world.actuator_dynamics.is_none()
             && !self.world.anti_windup
             && matches!(self.world.sensors, Sensors::Exact)
             && self.flight.is_none()
@@ -688,7 +740,11 @@ impl<T: Real> Simulator<T> {
                 (state, state, output, carry)
             }
         };
-        let (applied_f, saturation) = self.world.actuators.apply(&output.f);
+        let (applied_f, saturation) = match &self.actuator {
+            None => self.world.actuators.apply(&output.f),
+            // From the output the plant was given over this step, where the actuator is now.
+            Some(actuator) => actuator.apply(&self.world.actuators, &self.sample.applied_f, &output.f),
+        };
         if self.world.anti_windup {
             self.controller.set_saturation(saturation);
         }
