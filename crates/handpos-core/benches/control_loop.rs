@@ -5,6 +5,9 @@
 //!   `continuous` (controller in every RK4 stage); `mission_step` is the hold step in a real
 //!   world: the LAUV's actuator limits with anti-windup, a plant with quadratic damping, and a
 //!   six-leg waypoint path (issue 11: a few ns more than the plain step at most is the aim);
+//! - `actuator_step`: the hold step of `closed_loop_step/hold` with the LAUV's actuator limits
+//!   and anti-windup (`limits`) and with, besides, rate limits and lags on both actuators
+//!   (`dynamics`, issue 18): what the actuator dynamics cost beside the paper's step;
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
@@ -15,7 +18,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{
-    ActuatorLimits, Actuators, Controller, Gains, IlosController, IlosGains, LegSpeeds, Line, Mode, Plant, QuadraticDamping, Real, RudderLift,
+    ActuatorDynamics, ActuatorLimits, Actuators, Controller, Gains, IlosController, IlosGains, LegSpeeds, Line, Mode, Plant, QuadraticDamping, Real, RudderLift,
     Sample, Sampling, Simulator, Vessel, VesselState, WaypointPath, World,
 };
 
@@ -56,6 +59,19 @@ fn mission_simulator<T: Real>() -> Simulator<T> {
     Simulator::in_world(plant, controller(), world, Some(path), initial(), c(0.01), Sampling::Hold, 0.0).unwrap()
 }
 
+/// The paper's hold step with the LAUV's limits and anti-windup, and, if `dynamics`, rate
+/// limits (5 N/s, 60 deg/s) and lags (0.3 s, 0.1 s) on the thruster and the fin.
+fn actuator_simulator<T: Real>(dynamics: bool) -> Simulator<T> {
+    let limits = ActuatorLimits::new([c(0.0), c(10.0)], [c(-0.4363), c(0.4363)]).unwrap();
+    let dynamics = dynamics.then(|| ActuatorDynamics::new(Some(c(5.0)), Some(c(1.0472)), Some(c(0.3)), Some(c(0.1))).unwrap());
+    let world = World::paper(Vector2::new(c(-0.05), c(0.16)))
+        .unwrap()
+        .with_actuators(Actuators::Limited(limits), true)
+        .with_actuator_dynamics(dynamics);
+    Simulator::in_world(Plant::linear(Vessel::lauv().unwrap()), controller(), world, None, initial(), c(0.01), Sampling::Hold, 0.0)
+        .unwrap()
+}
+
 /// ILOS on the case study's line, current and start (pivot 50 m off the line), hold sampling.
 fn ilos_simulator<T: Real>() -> Simulator<T> {
     let vessel = Vessel::<T>::lauv().unwrap();
@@ -90,6 +106,20 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
                 if n == 50_000 {
                     n = 0;
                     sim = simulator::<T>(sampling);
+                }
+                black_box(sim.step().unwrap());
+            })
+        });
+    }
+    for (label, dynamics) in [("actuator_step/limits", false), ("actuator_step/dynamics", true)] {
+        let mut sim = actuator_simulator::<T>(dynamics);
+        let mut n = 0u32;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                n += 1;
+                if n == 50_000 {
+                    n = 0;
+                    sim = actuator_simulator::<T>(dynamics);
                 }
                 black_box(sim.step().unwrap());
             })

@@ -9,7 +9,7 @@ use std::collections::HashMap;
 
 use handpos_core::nalgebra::Vector2;
 use handpos_core::{
-    ActuatorLimits, Actuators, Current, GaussMarkovCurrent, LegSpeeds, NavigationNoise, Plant, QuadraticDamping,
+    ActuatorDynamics, ActuatorLimits, Actuators, Current, GaussMarkovCurrent, LegSpeeds, NavigationNoise, Plant, QuadraticDamping,
     RandomStream, RudderLift, Sensors, Vessel, WaypointPath, World,
 };
 use pyo3::prelude::*;
@@ -98,6 +98,41 @@ fn limits(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<ActuatorLimits<f64>
     let thrust = floats::<2>(required(&map, "limits", "thrust_n")?, "limits[\"thrust_n\"]")?;
     let rudder = floats::<2>(required(&map, "limits", "rudder_rad")?, "limits[\"rudder_rad\"]")?;
     ActuatorLimits::new(thrust, rudder).map(Some).map_err(to_pyerr)
+}
+
+/// The keys of `actuator_dynamics`: rates, time constants, and the output at the start.
+const DYNAMICS_KEYS: [&str; 5] =
+    ["thrust_rate_n_s", "rudder_rate_rad_s", "thrust_time_constant_s", "rudder_time_constant_s", "initial_f"];
+
+/// `{"thrust_rate_n_s", "rudder_rate_rad_s", "thrust_time_constant_s",
+/// "rudder_time_constant_s"}` (each > 0, or absent or None: none) and `"initial_f"`
+/// (`[thrust N, rudder rad]`, or absent or None: the first command, clamped). Without any rate
+/// or time constant there are no dynamics (None).
+fn dynamics(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<ActuatorDynamics<f64>>> {
+    let Some(d) = obj.filter(|d| !d.is_none()) else { return Ok(None) };
+    let name = "actuator_dynamics";
+    let map = fields(d, name, &DYNAMICS_KEYS)?;
+    let mut given = [None; 4];
+    for (i, key) in DYNAMICS_KEYS[..4].iter().enumerate() {
+        if let Some(v) = map.get(*key).filter(|v| !v.is_none()) {
+            let x = number(v, &format!("{name}[{key:?}]"))?;
+            if !(x > 0.0 && x.is_finite()) {
+                return Err(config_error(format!("{name}[{key:?}] must be finite and > 0, got {x:?}")));
+            }
+            given[i] = Some(x);
+        }
+    }
+    if given.iter().all(Option::is_none) {
+        return Ok(None);
+    }
+    let dynamics = ActuatorDynamics::new(given[0], given[1], given[2], given[3]).map_err(to_pyerr)?;
+    match map.get("initial_f").filter(|v| !v.is_none()) {
+        None => Ok(Some(dynamics)),
+        Some(v) => {
+            let a0 = vector2(v, &format!("{name}[\"initial_f\"]"))?;
+            dynamics.starting_at(a0).map(Some).map_err(to_pyerr)
+        }
+    }
 }
 
 /// A drifting current's parameters, every key filled in.
@@ -240,7 +275,8 @@ fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
 /// the step.
 ///
 /// ``World(current_m_s, *, current_drift=None, limits=None, anti_windup=None, noise=None,
-/// quadratic_damping=None, rudder_lift="constant", waypoints=None)``; every part but the
+/// quadratic_damping=None, rudder_lift="constant", waypoints=None, actuator_dynamics=None)``;
+/// every part but the
 /// current is optional, and ``World(current_m_s)`` alone is the paper's world:
 ///
 /// - ``current_m_s``: ``[V_x, V_y]`` (NED, m/s), the constant current (Assumption 4), or the
@@ -251,7 +287,12 @@ fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
 /// - ``limits``: ``{"thrust_n": [min, max] (N), "rudder_rad": [min, max] (rad)}``, the
 ///   applied inputs clamped to them;
 /// - ``anti_windup``: whether the controller is told which input is saturated (conditional
-///   integration); default True with ``limits``, False without;
+///   integration); default True with ``limits`` or ``actuator_dynamics``, False without;
+/// - ``actuator_dynamics``: ``{"thrust_rate_n_s": N/s, "rudder_rate_rad_s": rad/s,
+///   "thrust_time_constant_s": s, "rudder_time_constant_s": s, "initial_f": [N, rad]}``, each
+///   optional (> 0; without any rate or time constant, none): rate limits and first-order lags
+///   of the thruster and the fin servo, stepped at the sampling instants (hold sampling only),
+///   from the output ``initial_f`` (default: the first command, clamped);
 /// - ``noise``: ``{"position_m": m, "heading_rad": rad, "speed_m_s": m/s, "yaw_rate_rad_s":
 ///   rad/s, "seed": int}``, standard deviations of what the controller measures (each 0 if
 ///   not given);
@@ -271,6 +312,7 @@ pub struct PyWorld {
     current_m_s: Vector2<f64>,
     drift: Option<Drift>,
     limits: Option<ActuatorLimits<f64>>,
+    dynamics: Option<ActuatorDynamics<f64>>,
     noise: Option<Noise>,
     quadratic: Option<QuadraticDamping<f64>>,
     lift: RudderLift,
@@ -287,6 +329,7 @@ impl PartialEq for PyWorld {
         self.current_m_s == other.current_m_s
             && self.drift == other.drift
             && self.limits == other.limits
+            && self.dynamics == other.dynamics
             && self.core.anti_windup == other.core.anti_windup
             && self.noise == other.noise
             && self.quadratic == other.quadratic
@@ -302,6 +345,7 @@ impl PyWorld {
             current_m_s,
             drift: None,
             limits: None,
+            dynamics: None,
             noise: None,
             quadratic: None,
             lift: RudderLift::Constant,
@@ -335,7 +379,10 @@ impl PyWorld {
         if let Some(v) = self.limits(py)? {
             d.set_item("limits", v)?;
         }
-        if self.core.anti_windup != self.limits.is_some() {
+        if let Some(v) = self.actuator_dynamics(py)? {
+            d.set_item("actuator_dynamics", v)?;
+        }
+        if self.core.anti_windup != (self.limits.is_some() || self.dynamics.is_some()) {
             d.set_item("anti_windup", self.core.anti_windup)?;
         }
         if let Some(v) = self.noise(py)? {
@@ -359,7 +406,7 @@ impl PyWorld {
     #[new]
     #[pyo3(signature = (
         current_m_s, *, current_drift = None, limits = None, anti_windup = None, noise = None,
-        quadratic_damping = None, rudder_lift = "constant", waypoints = None
+        quadratic_damping = None, rudder_lift = "constant", waypoints = None, actuator_dynamics = None
     ))]
     // One argument per part of the world, each named and keyword-only.
     #[allow(clippy::too_many_arguments)]
@@ -372,13 +419,16 @@ impl PyWorld {
         quadratic_damping: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = convert::rudder_lift)] rudder_lift: &str,
         waypoints: Option<&Bound<'_, PyAny>>,
+        actuator_dynamics: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mean = vector2(current_m_s, "current_m_s")?;
         let drift = drift(current_drift)?;
         let current = current(mean, drift.as_ref())?;
         let limits = self::limits(limits)?;
-        // Anti-windup is on by default where there are limits to wind up against.
-        let anti_windup = flag(anti_windup, "anti_windup")?.unwrap_or(limits.is_some());
+        let dynamics = self::dynamics(actuator_dynamics)?;
+        // Anti-windup is on by default where there are limits (magnitude or rate) to wind up
+        // against.
+        let anti_windup = flag(anti_windup, "anti_windup")?.unwrap_or(limits.is_some() || dynamics.is_some());
         let noise = self::noise(noise)?;
         let sensors = sensors(noise.as_ref())?;
         let quadratic = quadratic(quadratic_damping)?;
@@ -396,8 +446,9 @@ impl PyWorld {
             .map_err(to_pyerr)?
             .with_current(current)
             .with_actuators(actuators, anti_windup)
+            .with_actuator_dynamics(dynamics)
             .with_sensors(sensors);
-        Ok(Self { current_m_s: mean, drift, limits, noise, quadratic, lift, waypoints, core, path })
+        Ok(Self { current_m_s: mean, drift, limits, dynamics, noise, quadratic, lift, waypoints, core, path })
     }
 
     /// The current ``(V_x, V_y)`` (NED, m/s): constant, or the mean of a drifting one.
@@ -427,6 +478,21 @@ impl PyWorld {
         let out = PyDict::new(py);
         out.set_item("thrust_n", l.thrust_n().to_vec())?;
         out.set_item("rudder_rad", l.rudder_rad().to_vec())?;
+        Ok(Some(out))
+    }
+
+    /// The actuators' rate limits and lags ``{"thrust_rate_n_s", "rudder_rate_rad_s",
+    /// "thrust_time_constant_s", "rudder_time_constant_s", "initial_f"}`` (N/s, rad/s, s, s,
+    /// [N, rad]; None where absent), or None for actuators that make each command at once.
+    #[getter]
+    fn actuator_dynamics<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(d) = &self.dynamics else { return Ok(None) };
+        let out = PyDict::new(py);
+        out.set_item("thrust_rate_n_s", d.thrust_rate_n_s())?;
+        out.set_item("rudder_rate_rad_s", d.rudder_rate_rad_s())?;
+        out.set_item("thrust_time_constant_s", d.thrust_time_constant_s())?;
+        out.set_item("rudder_time_constant_s", d.rudder_time_constant_s())?;
+        out.set_item("initial_f", d.initial_f().map(|a| vec![a.x, a.y]))?;
         Ok(Some(out))
     }
 
