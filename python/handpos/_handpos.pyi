@@ -406,7 +406,11 @@ class World:
     ``current_m_s`` ``[V_x, V_y]`` (NED, m/s), constant or the mean of ``current_drift``
     ``{"time_constant_s" s, "speed_sigma_m_s" m/s, "direction_sigma_rad" rad, "seed"}``;
     ``limits`` ``{"thrust_n": [min, max] N, "rudder_rad": [min, max] rad}`` with
-    ``anti_windup`` (default: on with limits); ``noise`` ``{"position_m" m, "heading_rad"
+    ``anti_windup`` (default: on with limits or actuator dynamics); ``actuator_dynamics``
+    ``{"thrust_rate_n_s" N/s, "rudder_rate_rad_s" rad/s, "thrust_time_constant_s" s,
+    "rudder_time_constant_s" s, "initial_f" [N, rad]}`` (each optional, > 0: rate limits and
+    first-order lags, hold sampling only; the output starts at ``initial_f``, default the
+    first command clamped); ``noise`` ``{"position_m" m, "heading_rad"
     rad, "speed_m_s" m/s, "yaw_rate_rad_s" rad/s, "seed"}`` (standard deviations);
     ``quadratic_damping`` ``[X_uu kg/m, Y_vv kg/m, N_rr kg m^2]`` (SNAME signs, <= 0) and
     ``rudder_lift`` for the plant; ``waypoints`` ``{"points_m", "speeds_m_s", "t0_s",
@@ -425,6 +429,7 @@ class World:
         quadratic_damping: Sequence[float] | None = None,
         rudder_lift: Literal["constant", "speed_squared"] = "constant",
         waypoints: Mapping[str, object] | None = None,
+        actuator_dynamics: Mapping[str, float | Sequence[float] | None] | None = None,
     ) -> World: ...
     def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     def __eq__(self, value: object, /) -> bool: ...
@@ -435,6 +440,8 @@ class World:
     def current_drift(self) -> dict[str, float | int] | None: ...
     @property
     def limits(self) -> dict[str, list[float]] | None: ...
+    @property
+    def actuator_dynamics(self) -> dict[str, float | list[float] | None] | None: ...
     @property
     def anti_windup(self) -> bool: ...
     @property

@@ -403,7 +403,17 @@ class ActuatorsModel(_Table):
     rudder_deg: Vec2 | SkipJsonSchema[None] = Field(
         default=None, description="[min, max] [deg], min < max: the rudder angle.")
     anti_windup: Bool = Field(
-        default=True, description="Stop the integral states while an actuator is at its limit.")
+        default=True, description="Stop the integral states while an actuator is at its limit "
+        "(magnitude or rate).")
+    thrust_rate_n_s: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[N/s], > 0: the fastest the thrust changes (none if absent).")
+    rudder_rate_deg_s: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[deg/s], > 0: the fastest the fin turns (none if absent).")
+    thrust_time_constant_s: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[s], > 0: the thruster's first-order lag (none if absent).")
+    rudder_time_constant_s: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[s], > 0: the fin servo's first-order lag (none if absent). "
+        "Rates and lags need hold sampling; the actuator starts at the first command, clamped.")
 
     @model_validator(mode="after")
     def _ranges(self) -> ActuatorsModel:

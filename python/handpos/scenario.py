@@ -289,6 +289,10 @@ class ActuatorsConfig:
     thrust_n: Vec2 | None = None
     rudder_deg: Vec2 | None = None
     anti_windup: bool = True
+    thrust_rate_n_s: float | None = None
+    rudder_rate_deg_s: float | None = None
+    thrust_time_constant_s: float | None = None
+    rudder_time_constant_s: float | None = None
 
     @property
     def rudder_rad(self) -> Vec2 | None:
@@ -300,6 +304,17 @@ class ActuatorsConfig:
     def limited(self) -> bool:
         """Whether any actuator is limited."""
         return self.thrust_n is not None or self.rudder_deg is not None
+
+    @property
+    def dynamics(self) -> dict[str, float] | None:
+        """The native World's ``actuator_dynamics`` (rates in SI units), None without any."""
+        out = {"thrust_rate_n_s": self.thrust_rate_n_s,
+               "rudder_rate_rad_s": None if self.rudder_rate_deg_s is None
+               else math.radians(self.rudder_rate_deg_s),
+               "thrust_time_constant_s": self.thrust_time_constant_s,
+               "rudder_time_constant_s": self.rudder_time_constant_s}
+        given = {k: v for k, v in out.items() if v is not None}
+        return given or None
 
 
 @dataclass(frozen=True)
@@ -437,7 +452,11 @@ def _configs(model: _schema.ScenarioModel) -> dict[str, Any]:
                                        record_every=s.record_every),
         "actuators": ActuatorsConfig(thrust_n=model.actuators.thrust,
                                      rudder_deg=model.actuators.rudder_deg,
-                                     anti_windup=model.actuators.anti_windup),
+                                     anti_windup=model.actuators.anti_windup,
+                                     thrust_rate_n_s=model.actuators.thrust_rate_n_s,
+                                     rudder_rate_deg_s=model.actuators.rudder_rate_deg_s,
+                                     thrust_time_constant_s=model.actuators.thrust_time_constant_s,
+                                     rudder_time_constant_s=model.actuators.rudder_time_constant_s),
         "plant": PlantConfig(quadratic_damping=model.plant.quadratic_damping,
                              mass_scale=model.plant.mass_scale,
                              damping_scale=model.plant.damping_scale,
@@ -689,6 +708,8 @@ class Scenario:
                 **({"thrust": list(a.thrust_n)} if a.thrust_n is not None else {}),
                 **({"rudder_deg": list(a.rudder_deg)} if a.rudder_deg is not None else {}),
                 "anti_windup": a.anti_windup,
+                **{k: v for k in ("thrust_rate_n_s", "rudder_rate_deg_s", "thrust_time_constant_s",
+                                  "rudder_time_constant_s") if (v := getattr(a, k)) is not None},
             }
         p = self.plant
         if p != PlantConfig():
@@ -862,6 +883,9 @@ class Scenario:
                 "thrust_n": list(actuators.thrust_n) if actuators.thrust_n else unlimited,
                 "rudder_rad": list(actuators.rudder_rad) if actuators.rudder_rad else unlimited,
             }
+        if actuators.dynamics is not None:
+            world["actuator_dynamics"] = actuators.dynamics
+        if actuators.limited or actuators.dynamics is not None:
             world["anti_windup"] = actuators.anti_windup
         current = self.current
         if isinstance(current, GaussMarkovCurrentConfig):
@@ -935,7 +959,8 @@ class Scenario:
         for words, table in (
             (("waypoint", "switch distance", "leg "), "trajectory"),
             (("noise",), "noise"),
-            (("limits",), "actuators"),
+            (("limits", "actuator", "rate limit", "thrust time constant", "rudder time constant"),
+             "actuators"),
             (("X_uu", "Y_vv", "N_rr", "rudder_lift", "quadratic"), "plant"),
             (("current ", "current_drift"), "current"),
         ):
