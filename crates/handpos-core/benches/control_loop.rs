@@ -7,7 +7,8 @@
 //!   six-leg waypoint path (issue 11: a few ns more than the plain step at most is the aim);
 //! - `actuator_step`: the hold step of `closed_loop_step/hold` with the LAUV's actuator limits
 //!   and anti-windup (`limits`) and with, besides, rate limits and lags on both actuators
-//!   (`dynamics`, issue 18): what the actuator dynamics cost beside the paper's step;
+//!   (`dynamics`, issue 18), and with the dynamics' branch but neither (`no_rate_no_lag`, the
+//!   run of `limits` bit for bit): what the actuator dynamics cost beside the paper's step;
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
@@ -59,11 +60,17 @@ fn mission_simulator<T: Real>() -> Simulator<T> {
     Simulator::in_world(plant, controller(), world, Some(path), initial(), c(0.01), Sampling::Hold, 0.0).unwrap()
 }
 
-/// The paper's hold step with the LAUV's limits and anti-windup, and, if `dynamics`, rate
-/// limits (5 N/s, 60 deg/s) and lags (0.3 s, 0.1 s) on the thruster and the fin.
-fn actuator_simulator<T: Real>(dynamics: bool) -> Simulator<T> {
+/// The paper's hold step with the LAUV's limits and anti-windup, and with `dynamics`: 0 none,
+/// 1 the dynamics' branch with neither rate nor lag (the same run as 0, bit for bit: what the
+/// branch costs), 2 rate limits (5 N/s, 60 deg/s) and lags (0.3 s, 0.1 s) on both actuators
+/// (another run, whose own trajectory also sets the step's cost).
+fn actuator_simulator<T: Real>(dynamics: u8) -> Simulator<T> {
     let limits = ActuatorLimits::new([c(0.0), c(10.0)], [c(-0.4363), c(0.4363)]).unwrap();
-    let dynamics = dynamics.then(|| ActuatorDynamics::new(Some(c(5.0)), Some(c(1.0472)), Some(c(0.3)), Some(c(0.1))).unwrap());
+    let dynamics = match dynamics {
+        0 => None,
+        1 => Some(ActuatorDynamics::new(None, None, None, None).unwrap()),
+        _ => Some(ActuatorDynamics::new(Some(c(5.0)), Some(c(1.0472)), Some(c(0.3)), Some(c(0.1))).unwrap()),
+    };
     let world = World::paper(Vector2::new(c(-0.05), c(0.16)))
         .unwrap()
         .with_actuators(Actuators::Limited(limits), true)
@@ -111,7 +118,7 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
             })
         });
     }
-    for (label, dynamics) in [("actuator_step/limits", false), ("actuator_step/dynamics", true)] {
+    for (label, dynamics) in [("actuator_step/limits", 0), ("actuator_step/no_rate_no_lag", 1), ("actuator_step/dynamics", 2)] {
         let mut sim = actuator_simulator::<T>(dynamics);
         let mut n = 0u32;
         group.bench_function(label, |b| {
