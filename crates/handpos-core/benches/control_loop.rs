@@ -69,7 +69,7 @@ fn actuator_simulator<T: Real>(dynamics: u8) -> Simulator<T> {
     let dynamics = match dynamics {
         0 => None,
         1 => Some(ActuatorDynamics::new(None, None, None, None).unwrap()),
-        _ => Some(ActuatorDynamics::new(Some(c(5.0)), Some(c(1.0472)), Some(c(0.3)), Some(c(0.1))).unwrap()),
+        _ => Some(ActuatorDynamics::new(Some(c(5.0)), Some(c(60f64.to_radians())), Some(c(0.3)), Some(c(0.1))).unwrap()),
     };
     let world = World::paper(Vector2::new(c(-0.05), c(0.16)))
         .unwrap()
