@@ -12,7 +12,8 @@ use pyo3::types::{PyDict, PySlice};
 /// simulator with navigation noise (without it they are the true ones). `thrust` and `rudder`
 /// are the inputs applied (clamped by the actuators), `thrust_cmd` and `rudder_cmd` the
 /// controller's commands; `current_x`/`current_y` the true current, `leg` the active leg of a
-/// waypoint path, `thrust_sat`/`rudder_sat` +1 at the upper limit, -1 at the lower, 0 free.
+/// waypoint path, `thrust_sat`/`rudder_sat` +1 at the upper limit, -1 at the lower, 0 free
+/// (a magnitude limit, or a rate limit holding the input short of its command that way).
 pub const RUN_KEYS: [&str; 35] = [
     "t",
     "x",
