@@ -54,6 +54,12 @@ WORLDS: dict[str, tuple[dict[str, Any], Callable[[], Any], str]] = {
     "navigation noise": ({"noise": NOISE}, lambda: hand_position("path_following"), "hold"),
     "waypoints, tracking": ({"waypoints": PATH}, hand_position, "hold"),
     "waypoints, path following": ({"waypoints": PATH}, lambda: hand_position("path_following"), "hold"),
+    "actuator dynamics": ({"limits": LIMITS, "actuator_dynamics": {
+        "thrust_rate_n_s": 5.0, "rudder_rate_rad_s": math.radians(30), "thrust_time_constant_s": 0.5,
+        "rudder_time_constant_s": 0.1, "initial_f": [0.0, 0.0]}}, hand_position, "hold"),
+    "shaped for getting under way": ({"limits": LIMITS, "waypoints": PATH}, lambda: Controller(
+        Vessel.lauv(), Line(speed_m_s=1.0), 1.0, steerage_speed_m_s=0.5, wait_distance_m=5.0, **GAINS),
+        "hold"),
     "everything": ({"limits": LIMITS, "current_drift": DRIFT, "noise": NOISE, "waypoints": PATH,
                     "quadratic_damping": [-2.4, -80.0, -9.1]}, lambda: hand_position("path_following"), "hold"),
     "ILOS in drift and noise": ({"current_drift": DRIFT, "noise": NOISE}, ilos, "hold"),

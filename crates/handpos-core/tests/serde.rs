@@ -12,7 +12,7 @@ use ciborium::Value;
 use common::{paper_controller, paper_initial, CURRENT};
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{
-    ActuatorLimits, Approach, Actuators, Current, GaussMarkovCurrent, IlosController, IlosGains, LegSpeeds, Line, Mode,
+    ActuatorDynamics, ActuatorLimits, Approach, Actuators, Current, GaussMarkovCurrent, IlosController, IlosGains, LegSpeeds, Line, Mode,
     NavigationNoise, Plant, QuadraticDamping, RandomStream, Real, RudderLift, Sampling, Sensors, Simulator, Vessel,
     VesselState, WaypointPath, World,
 };
@@ -85,6 +85,17 @@ fn worlds() -> Vec<(&'static str, Simulator<f64>)> {
         ("waypoints, tracking", lauv_in(paper(), Some(path()), hold, Mode::Tracking)),
         ("waypoints, path following", lauv_in(paper(), Some(path()), hold, Mode::PathFollowing)),
         ("waypoints in all of the world", lauv_in(everything.clone(), Some(path()), hold, Mode::PathFollowing)),
+        (
+            "actuator dynamics",
+            lauv_in(
+                paper().with_actuators(lauv_limits(), true).with_actuator_dynamics(Some(
+                    ActuatorDynamics::new(Some(5.0), Some(0.5), Some(0.5), Some(0.1)).unwrap().starting_at(Vector2::zeros()).unwrap(),
+                )),
+                None,
+                hold,
+                Mode::Tracking,
+            ),
+        ),
         (
             // The shaping for getting under way with a reference that waits: a start 60 m off
             // the line facing away, so that the delay grows and the demand is shaped.
