@@ -32,7 +32,8 @@
 //! 2. `error`, `trig`, `rk4`: the error type and its checks (`finite`, `positive`,
 //!    `no_overflow`, `finite_time`); the near-step `sin`, `cos`; the integrator;
 //! 3. `vessel`, `line`, `actuators`, `environment`: the model, the line, the limits, the current;
-//! 4. `plant`, `sensors`, `controller`: the plant's extra forces, the navigation, the control law;
+//! 4. `plant`, `sensors`, `navigation`, `controller`: the plant's extra forces, the navigation
+//!    (the sensors and the filter after them), the control law;
 //! 5. `ilos`, `verdict`, `integration`: the baseline controller, the verdict, the hold step;
 //! 6. `conditions`: the conditions of the controllers (using the plant and the limits);
 //! 7. `autopilot`, `reference`: either controller; the waypoint path flown leg by leg;
@@ -67,6 +68,7 @@ pub mod error;
 pub mod ilos;
 mod integration;
 pub mod line;
+pub mod navigation;
 pub mod plant;
 pub mod random;
 mod real;
@@ -92,6 +94,7 @@ pub use environment::{Current, GaussMarkovCurrent};
 pub use plant::{Plant, QuadraticDamping, RudderLift};
 pub use random::RandomStream;
 pub use sensors::{NavigationNoise, Sensors};
+pub use navigation::{KalmanFilter, KalmanSettings, Navigation};
 pub use error::Error;
 pub use line::Line;
 pub use reference::{LegSpeeds, Mission, WaypointPath, Waypoints, MAX_WAYPOINTS};

@@ -2,7 +2,8 @@
 //! actuators between the controller and the plant, the sensors between the plant and the
 //! controller, and the reference the controller follows (a line, or waypoints leg by leg).
 //! Each of these is a small part of its own ([`crate::environment`], [`crate::actuators`],
-//! [`crate::sensors`], [`crate::reference`], [`crate::plant`]); the simulator only wires them.
+//! [`crate::sensors`], [`crate::navigation`], [`crate::reference`], [`crate::plant`]); the
+//! simulator only wires them.
 
 use nalgebra::{SVector, Vector2, Vector6};
 
@@ -12,6 +13,7 @@ use crate::controller::{ControlOutput, Controller, Mode};
 use crate::environment::Current;
 use crate::error::{finite, finite_time, positive, Error};
 use crate::integration::hold_step;
+use crate::navigation::{KalmanFilter, Navigation};
 use crate::plant::Plant;
 use crate::reference::WaypointPath;
 use crate::rk4::rk4_increment_from;
@@ -97,7 +99,9 @@ pub struct Sample<T: Real> {
     pub t_s: f64,
     /// Vessel state.
     pub state: VesselState<T>,
-    /// The state the controller was given: `state`, or `state` with navigation noise.
+    /// The state the controller was given: `state`, or `state` with navigation noise, or,
+    /// with a navigation filter ([`World::navigation`]), the filter's estimate from the
+    /// measurements so far (the raw measurement is not kept).
     pub measured: VesselState<T>,
     /// The point the controller steers (`h`; the pivot for ILOS) of the true `state`, NED (m).
     /// With noise, `output.hand_position_m` is that of the measured state.
@@ -132,13 +136,15 @@ pub struct World<T: Real> {
     pub anti_windup: bool,
     /// What the controller sees.
     pub sensors: Sensors<T>,
+    /// What stands between the sensors and the controller ([`Navigation::None`]: nothing).
+    pub navigation: Navigation<T>,
 }
 
 impl<T: Real> World<T> {
     /// The paper's world: the constant current `current_m_s` (NED, m/s), ideal actuators,
     /// exact navigation.
     pub fn paper(current_m_s: Vector2<T>) -> Result<Self, Error> {
-        Ok(Self { current: Current::constant(current_m_s)?, actuators: Actuators::Ideal, anti_windup: false, sensors: Sensors::Exact })
+        Ok(Self { current: Current::constant(current_m_s)?, actuators: Actuators::Ideal, anti_windup: false, sensors: Sensors::Exact, navigation: Navigation::None })
     }
 
     /// This world with another current.
@@ -157,6 +163,12 @@ impl<T: Real> World<T> {
     /// This world with other sensors.
     pub fn with_sensors(mut self, sensors: Sensors<T>) -> Self {
         self.sensors = sensors;
+        self
+    }
+
+    /// This world with a navigation filter (or none).
+    pub fn with_navigation(mut self, navigation: Navigation<T>) -> Self {
+        self.navigation = navigation;
         self
     }
 }
@@ -199,6 +211,8 @@ pub struct Simulator<T: Real> {
     plant: Plant<T>,
     controller: Autopilot<T>,
     world: World<T>,
+    /// The navigation filter running, when the world has one.
+    filter: Option<KalmanFilter<T>>,
     flight: Option<Flight<T>>,
     dt_s: T,
     /// `dt_s` as f64, for the time of each step.
@@ -229,18 +243,19 @@ fn check_times<T: Real>(dt_s: T, t0_s: f64) -> Result<f64, Error> {
 }
 
 /// The steered point and its error of the true `state` at `t_s`: the output's own when the
-/// controller saw the true state (exact navigation), else recomputed from `state` on the line
-/// the output was computed for.
+/// controller saw the true state (exact navigation, no filter), else recomputed from `state`
+/// on the line the output was computed for.
 #[inline(always)]
 fn truth<T: Real>(
     sensors: &Sensors<T>,
+    filter: &Option<KalmanFilter<T>>,
     controller: &Autopilot<T>,
     t_s: f64,
     state: &VesselState<T>,
     output: &ControlOutput<T>,
 ) -> (Vector2<T>, Vector2<T>) {
-    match sensors {
-        Sensors::Exact => (output.hand_position_m, output.error_m),
+    match (sensors, filter) {
+        (Sensors::Exact, None) => (output.hand_position_m, output.error_m),
         _ => controller.position_error(t_s, state),
     }
 }
@@ -277,8 +292,12 @@ impl<T: Real> Simulator<T> {
     /// bumpless start); its [`Controller::max_gap_s`] is raised to at least 1.5 `dt_s`, so that
     /// no step of the simulator counts as a gap.
     ///
-    /// Navigation noise needs `hold` sampling (a controller evaluated inside every RK4 stage
-    /// has no sampling instants to draw noise at).
+    /// Navigation noise and a navigation filter need `hold` sampling (a controller evaluated
+    /// inside every RK4 stage has no sampling instants to draw noise at, or to filter at). The
+    /// filter starts from the first measurement, with the controller's model as its process
+    /// ([`crate::navigation`]); each step it predicts with the input applied over the step
+    /// just flown and corrects with the new measurement, and the controller is given its
+    /// estimate.
     ///
     /// Positions are summed with Kahan's compensation when `T` is shorter than f64 (f32): the
     /// plant's position grows by some 0.01 m a step, and at 600 m f32 rounds each increment by
@@ -303,6 +322,13 @@ impl<T: Real> Simulator<T> {
                 expected: "hold sampling (noise is drawn at the controller's sampling instants)",
             });
         }
+        if sampling == Sampling::Continuous && !matches!(world.navigation, Navigation::None) {
+            return Err(Error::InvalidParameter {
+                name: "navigation filter with continuous sampling",
+                value: to_f64(dt_s),
+                expected: "hold sampling (the filter runs at the controller's sampling instants)",
+            });
+        }
         initial.check_finite("initial state")?;
         let envelope = Envelope::default();
         if let Some((what, value)) = envelope.violation(&initial) {
@@ -320,6 +346,17 @@ impl<T: Real> Simulator<T> {
         // The first update integrates nothing: the controller starts from its integral states.
         controller.restart_integration()?;
         let measured = world.sensors.measure(&initial);
+        let filter = match &world.navigation {
+            Navigation::None => None,
+            Navigation::Kalman(settings) => {
+                let model = match &controller {
+                    Autopilot::HandPosition(c) => *c.coefficients(),
+                    Autopilot::Ilos(c) => *c.coefficients(),
+                };
+                Some(KalmanFilter::new(*settings, &model, &measured)?)
+            }
+        };
+        // (A filter's first estimate is the first measurement.)
         let mut flight = None;
         if let Some(path) = path {
             let waypoints = path.waypoints();
@@ -341,7 +378,7 @@ impl<T: Real> Simulator<T> {
         }
         let leg = flight.as_ref().map_or(0, |f| f.leg);
         let current_m_s = world.current.velocity_m_s();
-        let (hand_position_m, error_m) = truth(&world.sensors, &controller, t0_s, &initial, &output);
+        let (hand_position_m, error_m) = truth(&world.sensors, &filter, &controller, t0_s, &initial, &output);
         let sample =
             Sample { step: 0, t_s: t0_s, state: initial, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
@@ -349,6 +386,7 @@ impl<T: Real> Simulator<T> {
             plant,
             controller,
             world,
+            filter,
             flight,
             dt_s,
             dt_f64,
@@ -430,6 +468,7 @@ impl<T: Real> Simulator<T> {
             plant: Plant::linear(plant),
             controller: Autopilot::HandPosition(controller),
             world,
+            filter: None,
             flight: None,
             dt_s,
             dt_f64,
@@ -451,6 +490,7 @@ impl<T: Real> Simulator<T> {
             && matches!(self.world.actuators, Actuators::Ideal)
             && !self.world.anti_windup
             && matches!(self.world.sensors, Sensors::Exact)
+            && matches!(self.world.navigation, Navigation::None)
             && self.flight.is_none()
     }
 
@@ -531,6 +571,18 @@ impl<T: Real> Simulator<T> {
     /// The world.
     pub fn world(&self) -> &World<T> {
         &self.world
+    }
+
+    /// The navigation filter running (its estimate, covariance and model), if the world has
+    /// one.
+    pub fn navigation_filter(&self) -> Option<&KalmanFilter<T>> {
+        self.filter.as_ref()
+    }
+
+    /// The navigation filter running, to restore a saved estimate into
+    /// ([`KalmanFilter::set_estimate`]).
+    pub fn navigation_filter_mut(&mut self) -> Option<&mut KalmanFilter<T>> {
+        self.filter.as_mut()
     }
 
     /// The waypoint path flown, if any, and the active leg.
@@ -618,6 +670,15 @@ impl<T: Real> Simulator<T> {
                         (m, m.heading_rad.sin_cos())
                     }
                 };
+                // The filter, when on: predicted with the input applied over the step just
+                // flown, corrected with this measurement.
+                let (measured, trig) = match &mut self.filter {
+                    None => (measured, trig),
+                    Some(filter) => {
+                        let e = filter.step(&measured, &now.applied_f, self.dt_s).map_err(as_divergence(step, t_next))?;
+                        (e, e.heading_rad.sin_cos())
+                    }
+                };
                 self.switch_leg(t_next, &measured)?;
                 // The state is finite and time moves forward, so only a non-finite output
                 // can fail here; report it as the divergence it is.
@@ -696,7 +757,7 @@ impl<T: Real> Simulator<T> {
         self.world.current.advance(self.dt_s);
         let current_m_s = self.world.current.velocity_m_s();
         let leg = self.flight.as_ref().map_or(0, |f| f.leg);
-        let (hand_position_m, error_m) = truth(&self.world.sensors, &self.controller, t_next, &state, &output);
+        let (hand_position_m, error_m) = truth(&self.world.sensors, &self.filter, &self.controller, t_next, &state, &output);
         // Only now, with the step accepted: a failed step leaves the sample as it was.
         self.sample =
             Sample { step, t_s: t_next, state, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };

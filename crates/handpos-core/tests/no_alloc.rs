@@ -7,7 +7,7 @@ mod common;
 use alloc_count::allocations_during;
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{
-    ActuatorLimits, Actuators, Current, GaussMarkovCurrent, LegSpeeds, Mode, NavigationNoise, Plant,
+    ActuatorLimits, Actuators, Current, GaussMarkovCurrent, KalmanSettings, LegSpeeds, Mode, Navigation, NavigationNoise, Plant,
     QuadraticDamping, RandomStream, RudderLift, Sampling, Sensors, Simulator, Vessel, VesselState, WaypointPath, World,
 };
 
@@ -44,8 +44,8 @@ fn stepping_and_updating_allocate_nothing() {
 
 #[test]
 fn a_step_in_a_world_beyond_the_papers_allocates_nothing() {
-    // Limits with anti-windup, quadratic drag and fin lift, a drifting current, noise and a
-    // lawnmower path: every part the step can take, in tracking and path following.
+    // Limits with anti-windup, quadratic drag and fin lift, a drifting current, noise, the
+    // navigation filter and a lawnmower path: every part the step can take, in tracking and path following.
     let points = [(0.0, 0.0), (100.0, 0.0), (100.0, 40.0), (0.0, 40.0)].map(|(x, y)| Vector2::new(x, y));
     for mode in [Mode::Tracking, Mode::PathFollowing] {
         let vessel = Vessel::<f64>::lauv().unwrap();
@@ -59,7 +59,10 @@ fn a_step_in_a_world_beyond_the_papers_allocates_nothing() {
             .unwrap()
             .with_current(Current::GaussMarkov(drift))
             .with_actuators(Actuators::Limited(limits), true)
-            .with_sensors(Sensors::Noisy(noise));
+            .with_sensors(Sensors::Noisy(noise))
+            .with_navigation(Navigation::Kalman(
+                KalmanSettings::new(0.002, 0.001, 0.02, 0.001, 0.001, 0.1, 0.002, 0.005, 0.001, 0.3).unwrap(),
+            ));
         let path = WaypointPath::new(&points, LegSpeeds::Uniform(1.0), 0.0, 5.0).unwrap();
         let mut sim = Simulator::in_world(
             plant,
