@@ -17,6 +17,12 @@ the command line) and prints, per scenario, from the Result's arrays and summary
     .venv/bin/python benches/missions.py
     .venv/bin/python benches/missions.py lauv-survey --threshold 1.0
     .venv/bin/python benches/missions.py lauv-realistic --noise 0.5 0.5 0.02 0.2
+    .venv/bin/python benches/missions.py lauv-realistic --navigation none
+
+  * with ``--navigation none|kalman``, the scenarios' ``[navigation]`` filter replaced; and for
+    every run how smooth the applied inputs are: the RMS of the step-to-step thrust change
+    (N), the RMS and peak fin rate (deg/s), and the RMS of the true cross-track error over the
+    last 90 s.
 """
 
 from __future__ import annotations
@@ -49,7 +55,8 @@ def fmt(value: float | None, spec: str = ".3g") -> str:
     return "never" if value is None else format(value, spec)
 
 
-def report(name: str, threshold: float, noise: list[float] | None = None) -> None:
+def report(name: str, threshold: float, noise: list[float] | None = None,
+           navigation: str | None = None) -> None:
     scenario = handpos.Scenario.shipped(name)
     if noise is not None:
         data = scenario.to_dict()
@@ -57,6 +64,13 @@ def report(name: str, threshold: float, noise: list[float] | None = None) -> Non
                          "speed_m_s": noise[2], "yaw_rate_deg_s": noise[3]}
         scenario = handpos.Scenario.from_dict(data)
         name = f"{name} with noise {noise}"
+    if navigation is not None:
+        data = scenario.to_dict()
+        data["navigation"] = {**data.get("navigation", {}), "filter": navigation}
+        if navigation == "none":
+            data["navigation"] = {"filter": "none"}
+        scenario = handpos.Scenario.from_dict(data)
+        name = f"{name}, navigation filter {navigation}"
     start = time.perf_counter()
     result = scenario.run()
     run_s = time.perf_counter() - start
@@ -78,6 +92,14 @@ def report(name: str, threshold: float, noise: list[float] | None = None) -> Non
           f"(thrust {thrust_sat:.2f} s, rudder {rudder_sat:.2f} s)")
     print(f"  settling time (|cross-track| < {threshold:g} m from then on): "
           f"{fmt(settling_time(t, cte, threshold), '.2f')} s")
+    dt = np.diff(t)
+    d_thrust = np.diff(result["thrust"])
+    fin_rate = np.degrees(np.diff(result["rudder"])) / dt
+    last90 = t >= t[-1] - 90.0
+    print(f"  smoothness (applied inputs): RMS step-to-step thrust change "
+          f"{np.sqrt(np.mean(d_thrust**2)):.4f} N; fin rate RMS "
+          f"{np.sqrt(np.mean(fin_rate**2)):.2f} deg/s, peak {np.abs(fin_rate).max():.2f} deg/s; "
+          f"true cross-track RMS over the last 90 s {np.sqrt(np.mean(cte[last90]**2)):.4f} m")
     print(f"  final errors: along {ate[-1]:+.4f} m, cross {cte[-1]:+.4f} m; largest |cross| "
           f"over the last 10 %: {np.abs(cte[tail]).max():.4f} m")
     if "cross_track_error_meas" in result.keys():
@@ -144,13 +166,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="cross-track error [m] that settling means staying below (0.5)")
     ap.add_argument("--noise", type=float, nargs=4, metavar=("POS_M", "HEAD_DEG", "SPEED_M_S", "RATE_DEG_S"),
                     help="replace the scenarios' [noise] sigmas (e.g. raw fixes: 0.5 0.5 0.02 0.2)")
+    ap.add_argument("--navigation", choices=("none", "kalman"),
+                    help="replace the scenarios' [navigation] filter")
     args = ap.parse_args(argv)
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     print(f"# benches/missions.py, {now}, handpos {handpos.__version__}")
     print(f"# machine: {machine_info()}")
     print()
     for name in args.scenarios:
-        report(name, args.threshold, args.noise)
+        report(name, args.threshold, args.noise, args.navigation)
     return 0
 
 

@@ -410,7 +410,11 @@ class World:
     rad, "speed_m_s" m/s, "yaw_rate_rad_s" rad/s, "seed"}`` (standard deviations);
     ``quadratic_damping`` ``[X_uu kg/m, Y_vv kg/m, N_rr kg m^2]`` (SNAME signs, <= 0) and
     ``rudder_lift`` for the plant; ``waypoints`` ``{"points_m", "speeds_m_s", "t0_s",
-    "switch_distance_m"}``. A bad part is refused by name (ConfigError). Immutable; compares
+    "switch_distance_m"}``; ``navigation`` ``{"filter": "kalman", "speed_walk_m_s_per_sqrt_s",
+    "yaw_rate_walk_rad_s_per_sqrt_s", "current_walk_m_s_per_sqrt_s", "position_sigma_m",
+    "heading_sigma_rad", "speed_sigma_m_s", "yaw_rate_sigma_rad_s",
+    "initial_current_sigma_m_s"}`` (SI units; the sigmas default to the noise's), a Kalman
+    filter between the sensors and the controller. A bad part is refused by name (ConfigError). Immutable; compares
     by its parts, pickles and copies; a Simulator copies it, so one World flown by several
     simulators starts each the same."""
 
@@ -425,6 +429,7 @@ class World:
         quadratic_damping: Sequence[float] | None = None,
         rudder_lift: Literal["constant", "speed_squared"] = "constant",
         waypoints: Mapping[str, object] | None = None,
+        navigation: Mapping[str, float | str] | None = None,
     ) -> World: ...
     def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     def __eq__(self, value: object, /) -> bool: ...
@@ -439,6 +444,8 @@ class World:
     def anti_windup(self) -> bool: ...
     @property
     def noise(self) -> dict[str, float | int] | None: ...
+    @property
+    def navigation(self) -> dict[str, float | str] | None: ...
     @property
     def quadratic_damping(self) -> tuple[float, float, float] | None: ...
     @property

@@ -441,6 +441,39 @@ class NoiseModel(_Table):
     seed: Seed = Field(default=0, description="Seed of the random numbers: a whole number >= 0.")
 
 
+class NavigationModel(_Table):
+    """A navigation filter between the sensors and the controller: "none" (the default) or an
+    extended Kalman filter on the controller's model with the current as a random-walk state
+    (the core's navigation module). The sigmas default to [noise]'s."""
+
+    filter: Literal["none", "kalman"] = Field(default="none", description='"none": the '
+        'controller is given the measurement; "kalman": the filter\'s estimate.')
+    speed_walk_m_s_per_sqrt_s: NonNegative = Field(
+        default=0.002, description="[m/s per sqrt(s)], >= 0: process noise of u_r and v_r (how "
+        "fast the model's velocity prediction drifts from the truth).")
+    yaw_rate_walk_deg_s_per_sqrt_s: NonNegative = Field(
+        default=0.05, description="[deg/s per sqrt(s)], >= 0: process noise of r.")
+    current_walk_m_s_per_sqrt_s: NonNegative = Field(
+        default=0.02, description="[m/s per sqrt(s)], >= 0: process noise of each current "
+        "component (a current that moves by dV over T s: dV / sqrt(T)).")
+    acceleration_walk_m_s2_per_sqrt_s: NonNegative = Field(
+        default=0.001, description="[m/s^2 per sqrt(s)], >= 0: process noise of the surge and "
+        "sway accelerations the model misses (quadratic drag, fin lift, wrong coefficients).")
+    yaw_acceleration_walk_deg_s2_per_sqrt_s: NonNegative = Field(
+        default=0.05, description="[deg/s^2 per sqrt(s)], >= 0: the same for yaw.")
+    position_sigma_m: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[m], > 0: the filter's measurement sigma of x and y "
+        "(default [noise] position_m).")
+    heading_sigma_deg: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[deg], > 0: of psi (default [noise] heading_deg).")
+    speed_sigma_m_s: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[m/s], > 0: of u_r and v_r (default [noise] speed_m_s).")
+    yaw_rate_sigma_deg_s: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[deg/s], > 0: of r (default [noise] yaw_rate_deg_s).")
+    initial_current_sigma_m_s: Positive = Field(
+        default=0.3, description="[m/s], > 0: uncertainty of the initial current estimate (0).")
+
+
 # ------------------------------------------------------------------------------ unions
 def _kind(default: str | None) -> Any:
     """The tag of a table with kinds: its ``kind`` (``default`` where absent); None (no tag)
@@ -488,6 +521,8 @@ class ScenarioModel(_Table):
     actuators: ActuatorsModel = Field(default=ActuatorsModel(), description=ActuatorsModel.__doc__)
     plant: PlantModel = Field(default=PlantModel(), description=PlantModel.__doc__)
     noise: NoiseModel = Field(default=NoiseModel(), description=f"{NoiseModel.__doc__} Optional.")
+    navigation: NavigationModel = Field(default=NavigationModel(),
+                                        description=f"{NavigationModel.__doc__} Optional.")
     compare: CompareModel = Field(default=CompareModel(), description=f"{CompareModel.__doc__}")
 
 
@@ -502,6 +537,7 @@ TABLES: dict[str, dict[str, type[BaseModel]]] = {
     "actuators": {"": ActuatorsModel},
     "plant": {"": PlantModel},
     "noise": {"": NoiseModel},
+    "navigation": {"": NavigationModel},
     "compare": {"": CompareModel},
 }
 # The tables inside a table ([compare.tracking], ...): (table, key) -> model.

@@ -27,7 +27,7 @@ import numbers
 import os
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, NoReturn, cast
@@ -61,6 +61,7 @@ __all__ = [
     "InitialConfig",
     "MAX_STEPS",
     "NoiseConfig",
+    "NavigationConfig",
     "PRESETS",
     "PlantConfig",
     "Scenario",
@@ -337,6 +338,24 @@ class NoiseConfig:
                                      self.yaw_rate_deg_s))
 
 
+@dataclass(frozen=True)
+class NavigationConfig:
+    """``[navigation]``: the filter between the sensors and the controller (``"none"``, the
+    default, or ``"kalman"``) and its settings; a sigma of None is ``[noise]``'s."""
+
+    filter: Literal["none", "kalman"] = "none"
+    speed_walk_m_s_per_sqrt_s: float = 0.002
+    yaw_rate_walk_deg_s_per_sqrt_s: float = 0.05
+    current_walk_m_s_per_sqrt_s: float = 0.02
+    acceleration_walk_m_s2_per_sqrt_s: float = 0.001
+    yaw_acceleration_walk_deg_s2_per_sqrt_s: float = 0.05
+    position_sigma_m: float | None = None
+    heading_sigma_deg: float | None = None
+    speed_sigma_m_s: float | None = None
+    yaw_rate_sigma_deg_s: float | None = None
+    initial_current_sigma_m_s: float = 0.3
+
+
 Trajectory = TrajectoryConfig | WaypointsConfig
 AnyController = ControllerConfig | IlosConfig
 Current = CurrentConfig | GaussMarkovCurrentConfig
@@ -446,6 +465,7 @@ def _configs(model: _schema.ScenarioModel) -> dict[str, Any]:
                              heading_deg=model.noise.heading_deg,
                              speed_m_s=model.noise.speed_m_s,
                              yaw_rate_deg_s=model.noise.yaw_rate_deg_s, seed=model.noise.seed),
+        "navigation": NavigationConfig(**model.navigation.model_dump()),
         "compare": _compare(model.compare),
     }
 
@@ -453,6 +473,10 @@ def _configs(model: _schema.ScenarioModel) -> dict[str, Any]:
 _UNLIMITED = 1e300
 """The bound of an input an ``[actuators]`` table leaves unlimited (the native limits are
 finite pairs)."""
+
+
+def _radians(deg: float | None) -> float | None:
+    return None if deg is None else math.radians(deg)
 
 
 # ------------------------------------------------------------------------------ shipped scenarios
@@ -551,6 +575,7 @@ class Scenario:
     actuators: ActuatorsConfig = ActuatorsConfig()
     plant: PlantConfig = PlantConfig()
     noise: NoiseConfig = NoiseConfig()
+    navigation: NavigationConfig = NavigationConfig()
     description: str = ""
     source: str = field(default="<dict>", compare=False)
     compare: CompareConfig = CompareConfig()
@@ -700,6 +725,9 @@ class Scenario:
             out["noise"] = {"position_m": n.position_m, "heading_deg": n.heading_deg,
                             "speed_m_s": n.speed_m_s, "yaw_rate_deg_s": n.yaw_rate_deg_s,
                             "seed": n.seed}
+        nav = self.navigation
+        if nav != NavigationConfig():
+            out["navigation"] = {k: v for k, v in asdict(nav).items() if v is not None}
         compare = self._compare_dict()
         if compare:
             out["compare"] = compare
@@ -874,6 +902,23 @@ class Scenario:
             world["noise"] = {"position_m": noise.position_m, "heading_rad": noise.heading_rad,
                               "speed_m_s": noise.speed_m_s, "yaw_rate_rad_s": noise.yaw_rate_rad_s,
                               "seed": noise.seed}
+        nav = self.navigation
+        if nav.filter != "none":
+            sigmas = {"position_sigma_m": nav.position_sigma_m,
+                      "heading_sigma_rad": _radians(nav.heading_sigma_deg),
+                      "speed_sigma_m_s": nav.speed_sigma_m_s,
+                      "yaw_rate_sigma_rad_s": _radians(nav.yaw_rate_sigma_deg_s)}
+            world["navigation"] = {
+                "filter": nav.filter,
+                "speed_walk_m_s_per_sqrt_s": nav.speed_walk_m_s_per_sqrt_s,
+                "yaw_rate_walk_rad_s_per_sqrt_s": math.radians(nav.yaw_rate_walk_deg_s_per_sqrt_s),
+                "current_walk_m_s_per_sqrt_s": nav.current_walk_m_s_per_sqrt_s,
+                "acceleration_walk_m_s2_per_sqrt_s": nav.acceleration_walk_m_s2_per_sqrt_s,
+                "yaw_acceleration_walk_rad_s2_per_sqrt_s":
+                    math.radians(nav.yaw_acceleration_walk_deg_s2_per_sqrt_s),
+                "initial_current_sigma_m_s": nav.initial_current_sigma_m_s,
+                **{k: v for k, v in sigmas.items() if v is not None},
+            }
         return self.current.velocity_m_s, world
 
     def _position_key(self) -> str:
@@ -934,6 +979,7 @@ class Scenario:
         # The world's parts, by the words the native messages name them with.
         for words, table in (
             (("waypoint", "switch distance", "leg "), "trajectory"),
+            (("navigation",), "navigation"),
             (("noise",), "noise"),
             (("limits",), "actuators"),
             (("X_uu", "Y_vv", "N_rr", "rudder_lift", "quadratic"), "plant"),

@@ -6,11 +6,12 @@
 //! scenario builds it once and every simulator flown in it copies the same world.
 
 use std::collections::HashMap;
+use std::f64::consts::PI;
 
 use handpos_core::nalgebra::Vector2;
 use handpos_core::{
-    ActuatorLimits, Actuators, Current, GaussMarkovCurrent, LegSpeeds, NavigationNoise, Plant, QuadraticDamping,
-    RandomStream, RudderLift, Sensors, Vessel, WaypointPath, World,
+    ActuatorLimits, Actuators, Current, GaussMarkovCurrent, KalmanSettings, LegSpeeds, Navigation, NavigationNoise, Plant,
+    QuadraticDamping, RandomStream, RudderLift, Sensors, Vessel, WaypointPath, World,
 };
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyString, PyTuple, PyType};
@@ -167,6 +168,86 @@ fn sensors(noise: Option<&Noise>) -> PyResult<Sensors<f64>> {
         .map_err(to_pyerr)
 }
 
+/// A navigation filter's settings, every key filled in (SI units, the names of
+/// `KalmanSettings`).
+#[derive(Debug, Clone, PartialEq)]
+struct Filter {
+    values: [f64; 10],
+}
+
+/// The keys of `navigation` but `"filter"`, in the order of `KalmanSettings::new`.
+const FILTER_KEYS: [&str; 10] = [
+    "speed_walk_m_s_per_sqrt_s",
+    "yaw_rate_walk_rad_s_per_sqrt_s",
+    "current_walk_m_s_per_sqrt_s",
+    "acceleration_walk_m_s2_per_sqrt_s",
+    "yaw_acceleration_walk_rad_s2_per_sqrt_s",
+    "position_sigma_m",
+    "heading_sigma_rad",
+    "speed_sigma_m_s",
+    "yaw_rate_sigma_rad_s",
+    "initial_current_sigma_m_s",
+];
+
+/// The process noises and the initial current sigma when not given: those tuned on
+/// lauv-realistic (README, "Navigation filter"; 0.05 deg/s and 0.05 deg/s^2 per sqrt s for yaw,
+/// as in the scenario table); the measurement sigmas default to the noise's.
+const FILTER_DEFAULTS: [f64; 5] = [0.002, 0.05 * (PI / 180.0), 0.02, 0.001, 0.05 * (PI / 180.0)];
+/// See [`FILTER_DEFAULTS`].
+const INITIAL_CURRENT_SIGMA_M_S: f64 = 0.3;
+
+/// `{"filter": "none" | "kalman", ...settings}`, None for no filter; the measurement sigmas
+/// default to `noise`'s (refused by name when neither is given or the noise's is 0).
+fn navigation(obj: Option<&Bound<'_, PyAny>>, noise: Option<&Noise>) -> PyResult<Option<Filter>> {
+    let Some(nav) = obj.filter(|n| !n.is_none()) else { return Ok(None) };
+    let name = "navigation";
+    let mut allowed = vec!["filter"];
+    allowed.extend(FILTER_KEYS);
+    let map = fields(nav, name, &allowed)?;
+    let kind = match map.get("filter") {
+        None => "kalman".to_owned(),
+        Some(v) => v
+            .cast::<PyString>()
+            .map_err(|_| config_error(format!("navigation[\"filter\"] must be \"none\" or \"kalman\", got {}", describe(v))))?
+            .to_str()?
+            .to_owned(),
+    };
+    match kind.as_str() {
+        "none" => {
+            if map.len() > 1 {
+                return Err(config_error("navigation: settings given with filter = \"none\"".to_owned()));
+            }
+            return Ok(None);
+        }
+        "kalman" => {}
+        other => return Err(config_error(format!("navigation[\"filter\"] must be \"none\" or \"kalman\", got {other:?}"))),
+    }
+    let measured = noise.map(|n| [n.position_m, n.heading_rad, n.speed_m_s, n.yaw_rate_rad_s]);
+    let mut values = [0.0; 10];
+    for (i, key) in FILTER_KEYS.iter().enumerate() {
+        values[i] = match (map.get(*key), i) {
+            (Some(v), _) => number(v, &format!("navigation[{key:?}]"))?,
+            (None, 0..=4) => FILTER_DEFAULTS[i],
+            (None, 9) => INITIAL_CURRENT_SIGMA_M_S,
+            (None, _) => match measured.map(|m| m[i - 5]).filter(|s| *s > 0.0) {
+                Some(sigma) => sigma,
+                None => {
+                    return Err(config_error(format!(
+                        "navigation: missing key {key:?} (it defaults to the noise's standard deviation, which is not given or 0)"
+                    )));
+                }
+            },
+        };
+    }
+    settings(&Filter { values })?;
+    Ok(Some(Filter { values }))
+}
+
+fn settings(f: &Filter) -> PyResult<KalmanSettings<f64>> {
+    let v = f.values;
+    KalmanSettings::new(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9]).map_err(to_pyerr)
+}
+
 /// The legs' speeds as given: one for all, or one per leg.
 #[derive(Debug, Clone, PartialEq)]
 enum Speeds {
@@ -240,7 +321,7 @@ fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
 /// the step.
 ///
 /// ``World(current_m_s, *, current_drift=None, limits=None, anti_windup=None, noise=None,
-/// quadratic_damping=None, rudder_lift="constant", waypoints=None)``; every part but the
+/// quadratic_damping=None, rudder_lift="constant", waypoints=None, navigation=None)``; every part but the
 /// current is optional, and ``World(current_m_s)`` alone is the paper's world:
 ///
 /// - ``current_m_s``: ``[V_x, V_y]`` (NED, m/s), the constant current (Assumption 4), or the
@@ -259,7 +340,15 @@ fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
 ///   and ``rudder_lift`` (``"constant"`` or ``"speed_squared"``): the plant's terms beyond the
 ///   model of eq. (1);
 /// - ``waypoints``: ``{"points_m": [[x, y], ...] (m), "speeds_m_s": u or [u per leg] (m/s),
-///   "t0_s": s, "switch_distance_m": m}``, a path of legs the simulator switches along.
+///   "t0_s": s, "switch_distance_m": m}``, a path of legs the simulator switches along;
+/// - ``navigation``: ``{"filter": "kalman", "speed_walk_m_s_per_sqrt_s": m/s/sqrt(s),
+///   "yaw_rate_walk_rad_s_per_sqrt_s": rad/s/sqrt(s), "current_walk_m_s_per_sqrt_s":
+///   m/s/sqrt(s), "acceleration_walk_m_s2_per_sqrt_s": m/s^2/sqrt(s),
+///   "yaw_acceleration_walk_rad_s2_per_sqrt_s": rad/s^2/sqrt(s), "position_sigma_m": m, "heading_sigma_rad": rad, "speed_sigma_m_s": m/s,
+///   "yaw_rate_sigma_rad_s": rad/s, "initial_current_sigma_m_s": m/s}``, a Kalman filter
+///   between the sensors and the controller (the core's ``navigation`` module: process noises
+///   0.002, 0.05 deg, 0.02, 0.001, 0.05 deg in these units and initial current sigma 0.3 if
+///   not given, measurement sigmas the noise's); ``{"filter": "none"}`` or None: no filter.
 ///
 /// Each part is checked here and a bad one refused by name. Immutable; its properties return
 /// the parts with every key filled in. Compares by its parts (``==``), pickles and copies.
@@ -275,6 +364,7 @@ pub struct PyWorld {
     quadratic: Option<QuadraticDamping<f64>>,
     lift: RudderLift,
     waypoints: Option<Waypoints>,
+    navigation: Option<Filter>,
     /// Built from the parts above (and the anti-windup flag, which only it holds).
     core: World<f64>,
     path: Option<WaypointPath<f64>>,
@@ -292,6 +382,7 @@ impl PartialEq for PyWorld {
             && self.quadratic == other.quadratic
             && self.lift == other.lift
             && self.waypoints == other.waypoints
+            && self.navigation == other.navigation
     }
 }
 
@@ -306,6 +397,7 @@ impl PyWorld {
             quadratic: None,
             lift: RudderLift::Constant,
             waypoints: None,
+            navigation: None,
             core: World::paper(current_m_s).map_err(to_pyerr)?,
             path: None,
         })
@@ -350,6 +442,9 @@ impl PyWorld {
         if let Some(v) = self.waypoints(py)? {
             d.set_item("waypoints", v)?;
         }
+        if let Some(v) = self.navigation(py)? {
+            d.set_item("navigation", v)?;
+        }
         Ok(d)
     }
 }
@@ -359,7 +454,7 @@ impl PyWorld {
     #[new]
     #[pyo3(signature = (
         current_m_s, *, current_drift = None, limits = None, anti_windup = None, noise = None,
-        quadratic_damping = None, rudder_lift = "constant", waypoints = None
+        quadratic_damping = None, rudder_lift = "constant", waypoints = None, navigation = None
     ))]
     // One argument per part of the world, each named and keyword-only.
     #[allow(clippy::too_many_arguments)]
@@ -372,6 +467,7 @@ impl PyWorld {
         quadratic_damping: Option<&Bound<'_, PyAny>>,
         #[pyo3(from_py_with = convert::rudder_lift)] rudder_lift: &str,
         waypoints: Option<&Bound<'_, PyAny>>,
+        navigation: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mean = vector2(current_m_s, "current_m_s")?;
         let drift = drift(current_drift)?;
@@ -381,6 +477,8 @@ impl PyWorld {
         let anti_windup = flag(anti_windup, "anti_windup")?.unwrap_or(limits.is_some());
         let noise = self::noise(noise)?;
         let sensors = sensors(noise.as_ref())?;
+        let navigation = self::navigation(navigation, noise.as_ref())?;
+        let core_navigation = navigation.as_ref().map(settings).transpose()?.map_or(Navigation::None, Navigation::Kalman);
         let quadratic = quadratic(quadratic_damping)?;
         let lift = lift(rudder_lift)?;
         let mut waypoints = self::waypoints(waypoints)?;
@@ -396,8 +494,9 @@ impl PyWorld {
             .map_err(to_pyerr)?
             .with_current(current)
             .with_actuators(actuators, anti_windup)
-            .with_sensors(sensors);
-        Ok(Self { current_m_s: mean, drift, limits, noise, quadratic, lift, waypoints, core, path })
+            .with_sensors(sensors)
+            .with_navigation(core_navigation);
+        Ok(Self { current_m_s: mean, drift, limits, noise, quadratic, lift, waypoints, navigation, core, path })
     }
 
     /// The current ``(V_x, V_y)`` (NED, m/s): constant, or the mean of a drifting one.
@@ -476,6 +575,19 @@ impl PyWorld {
         }
         out.set_item("t0_s", w.t0_s)?;
         out.set_item("switch_distance_m", w.switch_distance_m)?;
+        Ok(Some(out))
+    }
+
+    /// The navigation filter ``{"filter": "kalman", ...}`` with every setting filled in (SI
+    /// units), or None for no filter.
+    #[getter]
+    fn navigation<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(f) = &self.navigation else { return Ok(None) };
+        let out = PyDict::new(py);
+        out.set_item("filter", "kalman")?;
+        for (key, value) in FILTER_KEYS.iter().zip(f.values) {
+            out.set_item(*key, value)?;
+        }
         Ok(Some(out))
     }
 
