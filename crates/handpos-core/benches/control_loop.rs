@@ -5,6 +5,9 @@
 //!   `continuous` (controller in every RK4 stage); `mission_step` is the hold step in a real
 //!   world: the LAUV's actuator limits with anti-windup, a plant with quadratic damping, and a
 //!   six-leg waypoint path (issue 11: a few ns more than the plain step at most is the aim);
+//!   `noisy_step` is the plain hold step with lauv-realistic's navigation noise, and
+//!   `filter_step` the same with the navigation filter (the EKF of `navigation`) on: their
+//!   difference is the filter's cost;
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
@@ -15,8 +18,9 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{
-    ActuatorLimits, Actuators, Controller, Gains, IlosController, IlosGains, LegSpeeds, Line, Mode, Plant, QuadraticDamping, Real, RudderLift,
-    Sample, Sampling, Simulator, Vessel, VesselState, WaypointPath, World,
+    ActuatorLimits, Actuators, Controller, Gains, IlosController, IlosGains, KalmanSettings, LegSpeeds, Line, Mode, Navigation,
+    NavigationNoise, Plant, QuadraticDamping, RandomStream, Real, RudderLift, Sample, Sampling, Sensors, Simulator, Vessel, VesselState,
+    WaypointPath, World,
 };
 
 fn c<T: Real>(x: f64) -> T {
@@ -54,6 +58,22 @@ fn mission_simulator<T: Real>() -> Simulator<T> {
         .map(|(x, y)| Vector2::new(c(x), c(y)));
     let path = WaypointPath::new(&points, LegSpeeds::Uniform(c(1.0)), 0.0, c(0.0)).unwrap();
     Simulator::in_world(plant, controller(), world, Some(path), initial(), c(0.01), Sampling::Hold, 0.0).unwrap()
+}
+
+/// The paper's hold step with lauv-realistic's noise (0.1 m, 0.1 deg, 0.005 m/s, 0.05 deg/s),
+/// and with the navigation filter at its default settings if `filter`.
+fn noisy_simulator<T: Real>(filter: bool) -> Simulator<T> {
+    let sigmas: [T; 4] = [c(0.1), c(0.1f64.to_radians()), c(0.005), c(0.05f64.to_radians())];
+    let noise = NavigationNoise::new(sigmas[0], sigmas[1], sigmas[2], sigmas[3], RandomStream::new(2, 1)).unwrap();
+    let mut world = World::paper(Vector2::new(c(-0.05), c(0.16))).unwrap().with_sensors(Sensors::Noisy(noise));
+    if filter {
+        let (q_r, q_ra) = (c(0.05f64.to_radians()), c(0.05f64.to_radians()));
+        let settings =
+            KalmanSettings::new(c(0.002), q_r, c(0.02), c(0.001), q_ra, sigmas[0], sigmas[1], sigmas[2], sigmas[3], c(0.3)).unwrap();
+        world = world.with_navigation(Navigation::Kalman(settings));
+    }
+    Simulator::in_world(Plant::linear(Vessel::lauv().unwrap()), controller(), world, None, initial(), c(0.01), Sampling::Hold, 0.0)
+        .unwrap()
 }
 
 /// ILOS on the case study's line, current and start (pivot 50 m off the line), hold sampling.
@@ -120,6 +140,20 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
             black_box(sim.step().unwrap());
         })
     });
+    for (label, filter) in [("noisy_step/hold", false), ("filter_step/hold", true)] {
+        let mut sim = noisy_simulator::<T>(filter);
+        let mut n = 0u32;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                n += 1;
+                if n == 50_000 {
+                    n = 0;
+                    sim = noisy_simulator::<T>(filter);
+                }
+                black_box(sim.step().unwrap());
+            })
+        });
+    }
     group.sample_size(20);
     group.bench_function("rollout/no_record", |b| {
         b.iter_batched(

@@ -27,9 +27,11 @@
 //!
 //! Prediction over `dt`: the estimate moves by one RK4 step of the noiseless process (the
 //! current held), and the covariance by `P- = Phi P Phi' + Q_d` with
-//! - `Phi = I + A dt + (A dt)^2/2 + (A dt)^3/6 + (A dt)^4/24`, `A = df/dx` at the estimate:
-//!   the transition matrix of RK4 itself for the linearised process (so the covariance moves
-//!   as the estimate does, to the method's order);
+//! - `Phi = I + A dt + (A dt)^2/2`, `A = df/dx` at the estimate: `exp(A dt)` to second order
+//!   (the terms left out are `(lambda dt)^3/6` of the fastest mode: 2e-5 for the LAUV's yaw,
+//!   `lambda` = 4.6/s, at 0.01 s; 0.016 at 0.1 s); the third and fourth order terms, which
+//!   would make it RK4's own transition matrix, cost two more 11 x 11 products a step (a third
+//!   of the filter's time) for nothing a covariance needs;
 //! - `Q_d = diag(0, 0, 0, q_u^2, q_u^2, q_r^2, q_V^2, q_V^2, q_a^2, q_a^2, q_ra^2) dt` (white
 //!   noise integrated over the step, to first order in `dt`).
 //!
@@ -293,12 +295,12 @@ impl<T: Real> KalmanFilter<T> {
     /// estimate of the vessel's state. Fails (leaving the filter as it was) if the measurement
     /// or the new estimate is not finite.
     pub fn step(&mut self, measured: &VesselState<T>, applied_f: &Vector2<T>, dt_s: T) -> Result<VesselState<T>, Error> {
-        // Prediction: the estimate by RK4 of the process, the covariance by RK4's own
-        // transition matrix of the linearised process (at the step's start).
+        // Prediction: the estimate by RK4 of the process, the covariance by the linearised
+        // process's transition matrix (at the step's start) to second order.
         let mut x = rk4_step(|_, y: &State<T>| self.derivative(y, applied_f), T::zero(), &self.estimate, dt_s);
         let adt = self.jacobian(&self.estimate) * dt_s;
         let id = Covariance::<T>::identity();
-        let phi = id + adt * (id + adt * c::<T>(1.0 / 2.0) * (id + adt * c::<T>(1.0 / 3.0) * (id + adt * c::<T>(1.0 / 4.0))));
+        let phi = id + adt * (id + adt * c::<T>(0.5));
         let mut p = phi * self.covariance * phi.transpose();
         let k = &self.settings;
         let (qu, qr, qv) = (k.speed_walk_m_s_per_sqrt_s, k.yaw_rate_walk_rad_s_per_sqrt_s, k.current_walk_m_s_per_sqrt_s);

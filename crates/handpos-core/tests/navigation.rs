@@ -59,7 +59,9 @@ fn a_noiseless_run_is_followed_exactly() {
 /// so the Jacobian's surge row decouples from sway and yaw), the position noise is so large that
 /// position fixes carry no information on u_r, and u_r is measured with sigma. The surge
 /// channel is then the scalar filter `u+ = phi u + ..., P- = phi^2 P+ + q^2 dt`,
-/// `K = P- / (P- + sigma^2)`, with `phi` RK4's factor for `u' = -(d11/m11) u`. Its steady
+/// `K = P- / (P- + sigma^2)`, with `phi = 1 - a dt + (a dt)^2/2` (the filter's second-order
+/// transition, `a = d11/m11`) for `u' = -a u`; the truth's own factor (RK4's) differs from it
+/// by `(a dt)^3/6` = 3e-7, far inside the tolerances. Its steady
 /// state solves `M^2 + (R (1 - phi^2) - Q) M - Q R = 0` (M = P-, R = sigma^2, Q = q^2 dt), and
 /// with a noiseless truth the error obeys `e+ = (1 - K) phi e+ + K n`, of variance
 /// `K^2 R / (1 - ((1 - K) phi)^2)`: the factor by which the filter shrinks the raw variance.
@@ -83,7 +85,7 @@ fn the_surge_channel_matches_the_scalar_riccati_solution() {
     let f = Vector2::new(thrust, 0.0);
 
     let adt = k.d11 / k.m11 * dt;
-    let phi = 1.0 - adt + adt * adt / 2.0 - adt.powi(3) / 6.0 + adt.powi(4) / 24.0;
+    let phi = 1.0 - adt + adt * adt / 2.0;
     let (r, qd) = (sigma * sigma, q * q * dt);
     let b = r * (1.0 - phi * phi) - qd;
     let m = (-b + (b * b + 4.0 * qd * r).sqrt()) / 2.0;
