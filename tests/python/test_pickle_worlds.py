@@ -54,6 +54,7 @@ WORLDS: dict[str, tuple[dict[str, Any], Callable[[], Any], str]] = {
     "navigation noise": ({"noise": NOISE}, lambda: hand_position("path_following"), "hold"),
     "waypoints, tracking": ({"waypoints": PATH}, hand_position, "hold"),
     "waypoints, path following": ({"waypoints": PATH}, lambda: hand_position("path_following"), "hold"),
+    "navigation filter": ({"noise": NOISE, "navigation": {"filter": "kalman"}}, hand_position, "hold"),
     "actuator dynamics": ({"limits": LIMITS, "actuator_dynamics": {
         "thrust_rate_n_s": 5.0, "rudder_rate_rad_s": math.radians(30), "thrust_time_constant_s": 0.5,
         "rudder_time_constant_s": 0.1, "initial_f": [0.0, 0.0]}}, hand_position, "hold"),

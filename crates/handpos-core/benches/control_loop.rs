@@ -9,6 +9,9 @@
 //!   and anti-windup (`limits`) and with, besides, rate limits and lags on both actuators
 //!   (`dynamics`, issue 18), and with the dynamics' branch but neither (`no_rate_no_lag`, the
 //!   run of `limits` bit for bit): what the actuator dynamics cost beside the paper's step;
+//!   `noisy_step` is the plain hold step with lauv-realistic's navigation noise, and
+//!   `filter_step` the same with the navigation filter (the EKF of `navigation`) on: their
+//!   difference is the filter's cost;
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
@@ -19,8 +22,9 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{
-    ActuatorDynamics, ActuatorLimits, Actuators, Controller, Gains, IlosController, IlosGains, LegSpeeds, Line, Mode, Plant, QuadraticDamping, Real, RudderLift,
-    Sample, Sampling, Simulator, Vessel, VesselState, WaypointPath, World,
+    ActuatorDynamics, ActuatorLimits, Actuators, Controller, Gains, IlosController, IlosGains, KalmanSettings, LegSpeeds, Line, Mode,
+    Navigation, NavigationNoise, Plant, QuadraticDamping, RandomStream, Real, RudderLift, Sample, Sampling, Sensors, Simulator, Vessel,
+    VesselState, WaypointPath, World,
 };
 
 fn c<T: Real>(x: f64) -> T {
@@ -75,6 +79,22 @@ fn actuator_simulator<T: Real>(dynamics: u8) -> Simulator<T> {
         .unwrap()
         .with_actuators(Actuators::Limited(limits), true)
         .with_actuator_dynamics(dynamics);
+    Simulator::in_world(Plant::linear(Vessel::lauv().unwrap()), controller(), world, None, initial(), c(0.01), Sampling::Hold, 0.0)
+        .unwrap()
+}
+
+/// The paper's hold step with lauv-realistic's noise (0.1 m, 0.1 deg, 0.005 m/s, 0.05 deg/s),
+/// and with the navigation filter at its default settings if `filter`.
+fn noisy_simulator<T: Real>(filter: bool) -> Simulator<T> {
+    let sigmas: [T; 4] = [c(0.1), c(0.1f64.to_radians()), c(0.005), c(0.05f64.to_radians())];
+    let noise = NavigationNoise::new(sigmas[0], sigmas[1], sigmas[2], sigmas[3], RandomStream::new(2, 1)).unwrap();
+    let mut world = World::paper(Vector2::new(c(-0.05), c(0.16))).unwrap().with_sensors(Sensors::Noisy(noise));
+    if filter {
+        let (q_r, q_ra) = (c(0.05f64.to_radians()), c(0.05f64.to_radians()));
+        let settings =
+            KalmanSettings::new(c(0.002), q_r, c(0.02), c(0.001), q_ra, sigmas[0], sigmas[1], sigmas[2], sigmas[3], c(0.3)).unwrap();
+        world = world.with_navigation(Navigation::Kalman(settings));
+    }
     Simulator::in_world(Plant::linear(Vessel::lauv().unwrap()), controller(), world, None, initial(), c(0.01), Sampling::Hold, 0.0)
         .unwrap()
 }
@@ -157,6 +177,20 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
             black_box(sim.step().unwrap());
         })
     });
+    for (label, filter) in [("noisy_step/hold", false), ("filter_step/hold", true)] {
+        let mut sim = noisy_simulator::<T>(filter);
+        let mut n = 0u32;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                n += 1;
+                if n == 50_000 {
+                    n = 0;
+                    sim = noisy_simulator::<T>(filter);
+                }
+                black_box(sim.step().unwrap());
+            })
+        });
+    }
     group.sample_size(20);
     group.bench_function("rollout/no_record", |b| {
         b.iter_batched(

@@ -34,7 +34,8 @@
 //!    `no_overflow`, `finite_time`); the near-step `sin`, `cos`; the integrator;
 //! 3. `vessel`, `line`, `approach`, `actuators`, `environment`: the model, the line, the shaping
 //!    of the outer loop for getting under way, the limits, the current;
-//! 4. `plant`, `sensors`, `controller`: the plant's extra forces, the navigation, the control law;
+//! 4. `plant`, `sensors`, `navigation`, `controller`: the plant's extra forces, the navigation
+//!    (the sensors and the filter after them), the control law;
 //! 5. `ilos`, `verdict`, `integration`, `telemetry`: the baseline controller, the verdict, the
 //!    hold step, the record of an update;
 //! 6. `conditions`: the conditions of the controllers (using the plant and the limits);
@@ -71,6 +72,7 @@ pub mod error;
 pub mod ilos;
 mod integration;
 pub mod line;
+pub mod navigation;
 pub mod plant;
 pub mod random;
 mod real;
@@ -98,6 +100,7 @@ pub use environment::{Current, GaussMarkovCurrent};
 pub use plant::{Plant, QuadraticDamping, RudderLift};
 pub use random::RandomStream;
 pub use sensors::{NavigationNoise, Sensors};
+pub use navigation::{KalmanFilter, KalmanSettings, Navigation};
 pub use error::Error;
 pub use line::Line;
 pub use reference::{LegSpeeds, Mission, OwnedMission, WaypointPath, Waypoints, MAX_WAYPOINTS};

@@ -2,7 +2,8 @@
 //! actuators between the controller and the plant, the sensors between the plant and the
 //! controller, and the reference the controller follows (a line, or waypoints leg by leg).
 //! Each of these is a small part of its own ([`crate::environment`], [`crate::actuators`],
-//! [`crate::sensors`], [`crate::reference`], [`crate::plant`]); the simulator only wires them.
+//! [`crate::sensors`], [`crate::navigation`], [`crate::reference`], [`crate::plant`]); the
+//! simulator only wires them.
 
 use nalgebra::{SVector, Vector2, Vector6};
 
@@ -12,6 +13,7 @@ use crate::controller::{ControlOutput, Controller, Mode};
 use crate::environment::Current;
 use crate::error::{finite, finite_time, positive, Error};
 use crate::integration::hold_step;
+use crate::navigation::{KalmanFilter, Navigation};
 use crate::plant::Plant;
 use crate::reference::WaypointPath;
 use crate::rk4::rk4_increment_from;
@@ -100,7 +102,9 @@ pub struct Sample<T: Real> {
     pub t_s: f64,
     /// Vessel state.
     pub state: VesselState<T>,
-    /// The state the controller was given: `state`, or `state` with navigation noise.
+    /// The state the controller was given: `state`, or `state` with navigation noise, or,
+    /// with a navigation filter ([`World::navigation`]), the filter's estimate from the
+    /// measurements so far (the raw measurement is not kept).
     pub measured: VesselState<T>,
     /// The point the controller steers (`h`; the pivot for ILOS) of the true `state`, NED (m).
     /// With noise, `output.hand_position_m` is that of the measured state.
@@ -142,6 +146,8 @@ pub struct World<T: Real> {
     pub anti_windup: bool,
     /// What the controller sees.
     pub sensors: Sensors<T>,
+    /// What stands between the sensors and the controller ([`Navigation::None`]: nothing).
+    pub navigation: Navigation<T>,
 }
 
 impl<T: Real> World<T> {
@@ -154,6 +160,7 @@ impl<T: Real> World<T> {
             actuator_dynamics: None,
             anti_windup: false,
             sensors: Sensors::Exact,
+            navigation: Navigation::None,
         })
     }
 
@@ -180,6 +187,12 @@ impl<T: Real> World<T> {
     /// This world with other sensors.
     pub fn with_sensors(mut self, sensors: Sensors<T>) -> Self {
         self.sensors = sensors;
+        self
+    }
+
+    /// This world with a navigation filter (or none).
+    pub fn with_navigation(mut self, navigation: Navigation<T>) -> Self {
+        self.navigation = navigation;
         self
     }
 }
@@ -232,6 +245,8 @@ pub struct Simulator<T: Real> {
     plant: Plant<T>,
     controller: Autopilot<T>,
     world: World<T>,
+    /// The navigation filter running, when the world has one.
+    filter: Option<KalmanFilter<T>>,
     flight: Option<Flight<T>>,
     dt_s: T,
     /// `dt_s` as f64, for the time of each step.
@@ -265,18 +280,19 @@ fn check_times<T: Real>(dt_s: T, t0_s: f64) -> Result<f64, Error> {
 }
 
 /// The steered point and its error of the true `state` at `t_s`: the output's own when the
-/// controller saw the true state (exact navigation), else recomputed from `state` on the line
-/// the output was computed for.
+/// controller saw the true state (exact navigation, no filter), else recomputed from `state`
+/// on the line the output was computed for.
 #[inline(always)]
 fn truth<T: Real>(
     sensors: &Sensors<T>,
+    filter: &Option<KalmanFilter<T>>,
     controller: &Autopilot<T>,
     t_s: f64,
     state: &VesselState<T>,
     output: &ControlOutput<T>,
 ) -> (Vector2<T>, Vector2<T>) {
-    match sensors {
-        Sensors::Exact => (output.hand_position_m, output.error_m),
+    match (sensors, filter) {
+        (Sensors::Exact, None) => (output.hand_position_m, output.error_m),
         _ => controller.position_error(t_s, state),
     }
 }
@@ -313,10 +329,14 @@ impl<T: Real> Simulator<T> {
     /// bumpless start); its [`Controller::max_gap_s`] is raised to at least 1.5 `dt_s`, so that
     /// no step of the simulator counts as a gap.
     ///
-    /// Navigation noise needs `hold` sampling (a controller evaluated inside every RK4 stage
-    /// has no sampling instants to draw noise at), and so do actuator dynamics (their output is
-    /// stepped at the sampling instants, [`ActuatorDynamics`]); an initial actuator output
-    /// ([`ActuatorDynamics::starting_at`]) must be inside the magnitude limits.
+    /// Navigation noise and a navigation filter need `hold` sampling (a controller evaluated
+    /// inside every RK4 stage has no sampling instants to draw noise at, or to filter at), and
+    /// so do actuator dynamics (their output is stepped at the sampling instants,
+    /// [`ActuatorDynamics`]); an initial actuator output ([`ActuatorDynamics::starting_at`])
+    /// must be inside the magnitude limits. The filter starts from the first measurement, with
+    /// the controller's model as its process ([`crate::navigation`]); each step it predicts
+    /// with the input applied over the step just flown and corrects with the new measurement,
+    /// and the controller is given its estimate.
     ///
     /// Positions are summed with Kahan's compensation when `T` is shorter than f64 (f32): the
     /// plant's position grows by some 0.01 m a step, and at 600 m f32 rounds each increment by
@@ -339,6 +359,13 @@ impl<T: Real> Simulator<T> {
                 name: "navigation noise with continuous sampling",
                 value: to_f64(dt_s),
                 expected: "hold sampling (noise is drawn at the controller's sampling instants)",
+            });
+        }
+        if sampling == Sampling::Continuous && !matches!(world.navigation, Navigation::None) {
+            return Err(Error::InvalidParameter {
+                name: "navigation filter with continuous sampling",
+                value: to_f64(dt_s),
+                expected: "hold sampling (the filter runs at the controller's sampling instants)",
             });
         }
         let actuator = world.actuator_dynamics.map(|d| d.discretized(dt_s)).transpose()?;
@@ -366,6 +393,17 @@ impl<T: Real> Simulator<T> {
         // The first update integrates nothing: the controller starts from its integral states.
         controller.restart_integration()?;
         let measured = world.sensors.measure(&initial);
+        let filter = match &world.navigation {
+            Navigation::None => None,
+            Navigation::Kalman(settings) => {
+                let model = match &controller {
+                    Autopilot::HandPosition(c) => *c.coefficients(),
+                    Autopilot::Ilos(c) => *c.coefficients(),
+                };
+                Some(KalmanFilter::new(*settings, &model, &measured)?)
+            }
+        };
+        // (A filter's first estimate is the first measurement.)
         let mut flight = None;
         if let Some(path) = path {
             let waypoints = path.waypoints();
@@ -404,7 +442,7 @@ impl<T: Real> Simulator<T> {
         }
         let leg = flight.as_ref().map_or(0, |f| f.leg);
         let current_m_s = world.current.velocity_m_s();
-        let (hand_position_m, error_m) = truth(&world.sensors, &controller, t0_s, &initial, &output);
+        let (hand_position_m, error_m) = truth(&world.sensors, &filter, &controller, t0_s, &initial, &output);
         let sample =
             Sample { step: 0, t_s: t0_s, state: initial, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
@@ -412,6 +450,7 @@ impl<T: Real> Simulator<T> {
             plant,
             controller,
             world,
+            filter,
             flight,
             dt_s,
             dt_f64,
@@ -494,6 +533,7 @@ impl<T: Real> Simulator<T> {
             plant: Plant::linear(plant),
             controller: Autopilot::HandPosition(controller),
             world,
+            filter: None,
             flight: None,
             dt_s,
             dt_f64,
@@ -518,6 +558,7 @@ impl<T: Real> Simulator<T> {
             && self.world.actuator_dynamics.is_none()
             && !self.world.anti_windup
             && matches!(self.world.sensors, Sensors::Exact)
+            && matches!(self.world.navigation, Navigation::None)
             && self.flight.is_none()
     }
 
@@ -598,6 +639,18 @@ impl<T: Real> Simulator<T> {
     /// The world.
     pub fn world(&self) -> &World<T> {
         &self.world
+    }
+
+    /// The navigation filter running (its estimate, covariance and model), if the world has
+    /// one.
+    pub fn navigation_filter(&self) -> Option<&KalmanFilter<T>> {
+        self.filter.as_ref()
+    }
+
+    /// The navigation filter running, to restore a saved estimate into
+    /// ([`KalmanFilter::set_estimate`]).
+    pub fn navigation_filter_mut(&mut self) -> Option<&mut KalmanFilter<T>> {
+        self.filter.as_mut()
     }
 
     /// The waypoint path flown, if any, and the active leg.
@@ -683,6 +736,15 @@ impl<T: Real> Simulator<T> {
                     sensors => {
                         let m = sensors.measure(&state);
                         (m, m.heading_rad.sin_cos())
+                    }
+                };
+                // The filter, when on: predicted with the input applied over the step just
+                // flown, corrected with this measurement.
+                let (measured, trig) = match &mut self.filter {
+                    None => (measured, trig),
+                    Some(filter) => {
+                        let e = filter.step(&measured, &now.applied_f, self.dt_s).map_err(as_divergence(step, t_next))?;
+                        (e, e.heading_rad.sin_cos())
                     }
                 };
                 self.switch_leg(t_next, &measured)?;
@@ -773,7 +835,7 @@ impl<T: Real> Simulator<T> {
         self.world.current.advance(self.dt_s);
         let current_m_s = self.world.current.velocity_m_s();
         let leg = self.flight.as_ref().map_or(0, |f| f.leg);
-        let (hand_position_m, error_m) = truth(&self.world.sensors, &self.controller, t_next, &state, &output);
+        let (hand_position_m, error_m) = truth(&self.world.sensors, &self.filter, &self.controller, t_next, &state, &output);
         // Only now, with the step accepted: a failed step leaves the sample as it was.
         self.sample =
             Sample { step, t_s: t_next, state, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };
@@ -841,6 +903,7 @@ struct SavedSimulator<T: Real> {
     sampling: Sampling,
     envelope: Envelope<T>,
     sample: Sample<T>,
+    filter: Option<KalmanFilter<T>>,
     #[serde(skip)]
     actuator: Option<ActuatorStep<T>>,
     #[serde(skip)]
@@ -886,6 +949,26 @@ impl<T: Real> Simulator<T> {
                     name: "actuator dynamics with continuous sampling",
                     value: to_f64(self.dt_s),
                     expected: "hold sampling (the actuators are stepped at the sampling instants)",
+                });
+            }
+        }
+        match (&self.world.navigation, &self.filter) {
+            (Navigation::None, None) => {}
+            (Navigation::Kalman(settings), Some(filter)) if filter.settings() == settings => {
+                filter.check_restored()?;
+                if self.sampling == Sampling::Continuous {
+                    return Err(Error::InvalidParameter {
+                        name: "navigation filter with continuous sampling",
+                        value: to_f64(self.dt_s),
+                        expected: "hold sampling (the filter runs at the controller's sampling instants)",
+                    });
+                }
+            }
+            _ => {
+                return Err(Error::InvalidParameter {
+                    name: "navigation filter",
+                    value: f64::from(u8::from(self.filter.is_some())),
+                    expected: "running exactly when the world has one, with its settings (the saved simulator was altered)",
                 });
             }
         }

@@ -12,7 +12,7 @@ use ciborium::Value;
 use common::{paper_controller, paper_initial, CURRENT};
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{
-    ActuatorDynamics, ActuatorLimits, Approach, Actuators, Current, GaussMarkovCurrent, IlosController, IlosGains, LegSpeeds, Line, Mode,
+    ActuatorDynamics, ActuatorLimits, Approach, Actuators, Current, GaussMarkovCurrent, IlosController, IlosGains, KalmanSettings, LegSpeeds, Line, Mode, Navigation,
     NavigationNoise, Plant, QuadraticDamping, RandomStream, Real, RudderLift, Sampling, Sensors, Simulator, Vessel,
     VesselState, WaypointPath, World,
 };
@@ -85,6 +85,17 @@ fn worlds() -> Vec<(&'static str, Simulator<f64>)> {
         ("waypoints, tracking", lauv_in(paper(), Some(path()), hold, Mode::Tracking)),
         ("waypoints, path following", lauv_in(paper(), Some(path()), hold, Mode::PathFollowing)),
         ("waypoints in all of the world", lauv_in(everything.clone(), Some(path()), hold, Mode::PathFollowing)),
+        (
+            "navigation filter",
+            lauv_in(
+                paper().with_sensors(noise(13)).with_navigation(Navigation::Kalman(
+                    KalmanSettings::new(0.002, 0.001, 0.02, 0.001, 0.001, 0.1, 0.002, 0.005, 0.001, 0.3).unwrap(),
+                )),
+                None,
+                hold,
+                Mode::Tracking,
+            ),
+        ),
         (
             "actuator dynamics",
             lauv_in(
