@@ -17,6 +17,7 @@ the command line) and prints, per scenario, from the Result's arrays and summary
     .venv/bin/python benches/missions.py
     .venv/bin/python benches/missions.py lauv-survey --threshold 1.0
     .venv/bin/python benches/missions.py lauv-realistic --noise 0.5 0.5 0.02 0.2
+    .venv/bin/python benches/missions.py lauv-realistic --without filter --without rates
     .venv/bin/python benches/missions.py lauv-realistic --navigation none
 
   * with ``--navigation none|kalman``, the scenarios' ``[navigation]`` filter replaced; and for
@@ -55,9 +56,33 @@ def fmt(value: float | None, spec: str = ".3g") -> str:
     return "never" if value is None else format(value, spec)
 
 
+#: The parts of a world ``--without`` takes out, and the scenario keys each part is.
+PARTS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "filter": ("navigation", ()),  # the whole [navigation] table
+    "rates": ("actuators", ("rudder_rate_deg_s", "thrust_rate_n_s", "rudder_time_constant_s",
+                            "thrust_time_constant_s")),
+    "shaping": ("controller", ("steerage_speed", "approach_speed", "wait_distance")),
+}
+
+
+def without(scenario: handpos.Scenario, parts: list[str]) -> handpos.Scenario:
+    """``scenario`` with the keys of each of ``parts`` (:data:`PARTS`) removed."""
+    data = scenario.to_dict()
+    for part in parts:
+        table, keys = PARTS[part]
+        if not keys:
+            data.pop(table, None)
+        for key in keys:
+            data.get(table, {}).pop(key, None)
+    return handpos.Scenario.from_dict(data)
+
+
 def report(name: str, threshold: float, noise: list[float] | None = None,
-           navigation: str | None = None) -> None:
+           navigation: str | None = None, parts_out: list[str] | None = None) -> None:
     scenario = handpos.Scenario.shipped(name)
+    if parts_out:
+        scenario = without(scenario, parts_out)
+        name = f"{name} without {', '.join(parts_out)}"
     if noise is not None:
         data = scenario.to_dict()
         data["noise"] = {**data.get("noise", {}), "position_m": noise[0], "heading_deg": noise[1],
@@ -168,13 +193,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="replace the scenarios' [noise] sigmas (e.g. raw fixes: 0.5 0.5 0.02 0.2)")
     ap.add_argument("--navigation", choices=("none", "kalman"),
                     help="replace the scenarios' [navigation] filter")
+    ap.add_argument("--without", action="append", choices=tuple(PARTS), default=[],
+                    help="take a part of the world out (repeatable): filter ([navigation]), "
+                         "rates (the [actuators] rate limits and lags), shaping (the "
+                         "[controller] keys for getting under way)")
     args = ap.parse_args(argv)
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     print(f"# benches/missions.py, {now}, handpos {handpos.__version__}")
     print(f"# machine: {machine_info()}")
     print()
     for name in args.scenarios:
-        report(name, args.threshold, args.noise, args.navigation)
+        report(name, args.threshold, args.noise, args.navigation, args.without)
     return 0
 
 

@@ -318,15 +318,25 @@ class ActuatorsConfig:
         return self.thrust_n is not None or self.rudder_deg is not None
 
     @property
-    def dynamics(self) -> dict[str, float] | None:
-        """The native World's ``actuator_dynamics`` (rates in SI units), None without any."""
+    def dynamics(self) -> dict[str, float | list[float]] | None:
+        """The native World's ``actuator_dynamics`` (rates in SI units), None without any.
+        A scenario's actuators start at rest: no thrust and the fin centred, each clamped into
+        its limits (``initial_f``), as the vehicle of ``[initial]`` starts; the output then
+        moves at the rates from there, so the recorded inputs never jump at the start."""
         out = {"thrust_rate_n_s": self.thrust_rate_n_s,
                "rudder_rate_rad_s": None if self.rudder_rate_deg_s is None
                else math.radians(self.rudder_rate_deg_s),
                "thrust_time_constant_s": self.thrust_time_constant_s,
                "rudder_time_constant_s": self.rudder_time_constant_s}
-        given = {k: v for k, v in out.items() if v is not None}
-        return given or None
+        given: dict[str, float | list[float]] = {k: v for k, v in out.items() if v is not None}
+        if not given:
+            return None
+
+        def at_rest(limits: Vec2 | None) -> float:
+            return 0.0 if limits is None else min(max(0.0, limits[0]), limits[1])
+
+        given["initial_f"] = [at_rest(self.thrust_n), at_rest(self.rudder_rad)]
+        return given
 
 
 @dataclass(frozen=True)

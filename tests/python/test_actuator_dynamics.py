@@ -95,7 +95,7 @@ def test_the_csv_s_applied_inputs_never_move_faster_than_the_rates(tmp_path: Pat
     s = scenario(thrust_rate_n_s=1.0, rudder_rate_deg_s=20.0, rudder_time_constant_s=0.2)
     assert s.world().actuator_dynamics == {
         "thrust_rate_n_s": 1.0, "rudder_rate_rad_s": math.radians(20.0),
-        "thrust_time_constant_s": None, "rudder_time_constant_s": 0.2, "initial_f": None}
+        "thrust_time_constant_s": None, "rudder_time_constant_s": 0.2, "initial_f": [0.0, 0.0]}
     # The scenario round-trips its keys.
     assert Scenario.from_toml_str(s.to_toml_str()).world() == s.world()
     s.run().write_csv(tmp_path / "trajectory.csv")
@@ -106,6 +106,14 @@ def test_the_csv_s_applied_inputs_never_move_faster_than_the_rates(tmp_path: Pat
     assert thrust_rate.max() <= 1.0 * (1 + 1e-9) and rudder_rate.max() <= 20.0 * (1 + 1e-9)
     # Both rates bind (the CSV's 17 significant digits hold the slope to 1e-9).
     assert thrust_rate.max() > 1.0 * (1 - 1e-9) and rudder_rate.max() > 20.0 * (1 - 1e-9)
+    # A scenario's actuators start at rest (no thrust, fin centred) and move at the rates from
+    # there: the first recorded input (applied over the first step) is one step from rest.
+    run = s.run()
+    assert abs(run["thrust"][0]) <= 1.0 * dt * (1 + 1e-9)
+    assert math.degrees(abs(run["rudder"][0])) == pytest.approx(20.0 * dt)
+    # A thrust range that excludes 0 starts at its nearest end.
+    above = scenario(thrust=[2.0, 10.0], thrust_rate_n_s=1.0)
+    assert above.world().actuator_dynamics["initial_f"] == [2.0, 0.0]
     # Without the rates the same run's inputs jump.
     free = scenario().run()
     assert np.abs(np.diff(free["thrust"])).max() / dt > 10.0

@@ -11,7 +11,9 @@
 //!   run of `limits` bit for bit): what the actuator dynamics cost beside the paper's step;
 //!   `noisy_step` is the plain hold step with lauv-realistic's navigation noise, and
 //!   `filter_step` the same with the navigation filter (the EKF of `navigation`) on: their
-//!   difference is the filter's cost;
+//!   difference is the filter's cost; `shaped_step` is the plain hold step with the shaping for
+//!   getting under way (`approach`), `flyable_step` the step with everything that makes the
+//!   controller flyable (limits, rates and lags, plant terms, noise, filter, shaping);
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
@@ -97,6 +99,27 @@ fn noisy_simulator<T: Real>(filter: bool) -> Simulator<T> {
     }
     Simulator::in_world(Plant::linear(Vessel::lauv().unwrap()), controller(), world, None, initial(), c(0.01), Sampling::Hold, 0.0)
         .unwrap()
+}
+
+/// The paper's hold step with the shaping for getting under way (`shaped`: steerage 0.5 m/s,
+/// a reference that waits beyond 10 m), alone (`everything` false) or with all of what makes
+/// the controller flyable (`everything`): the LAUV's limits with rates (10 N/s, 60 deg/s) and
+/// lags (0.3 s, 0.1 s), the plant's quadratic damping and fin lift, lauv-realistic's noise and
+/// the navigation filter.
+fn flyable_simulator<T: Real>(everything: bool) -> Simulator<T> {
+    let approach = handpos_core::Approach::new(c(0.5), c(1.0), Some(c(10.0))).unwrap();
+    let controller = controller::<T>().with_approach(Some(approach));
+    let mut world = World::paper(Vector2::new(c(-0.05), c(0.16))).unwrap();
+    let mut plant = Plant::linear(Vessel::lauv().unwrap());
+    if everything {
+        let noisy = noisy_simulator::<T>(true);
+        let limits = ActuatorLimits::new([c(0.0), c(10.0)], [c(-0.4363), c(0.4363)]).unwrap();
+        let dynamics = ActuatorDynamics::new(Some(c(10.0)), Some(c(60f64.to_radians())), Some(c(0.3)), Some(c(0.1))).unwrap();
+        world = noisy.world().clone().with_actuators(Actuators::Limited(limits), true).with_actuator_dynamics(Some(dynamics));
+        let quadratic = QuadraticDamping { x_uu: c(-2.4), y_vv: c(-80.0), n_rr: c(-9.1) };
+        plant = Plant::new(Vessel::lauv().unwrap(), Some(quadratic), RudderLift::SpeedSquared).unwrap();
+    }
+    Simulator::in_world(plant, controller, world, None, initial(), c(0.01), Sampling::Hold, 0.0).unwrap()
 }
 
 /// ILOS on the case study's line, current and start (pivot 50 m off the line), hold sampling.
@@ -186,6 +209,20 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
                 if n == 50_000 {
                     n = 0;
                     sim = noisy_simulator::<T>(filter);
+                }
+                black_box(sim.step().unwrap());
+            })
+        });
+    }
+    for (label, everything) in [("shaped_step/hold", false), ("flyable_step/hold", true)] {
+        let mut sim = flyable_simulator::<T>(everything);
+        let mut n = 0u32;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                n += 1;
+                if n == 50_000 {
+                    n = 0;
+                    sim = flyable_simulator::<T>(everything);
                 }
                 black_box(sim.step().unwrap());
             })
