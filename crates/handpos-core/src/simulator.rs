@@ -190,6 +190,29 @@ impl<T: Real> World<T> {
         self
     }
 
+    /// Refuses `sampling` if this world needs the sampling instants that only `hold` sampling
+    /// has (a controller evaluated inside every RK4 stage has none): navigation noise is drawn
+    /// there, a navigation filter runs there, actuator dynamics are stepped there.
+    pub(crate) fn check_sampling(&self, sampling: Sampling, dt_s: T) -> Result<(), Error> {
+        if sampling != Sampling::Continuous {
+            return Ok(());
+        }
+        let name = if matches!(self.sensors, Sensors::Noisy(_)) {
+            "navigation noise with continuous sampling"
+        } else if !matches!(self.navigation, Navigation::None) {
+            "navigation filter with continuous sampling"
+        } else if self.actuator_dynamics.is_some() {
+            "actuator dynamics with continuous sampling"
+        } else {
+            return Ok(());
+        };
+        Err(Error::InvalidParameter {
+            name,
+            value: to_f64(dt_s),
+            expected: "hold sampling (noise is drawn, the filter runs and the actuators are stepped at the controller's sampling instants)",
+        })
+    }
+
     /// This world with a navigation filter (or none).
     pub fn with_navigation(mut self, navigation: Navigation<T>) -> Self {
         self.navigation = navigation;
@@ -354,28 +377,8 @@ impl<T: Real> Simulator<T> {
     ) -> Result<Self, Error> {
         let mut controller = controller.into();
         let dt_f64 = check_times(dt_s, t0_s)?;
-        if sampling == Sampling::Continuous && matches!(world.sensors, Sensors::Noisy(_)) {
-            return Err(Error::InvalidParameter {
-                name: "navigation noise with continuous sampling",
-                value: to_f64(dt_s),
-                expected: "hold sampling (noise is drawn at the controller's sampling instants)",
-            });
-        }
-        if sampling == Sampling::Continuous && !matches!(world.navigation, Navigation::None) {
-            return Err(Error::InvalidParameter {
-                name: "navigation filter with continuous sampling",
-                value: to_f64(dt_s),
-                expected: "hold sampling (the filter runs at the controller's sampling instants)",
-            });
-        }
+        world.check_sampling(sampling, dt_s)?;
         let actuator = world.actuator_dynamics.map(|d| d.discretized(dt_s)).transpose()?;
-        if sampling == Sampling::Continuous && actuator.is_some() {
-            return Err(Error::InvalidParameter {
-                name: "actuator dynamics with continuous sampling",
-                value: to_f64(dt_s),
-                expected: "hold sampling (the actuator's output is stepped at the controller's sampling instants)",
-            });
-        }
         initial.check_finite("initial state")?;
         let envelope = Envelope::default();
         if let Some((what, value)) = envelope.violation(&initial) {
@@ -944,26 +947,11 @@ impl<T: Real> Simulator<T> {
         self.world.actuators.check_restored()?;
         if let Some(dynamics) = &self.world.actuator_dynamics {
             dynamics.check_restored()?;
-            if self.sampling == Sampling::Continuous {
-                return Err(Error::InvalidParameter {
-                    name: "actuator dynamics with continuous sampling",
-                    value: to_f64(self.dt_s),
-                    expected: "hold sampling (the actuators are stepped at the sampling instants)",
-                });
-            }
         }
+        self.world.check_sampling(self.sampling, self.dt_s)?;
         match (&self.world.navigation, &self.filter) {
             (Navigation::None, None) => {}
-            (Navigation::Kalman(settings), Some(filter)) if filter.settings() == settings => {
-                filter.check_restored()?;
-                if self.sampling == Sampling::Continuous {
-                    return Err(Error::InvalidParameter {
-                        name: "navigation filter with continuous sampling",
-                        value: to_f64(self.dt_s),
-                        expected: "hold sampling (the filter runs at the controller's sampling instants)",
-                    });
-                }
-            }
+            (Navigation::Kalman(settings), Some(filter)) if filter.settings() == settings => filter.check_restored()?,
             _ => {
                 return Err(Error::InvalidParameter {
                     name: "navigation filter",
@@ -975,13 +963,6 @@ impl<T: Real> Simulator<T> {
         // Not saved: it follows from the dynamics and the step.
         self.actuator = self.world.actuator_dynamics.map(|d| d.discretized(self.dt_s)).transpose()?;
         self.world.sensors.check_restored()?;
-        if self.sampling == Sampling::Continuous && matches!(self.world.sensors, Sensors::Noisy(_)) {
-            return Err(Error::InvalidParameter {
-                name: "navigation noise with continuous sampling",
-                value: to_f64(self.dt_s),
-                expected: "hold sampling (noise is drawn at the controller's sampling instants)",
-            });
-        }
         let s = &self.sample;
         if s.t_s != self.t0_s + self.dt_f64 * (s.step as f64) {
             return Err(Error::InvalidParameter {
