@@ -585,10 +585,10 @@ impl<T: Real> Controller<T> {
     /// [`crate::approach`]). A separate function, so that the paper's update is the code it was.
     #[inline(never)]
     fn update_shaped(&mut self, t_s: f64, state: &VesselState<T>, trig: (T, T)) -> Result<ControlOutput<T>, Error> {
-        if let Some((t_last, _)) = self.last {
-            if t_s < t_last {
-                return Err(Error::TimeWentBackwards { t_s, last_t_s: t_last });
-            }
+        if let Some((t_last, _)) = self.last
+            && t_s < t_last
+        {
+            return Err(Error::TimeWentBackwards { t_s, last_t_s: t_last });
         }
         let saved = (self.line, self.schedule_delay_s);
         self.advance_schedule(t_s)?;
