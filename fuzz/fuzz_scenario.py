@@ -25,7 +25,7 @@ SOURCE = "fuzz.toml"
 # build() names these; the last three, and kinds of trajectory and current, are refused by
 # name until the native side takes them.
 NATIVE_TABLES = ("vessel", "trajectory", "controller", "current", "initial", "simulation",
-                 "actuators", "plant", "noise")
+                 "actuators", "plant", "noise", "navigation")
 
 # Set by main() under atheris, so that the parser is instrumented before it is imported.
 _scenario_module = None

@@ -1030,8 +1030,9 @@ class Scenario:
         # The world's parts, by the words the native messages name them with.
         for words, table in (
             (("waypoint", "switch distance", "leg "), "trajectory"),
-            (("navigation",), "navigation"),
+            # "navigation noise ..." is [noise]'s; the filter's messages say "navigation".
             (("noise",), "noise"),
+            (("navigation",), "navigation"),
             (("limits", "actuator", "rate limit", "thrust time constant", "rudder time constant"),
              "actuators"),
             (("X_uu", "Y_vv", "N_rr", "rudder_lift", "quadratic"), "plant"),

@@ -197,20 +197,21 @@ impl<T: Real> World<T> {
         if sampling != Sampling::Continuous {
             return Ok(());
         }
-        let name = if matches!(self.sensors, Sensors::Noisy(_)) {
-            "navigation noise with continuous sampling"
+        // Each message names its own part only: the Python layer finds the scenario table a
+        // message is about by the words in it.
+        let (name, expected) = if matches!(self.sensors, Sensors::Noisy(_)) {
+            ("navigation noise with continuous sampling", "hold sampling (noise is drawn at the controller's sampling instants)")
         } else if !matches!(self.navigation, Navigation::None) {
-            "navigation filter with continuous sampling"
+            ("navigation filter with continuous sampling", "hold sampling (the filter runs at the controller's sampling instants)")
         } else if self.actuator_dynamics.is_some() {
-            "actuator dynamics with continuous sampling"
+            (
+                "actuator dynamics with continuous sampling",
+                "hold sampling (the actuator's output is stepped at the controller's sampling instants)",
+            )
         } else {
             return Ok(());
         };
-        Err(Error::InvalidParameter {
-            name,
-            value: to_f64(dt_s),
-            expected: "hold sampling (noise is drawn, the filter runs and the actuators are stepped at the controller's sampling instants)",
-        })
+        Err(Error::InvalidParameter { name, value: to_f64(dt_s), expected })
     }
 
     /// This world with a navigation filter (or none).
