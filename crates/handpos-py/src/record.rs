@@ -8,8 +8,9 @@ use pyo3::types::{PyDict, PySlice};
 
 /// The columns of `Simulator.run` (trajectory.csv writes every one a Result has). `x` to `r`,
 /// `hx`, `hy` and the two errors are the true vehicle's; the last four, `*_meas`, are the same
-/// computed from the measured state the controller was given, and are returned only by a
-/// simulator with navigation noise (without it they are the true ones). `thrust` and `rudder`
+/// computed from the measured state the controller was given (the filter's estimate when the
+/// world has a navigation filter), and are returned only by a simulator with navigation noise
+/// (without it they are the true ones). `thrust` and `rudder`
 /// are the inputs applied (clamped by the actuators), `thrust_cmd` and `rudder_cmd` the
 /// controller's commands; `current_x`/`current_y` the true current, `leg` the active leg of a
 /// waypoint path, `thrust_sat`/`rudder_sat` +1 at the upper limit, -1 at the lower, 0 free
