@@ -56,7 +56,7 @@
 //! another time origin, which the paper's result covers: Section IV takes it at `t = 0`
 //! "without loss of generality"). What shaping changes is the approach from far away, which the
 //! paper's theorem does not cover once the inputs are limited; that is measured by sweeps of
-//! starts (`sweeps/lauv-underway.toml`, `sweeps/usv-underway.toml`).
+//! starts (`sweeps/lauv-starts*.toml`, `sweeps/usv-starts*.toml`: before and after, both modes).
 
 use nalgebra::Vector2;
 

@@ -735,18 +735,17 @@ impl<T: Real> Simulator<T> {
                 if let Some((what, value)) = self.envelope.violation(&state) {
                     return Err(diverged(what, value));
                 }
-                let (measured, trig) = match &mut self.world.sensors {
-                    Sensors::Exact => (state, trig),
-                    sensors => {
-                        let m = sensors.measure(&state);
-                        (m, m.heading_rad.sin_cos())
-                    }
+                let measured = match &mut self.world.sensors {
+                    Sensors::Exact => state,
+                    sensors => sensors.measure(&state),
                 };
                 // The filter, when on: predicted with the input applied over the step just
-                // flown, corrected with this measurement.
-                let (measured, trig) = match &mut self.filter {
-                    None => (measured, trig),
-                    Some(filter) => {
+                // flown, corrected with this measurement. The heading's sin/cos is the plant
+                // step's (by angle addition) only when the controller is given the true state.
+                let (measured, trig) = match (&mut self.filter, &self.world.sensors) {
+                    (None, Sensors::Exact) => (measured, trig),
+                    (None, _) => (measured, measured.heading_rad.sin_cos()),
+                    (Some(filter), _) => {
                         let e = filter.step(&measured, &now.applied_f, self.dt_s).map_err(as_divergence(step, t_next))?;
                         (e, e.heading_rad.sin_cos())
                     }

@@ -381,7 +381,7 @@ impl PyController {
         wait_distance_m: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mode = mode_from_name(mode)?;
-        let gains = Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? };
+        let gains = gains_arg(kp, kv, ki)?;
         let approach = approach_arg(line.speed_m_s(), steerage_speed_m_s, approach_speed_m_s, wait_distance_m)?;
         let controller = Controller::new(&vessel, line, hand_distance_m, gains, mode).map_err(to_pyerr)?;
         Ok(Self(controller.with_approach(approach)))
@@ -601,6 +601,12 @@ impl PyController {
         };
         steady.report_dict(py, &report.map_err(to_pyerr)?)
     }
+}
+
+/// The outer loop's gains from the `kp`, `kv`, `ki` arguments of a Controller or a Mission
+/// (each a pair; checked by the core's constructor).
+pub(crate) fn gains_arg(kp: &Bound<'_, PyAny>, kv: &Bound<'_, PyAny>, ki: &Bound<'_, PyAny>) -> PyResult<Gains<f64>> {
+    Ok(Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? })
 }
 
 /// The shaping of a Controller's outer loop from its keyword arguments: on when

@@ -3,7 +3,7 @@
 //! path flown leg by leg), and the navigation state at another point of the centre line.
 
 use handpos_core::nalgebra::Vector2;
-use handpos_core::{Gains, Mode, OwnedMission, Saturation, Side, Vessel, VesselState};
+use handpos_core::{Mode, OwnedMission, Saturation, Side, Vessel, VesselState};
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -82,7 +82,7 @@ impl PyMission {
     ) -> PyResult<Self> {
         let mode: Mode = mode_from_name(mode)?;
         let path = crate::world::waypoint_path(waypoints)?;
-        let gains = Gains { kp: vector2(kp, "kp")?, kv: vector2(kv, "kv")?, ki: vector2(ki, "ki")? };
+        let gains = crate::gains_arg(kp, kv, ki)?;
         // The closing speed defaults to the first leg's speed, as a Controller's to its line's.
         let first_speed_m_s = path.waypoints().leg_line(0).map_err(to_pyerr)?.speed_m_s();
         let approach = crate::approach_arg(first_speed_m_s, steerage_speed_m_s, approach_speed_m_s, wait_distance_m)?;
