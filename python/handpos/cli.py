@@ -11,9 +11,10 @@
     Print the conditions of Theorem 1 (Corollary 1 for path following) as a table, with those
     of the sampled outer loop when the scenario samples with ``hold``; with ``--json``, the
     condition report as ``summary.json`` holds it (``"report"``), and nothing else.
-``handpos compare [SCENARIO.toml | NAME] [--out DIR] [--quiet] [--no-gif]``
+``handpos compare [SCENARIO.toml | NAME] [--out DIR] [--quiet] [--no-gif] [--tuned [--settling-s S]]``
     Fly the scenario with hand-position tracking, hand-position path following and ILOS from
-    the same state (:func:`handpos.compare`); write ``comparison.csv``, ``comparison.json``,
+    the same state (:func:`handpos.compare`); with ``--tuned``, each with the gains
+    ``handpos tune`` gives for one specification (the same dominant poles); write ``comparison.csv``, ``comparison.json``,
     the figures and ``compare.gif`` to DIR (default ``./handpos-out/<name>-compare``) and
     print the table.
 ``handpos sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--quiet] [--keep-cache] [--metric NAME] [--window-fraction F] [--position-tolerance-m M] [--heading-tolerance-deg D] [--yaw-rate-tolerance-deg-s R]``
@@ -468,6 +469,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from handpos.comparison import compare
 
     scenario = _load(args.scenario)
+    if args.settling_s is not None and not args.tuned:
+        _error("--settling-s: only with --tuned (the specification the gains are tuned to)")
+        return EXIT_BAD_SCENARIO
+    if args.tuned:
+        from handpos.tuning import tune
+
+        scenario = tune(scenario, settling_s=args.settling_s, verify=False).scenario
+        if not args.quiet:
+            print(f"gains from handpos tune{'' if args.settling_s is None else f' --settling-s {args.settling_s:g}'}"
+                  f" (the [compare] table of {scenario.name})")
     out_dir = Path(args.out) if args.out is not None else (
         Path("handpos-out") / f"{_safe_dir_name(scenario.name)}-compare")
     try:
@@ -521,7 +532,108 @@ def _add_compare(commands: Any) -> None:
                          help="print only warnings and errors")
     compare.add_argument("--no-gif", action="store_true",
                          help="skip the animation (compare.gif), the slowest file to write")
+    compare.add_argument("--tuned", action="store_true",
+                         help="fly the three controllers with the gains handpos tune gives for "
+                         "one specification, instead of the scenario's")
+    compare.add_argument("--settling-s", type=_positive, metavar="S",
+                         help="with --tuned: the settling time asked (handpos tune --settling-s)")
     compare.set_defaults(handler=_cmd_compare)
+
+
+# ------------------------------------------------------------------------------ tune
+def _cmd_tune(args: argparse.Namespace) -> int:
+    """``handpos tune``: exit 0 when the tuned scenario converges from its own start, 1 when it
+    does not or the output cannot be written, 2 for a bad scenario or a specification no gains
+    can meet."""
+    from handpos import tuning
+
+    scenario = _load(args.scenario)
+    stem = _safe_dir_name(scenario.name)
+    out_file = Path(args.out) if args.out is not None else Path(f"{stem}-tuned.toml")
+    report_dir = Path(args.report) if args.report is not None else (
+        Path("handpos-out") / f"{stem}-tune")
+    if out_file.exists() and not args.force:
+        _error(f"--out {out_file}: exists (--force overwrites it)")
+        return EXIT_FAILED
+    if out_file.exists() and out_file.is_dir():
+        _error(f"--out {out_file}: is a folder, not a scenario file")
+        return EXIT_FAILED
+    try:
+        _prepare_out_dir(report_dir)
+        _prepare_out_dir(out_file.parent if str(out_file.parent) else Path("."))
+    except OutputError as err:
+        _error(str(err))
+        return EXIT_FAILED
+    bar = None if args.quiet else _Progress(f"handpos: verifying {scenario.name}", sys.stderr)
+    def progress(name: str, done: int, total: int) -> None:
+        if bar is not None:
+            bar((done + (total if name == "after" else 0)) / (2 * total))
+
+    started = time.monotonic()
+    try:
+        result = tuning.tune(scenario, settling_s=args.settling_s, verify=not args.no_verify,
+                             headings=args.headings, positions=args.positions,
+                             radius_m=args.radius_m, workers=args.workers, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    elapsed = time.monotonic() - started
+    command = "handpos tune " + " ".join(
+        [args.scenario or "paper"]
+        + ([f"--settling-s {args.settling_s:g}"] if args.settling_s is not None else []))
+    try:
+        from handpos._atomic import atomic_write_text
+
+        atomic_write_text(out_file, result.toml_text(command))
+        written = tuning.write_report(result, report_dir)
+    except OSError as err:
+        _error(f"cannot write the results: {err}")
+        return EXIT_FAILED
+    for line in result.limited_by:
+        _warn(line)
+    for name in result.vessel_conditions:
+        _warn(f"{name} fails whatever the gains (it is of the vessel, the speed and the "
+              "current): handpos check says more")
+    if not args.quiet:
+        print(f"{scenario.name}: gains by pole placement (handpos.tuning), "
+              f"w = {result.designs['along'].omega_rad_s:.4g} rad/s, zeta = "
+              f"{result.designs['along'].zeta:g}; fast poles "
+              f"{result.designs['along'].a_1_s:.4g} 1/s along ({result.designs['along'].binding}), "
+              f"{result.designs['cross'].a_1_s:.4g} 1/s across ({result.designs['cross'].binding})")
+        print("\n".join(result.table()))
+        print(f"tuned in {elapsed:.1f} s; wrote {out_file} and "
+              f"{', '.join(p.name for p in written)} to {report_dir}")
+    return EXIT_OK if result.own_run["after"]["converged"] else EXIT_FAILED
+
+
+def _add_tune(commands: Any) -> None:
+    tune = commands.add_parser(
+        "tune", help="choose the gains for the scenario's vessel, rate, actuators, current and "
+        "noise by pole placement, verified by a sweep of starts")
+    tune.add_argument("scenario", nargs="?", metavar="SCENARIO",
+                      help="scenario file, or the name of a shipped scenario (default: paper)")
+    tune.add_argument("--settling-s", type=_positive, metavar="S",
+                      help="settling time asked of the run from the scenario's start (default: "
+                      "at least as fast as its own gains)")
+    tune.add_argument("--out", metavar="FILE",
+                      help="the tuned scenario file (default: ./<name>-tuned.toml)")
+    tune.add_argument("--report", metavar="DIR",
+                      help="folder of tune.json and the figures (default: "
+                      "./handpos-out/<name>-tune)")
+    tune.add_argument("--force", action="store_true", help="overwrite an existing --out file")
+    tune.add_argument("--headings", type=_whole_number, default=12, metavar="N",
+                      help="initial headings of the verification sweep, all around (default 12)")
+    tune.add_argument("--positions", type=_whole_number, default=8, metavar="N",
+                      help="hand positions per heading, uniform in a disk (default 8)")
+    tune.add_argument("--radius-m", type=_positive, metavar="R",
+                      help="radius of the disk of starts (default: 50 m, or 1.2 times the "
+                      "start's distance to the reference if larger)")
+    tune.add_argument("--no-verify", action="store_true",
+                      help="skip the verification sweep (the own start is still flown)")
+    tune.add_argument("--workers", type=_whole_number, metavar="N",
+                      help="threads of the verification sweep (default: every core)")
+    tune.add_argument("--quiet", action="store_true", help="print only warnings and errors")
+    tune.set_defaults(handler=_cmd_tune)
 
 
 def _sweep_table(result: Any) -> list[str]:
@@ -690,6 +802,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  "editors that validate TOML (taplo, Even Better TOML)")
     schema.set_defaults(handler=_cmd_schema)
     _add_compare(commands)
+    _add_tune(commands)
     return parser
 
 

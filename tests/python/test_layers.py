@@ -100,9 +100,11 @@ def test_the_layers_point_down() -> None:
          "handpos.plots"},
         {"handpos.result"},
         {"handpos.scenario", "handpos._sweep_spec"},
-        {"handpos._compare_plots", "handpos._sweep_run", "handpos.sweep_plots"},
+        {"handpos._compare_plots", "handpos._sweep_run", "handpos.sweep_plots",
+         "handpos._tune_plots"},
         {"handpos.comparison", "handpos._sweep_output"},
         {"handpos.sweeps"},
+        {"handpos.tuning"},
         {"handpos.cli"},
     ]
     level = {module: i for i, layer in enumerate(layers) for module in layer}
