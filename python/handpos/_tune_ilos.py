@@ -59,36 +59,55 @@ c3 s^3 + c2 s^2 + c1 s + c0``, with the yaw pair at ``p = n w`` damped at ``zeta
     k_r = c3,   k_psi = c2 - c3 a,   a b = c0 / c2   (from the s^0 and s^2 rows),
     c3 a^2 - c2 a + (c1 - c3 c0 / c2) = 0   (the s^1 row),
 
-so ``a = (c2 - sqrt(c2^2 - 4 c3 (c1 - c3 c0 / c2))) / (2 c3)``, the smaller root (the one that
-tends to the cascade's ``a = 2 zeta w`` as ``n`` grows; the other makes the guidance as fast
-as the yaw loop), ``b = c0 / (c2 a)``. Both roots are positive and below ``c2 / c3`` (so
-``k_psi > 0``) for every Hurwitz ``T`` (Routh: ``c3 (c1 c2 - c0 c3) > c1^2 > 0``), but they
-are real only if the yaw pair is fast enough, ``c2^3 - 4 c1 c2 c3 + 4 c0 c3^2 >= 0``: a
-polynomial of degree 6 in ``n`` whose largest real root is the least separation ``n_min(zeta)``
-(about 4.5 at ``zeta = 0.7``, 6.6 at ``zeta = 1``). The separation is ``n = max(5, n_min)``
-(:data:`HEADING_SEPARATION`): five times the guidance's ``w``, to leave the neglected sway and
-the sampling room, or the least that can be placed. Then
+so ``a = (c2 -+ sqrt(c2^2 - 4 c3 (c1 - c3 c0 / c2))) / (2 c3)``, ``b = c0 / (c2 a)``. Both
+roots are positive and below ``c2 / c3`` (so ``k_psi > 0``) for every Hurwitz ``T`` (Routh:
+``c3 (c1 c2 - c0 c3) > c1^2 > 0``), but they are real only if the yaw pair is fast enough,
+``c2^3 - 4 c1 c2 c3 + 4 c0 c3^2 >= 0``: a polynomial of degree 6 in ``n`` whose largest real
+root is the least separation ``n_min(zeta)`` (4.56 at ``zeta = 0.7``, 6.66 at ``zeta = 1``,
+10.1 at 1.5). The separation is ``n = max(5, n_min)`` (:data:`HEADING_SEPARATION`): five times
+the guidance's ``w``, to leave the neglected sway and the sampling room, or the least that
+can be placed. Then
 
     Delta = U c^3 / a,   sigma = b Delta / c^2 = U c b / a,   k_psi, k_r as above,
     k_u = surge_pole_1_s.
 
 ``a``, ``b``, ``k_r`` scale as ``w`` and ``k_psi`` as ``w^2`` (``T`` is homogeneous), so
-``sigma`` does not depend on ``w`` and ``Delta`` falls as ``1 / w``. With no current (``c =
-1``) and ``zeta = 0.7``: ``Delta = 0.61 U / w``, ``sigma = 0.26 U``.
+``sigma`` does not depend on ``w`` and ``Delta`` falls as ``1 / w``. At ``zeta = 0.7`` and no
+current the two placements are
+
+    - root "-": Delta = 0.61 U / w, sigma = 0.26 U, k_psi = 21.9 w^2, k_r = 8.47 w (the one
+      that tends to the cascade's ``a = 2 zeta w`` as ``n`` grows; its yaw loop's own roots
+      are complex, |s| = 4.7 w);
+    - root "+": Delta = 0.39 U / w, sigma = 0.10 U, k_psi = 14.0 w^2, k_r = 8.47 w (its yaw
+      loop's own roots are real, -2.2 w and -6.2 w),
+
+and at ``n = n_min`` (``zeta > 0.762``, where ``n_min > 5``) they are one. Both place the model exactly; they
+differ in what the model leaves out: the sway moves the slow pair of root "+" about half as
+far (1 % against 2 % of ``w`` on the LAUV at ``w = 0.1``, 2 % against 4 % on the USV), so
+:func:`ilos_gains` takes, of those within the bound below, the one whose slow pair the
+vessel's sway (:func:`ilos_poles` with it) moves least (:func:`ilos_placements` gives
+both). (Flown from (-10, 50) m at 45 deg and from (0, -30) m at 180 deg, in the paper's
+current, both converge on the LAUV and the USV at ``w`` = 0.05 to 0.2, root "+" as fast or
+faster.)
 
 The yaw loop must not be faster than ``heading_pole_max_1_s`` (the bound the actuators' lag
 and rate and the sampling allow): neither the placed pair (``|s| = p``) nor the yaw loop's
-own roots, ``s^2 + k_r s + k_psi`` (what a heading step sees; with ``zeta_h = 1/sqrt 2`` they
-are within a few % of ``p``). Both scale as ``w``, so the largest ``w`` that fits is
-``heading_pole_max_1_s / F(zeta)`` (:func:`max_cross_omega_rad_s`); a ``w`` above it is refused
-with a ValueError naming both.
+own roots, ``s^2 + k_r s + k_psi`` (what a heading step sees). Both scale as ``w``: the
+fastest is ``F w``, ``F = 5`` for root "-" and 6.2 for root "+" at ``zeta = 0.7``. So the
+largest ``w`` that fits is ``heading_pole_max_1_s / F`` with ``F`` the least of the two
+(:func:`max_cross_omega_rad_s`); between that and the other's only root "-" is used, and a
+``w`` above it is refused with a ValueError naming both.
 
 # What is neglected
 
 * The sway. ``v_r`` enters ``y_e'`` directly (``c dv``) and, quasi-statically (``v_r = -X(U) r
-  / Y(U)``), adds a lead ``L psi'`` to ``y_e'`` with ``L = -X(U) / Y(U)`` (m; -0.31 m for the
-  LAUV at 1 m/s). Its effect on the slow pair grows with ``w`` as ``L / Delta``:
-  :func:`ilos_poles` with ``vessel`` gives the poles with it.
+  / Y(U)``), adds a lead ``L psi'`` to ``y_e'`` beside ``U psi``, with ``L = -X(U) / Y(U)``
+  (m; -0.31 m for the LAUV, -0.57 m for the shipped USV, at 1 m/s): of relative size ``|L| w
+  / U`` at the pair's frequency, which bounds how far it moves the pair (times ``w``) at
+  ``zeta = 0.7``. :func:`ilos_poles` with ``vessel`` gives the poles with it. A double pole
+  (``zeta = 1``) splits as the square root of a perturbation: there the sway moves the pair
+  by 10 to 50 % of ``w`` (LAUV and USV, ``w`` = 0.05 to 0.2); ``zeta`` below 1 is the
+  better specification for ILOS.
 * The current's along-track part (no pole depends on it) and everything of second order.
 """
 
@@ -104,7 +123,7 @@ import numpy.typing as npt
 from handpos._handpos import Vessel
 
 __all__ = ["HEADING_DAMPING", "HEADING_SEPARATION", "ILOS_KEYS", "SCENARIO_KEYS", "ilos_gains",
-           "ilos_poles", "linearised_matrix", "max_cross_omega_rad_s"]
+           "ilos_placements", "ilos_poles", "linearised_matrix", "max_cross_omega_rad_s"]
 
 HEADING_SEPARATION = 5.0
 """The yaw pair at least this many times the guidance's ``w`` (more where the placement needs
@@ -172,30 +191,70 @@ def _least_separation(damping: float) -> float:
     return max([0.0, *real])
 
 
-def _normalised(damping: float) -> tuple[float, float, float, float, float]:
-    """The design at ``w = 1``: ``(n, a, b, k_psi, k_r)``."""
-    n = max(HEADING_SEPARATION, _least_separation(damping))
+def _placements(damping: float) -> list[tuple[float, float, float, float, float]]:
+    """The exact placements at ``w = 1``, ``(n, a, b, k_psi, k_r)``: one per root ``a`` of
+    the quadratic (one when it is double, at ``n = n_min``)."""
+    n_min = _least_separation(damping)
+    n = max(HEADING_SEPARATION, n_min)
     c3, c2, c1, c0 = _target(damping, n)
-    q = c1 - c3 * c0 / c2
-    # At n = n_min the discriminant is 0 but rounds to either side of it.
-    disc = max(c2 * c2 - 4.0 * c3 * q, 0.0)
-    a = (c2 - math.sqrt(disc)) / (2.0 * c3)
-    return n, a, c0 / (c2 * a), c2 - c3 * a, c3
+    if n_min >= HEADING_SEPARATION:  # the discriminant is 0 (to its rounding, of either sign)
+        roots = [c2 / (2.0 * c3)]
+    else:
+        root = math.sqrt(c2 * c2 - 4.0 * c3 * (c1 - c3 * c0 / c2))
+        roots = [(c2 - root) / (2.0 * c3), (c2 + root) / (2.0 * c3)]
+    return [(n, a, c0 / (c2 * a), c2 - c3 * a, c3) for a in roots]
 
 
-def _speed_factor(damping: float) -> float:
-    """``F(zeta)``: the fastest of the yaw pair and the yaw loop's own roots, over ``w``."""
-    n, _, _, k_psi, k_r = _normalised(damping)
+def _speed_factor(placement: tuple[float, float, float, float, float]) -> float:
+    """``F``: the fastest of the yaw pair and the yaw loop's own roots, over ``w``."""
+    n, _, _, k_psi, k_r = placement
     own = np.roots([1.0, k_r, k_psi])
     return max(n, float(np.max(np.abs(own))))
 
 
 def max_cross_omega_rad_s(damping: float, heading_pole_max_1_s: float) -> float:
-    """The largest guidance ``w`` (rad/s) whose yaw loop (:func:`ilos_gains`) is no faster
-    than ``heading_pole_max_1_s``: ``heading_pole_max_1_s / F(damping)``."""
+    """The largest guidance ``w`` (rad/s) that :func:`ilos_gains` can place with a yaw loop no
+    faster than ``heading_pole_max_1_s``: ``heading_pole_max_1_s / F`` with ``F`` the least
+    over the placements (the module documentation)."""
     zeta = _positive("damping", damping)
     bound = _positive("heading_pole_max_1_s", heading_pole_max_1_s)
-    return bound / _speed_factor(zeta)
+    return bound / min(_speed_factor(p) for p in _placements(zeta))
+
+
+def ilos_placements(speed_m_s: float, cross_omega_rad_s: float, damping: float,
+                    heading_pole_max_1_s: float, surge_pole_1_s: float, *,
+                    cross_current_m_s: float = 0.0) -> list[dict[str, float]]:
+    """Every gain set (the keys of ``IlosConfig``) that places the linearised model without
+    sway exactly (:func:`ilos_gains`; one or two, root "-" first) with a yaw loop no faster
+    than ``heading_pole_max_1_s``. The ValueErrors of :func:`ilos_gains`."""
+    speed = _positive("speed_m_s", speed_m_s)
+    w = _positive("cross_omega_rad_s", cross_omega_rad_s)
+    zeta = _positive("damping", damping)
+    bound = _positive("heading_pole_max_1_s", heading_pole_max_1_s)
+    k_u = _positive("surge_pole_1_s", surge_pole_1_s)
+    c = _crab_cosine(speed, _finite("cross_current_m_s", cross_current_m_s))
+    placements = _placements(zeta)
+    fitting = [p for p in placements if _speed_factor(p) * w <= bound]
+    if not fitting:
+        least = min(_speed_factor(p) for p in placements)
+        raise ValueError(
+            f"cross_omega_rad_s = {cross_omega_rad_s!r} (damping {zeta:g}) needs a yaw loop "
+            f"at {least * w:.4g} 1/s (the yaw pair at {placements[0][0]:.3g} w, the "
+            f"separation that places the guidance's pair), faster than heading_pole_max_1_s "
+            f"= {heading_pole_max_1_s!r}: the largest cross_omega_rad_s it allows is "
+            f"{bound / least:.4g} rad/s")
+    out = []
+    for _, a1, b1, k_psi1, k_r1 in fitting:
+        a, b = a1 * w, b1 * w
+        delta = speed * c ** 3 / a
+        out.append({
+            "lookahead_m": delta,
+            "sigma_m_s": b * delta / (c * c),
+            "surge_gain_1_s": k_u,
+            "heading_gain_1_s2": k_psi1 * w * w,
+            "yaw_rate_gain_1_s": k_r1 * w,
+        })
+    return out
 
 
 def ilos_gains(vessel: Vessel, speed_m_s: float, cross_omega_rad_s: float, damping: float,
@@ -208,35 +267,25 @@ def ilos_gains(vessel: Vessel, speed_m_s: float, cross_omega_rad_s: float, dampi
     is the current across the line the equilibrium is placed in (0: none; the placed poles
     depend on it only through ``cos psi_0``, 0.99 at the paper's 0.16 m/s at 1.06 m/s).
 
-    ``vessel`` is the vessel the gains are for (ILOS neglects its sway: see
-    :func:`ilos_poles` for the poles with it). A ValueError names a value that is not a
-    finite number > 0, a cross current as fast as the speed, and a ``w`` whose yaw loop
-    would be faster than ``heading_pole_max_1_s`` (with the largest ``w`` that is not)."""
+    Of the placements whose yaw loop is no faster than ``heading_pole_max_1_s``
+    (:func:`ilos_placements`), the one whose slow pair ``vessel``'s sway, which the
+    placement neglects, moves least (:func:`ilos_poles` with the vessel). A ValueError names
+    a value that is not a finite number > 0, a cross current as fast as the speed, and a
+    ``w`` for which every placement's yaw loop is faster than ``heading_pole_max_1_s`` (with
+    the largest ``w`` that is not)."""
     if not isinstance(vessel, Vessel):
         raise ValueError(f"vessel = {vessel!r}: expected a handpos.Vessel")
-    speed = _positive("speed_m_s", speed_m_s)
-    w = _positive("cross_omega_rad_s", cross_omega_rad_s)
-    zeta = _positive("damping", damping)
-    bound = _positive("heading_pole_max_1_s", heading_pole_max_1_s)
-    k_u = _positive("surge_pole_1_s", surge_pole_1_s)
-    c = _crab_cosine(speed, _finite("cross_current_m_s", cross_current_m_s))
-    n, a1, b1, k_psi1, k_r1 = _normalised(zeta)
-    fastest = _speed_factor(zeta) * w
-    if fastest > bound:
-        raise ValueError(
-            f"cross_omega_rad_s = {cross_omega_rad_s!r} (damping {zeta:g}) needs a yaw loop "
-            f"at {fastest:.4g} 1/s ({n:.3g} w, the separation that places the guidance's "
-            f"pair), faster than heading_pole_max_1_s = {heading_pole_max_1_s!r}: the largest "
-            f"cross_omega_rad_s it allows is {bound / _speed_factor(zeta):.4g} rad/s")
-    a, b = a1 * w, b1 * w
-    delta = speed * c ** 3 / a
-    return {
-        "lookahead_m": delta,
-        "sigma_m_s": b * delta / (c * c),
-        "surge_gain_1_s": k_u,
-        "heading_gain_1_s2": k_psi1 * w * w,
-        "yaw_rate_gain_1_s": k_r1 * w,
-    }
+    candidates = ilos_placements(speed_m_s, cross_omega_rad_s, damping, heading_pole_max_1_s,
+                                 surge_pole_1_s, cross_current_m_s=cross_current_m_s)
+    w, zeta = float(cross_omega_rad_s), float(damping)
+    target = [complex(r) for r in np.roots([1.0, 2.0 * zeta * w, w * w])]
+
+    def sway_shift(candidate: dict[str, float]) -> float:
+        poles = ilos_poles(candidate, speed_m_s, cross_current_m_s=cross_current_m_s,
+                           vessel=vessel)
+        return max(min(abs(p - t) for p in poles) for t in target)
+
+    return min(candidates, key=sway_shift)
 
 
 def _gains(gains: Mapping[str, float]) -> tuple[float, float, float, float, float]:

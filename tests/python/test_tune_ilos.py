@@ -15,7 +15,7 @@ from scipy.optimize import linear_sum_assignment
 import handpos
 from handpos import Scenario
 from handpos._tune_ilos import (HEADING_DAMPING, HEADING_SEPARATION, ILOS_KEYS, SCENARIO_KEYS,
-                                ilos_gains, ilos_poles, max_cross_omega_rad_s)
+                                ilos_gains, ilos_placements, ilos_poles, max_cross_omega_rad_s)
 
 FloatArray = npt.NDArray[np.float64]
 PAPER_CURRENT = (-0.05, 0.16)
@@ -111,6 +111,15 @@ def test_the_placed_model_has_the_placed_poles(zeta: float, v_perp: float) -> No
     w, speed = 0.1, 1.062
     gains = ilos_gains(LAUV, speed, w, zeta, 10.0, 0.4, cross_current_m_s=v_perp)
     assert set(gains) == set(ILOS_KEYS) == set(SCENARIO_KEYS)
+    placements = ilos_placements(speed, w, zeta, 10.0, 0.4, cross_current_m_s=v_perp)
+    assert gains in placements
+    assert len(placements) == (2 if zeta <= 0.7 else 1)  # one where n_min > 5: a double root
+    for candidate in placements:
+        check_placed(candidate, speed, w, zeta, v_perp)
+
+
+def check_placed(gains: dict[str, float], speed: float, w: float, zeta: float,
+                 v_perp: float) -> None:
     poles = ilos_poles(gains, speed, cross_current_m_s=v_perp)
     assert len(poles) == 5
     want = placed_pair(w, zeta) + [-0.4]
@@ -183,6 +192,25 @@ def test_the_flown_slow_pair_is_near_the_placed_pair(vessel: str, w: float,
     tolerance = abs(sway_lead_m(v, speed)) * w / speed
     distance = matched_distance(got[:2], placed_pair(w, zeta))
     assert distance < tolerance * w, (got[:2], distance / w, tolerance)
+
+
+@pytest.mark.parametrize("vessel", ["lauv", "usv"])
+@pytest.mark.parametrize(("w", "zeta"), [(0.1, 0.5), (0.1, 0.7), (0.2, 0.7)])
+def test_the_placement_taken_is_the_one_the_flown_sway_moves_least(vessel: str, w: float,
+                                                                   zeta: float) -> None:
+    """Both roots place the model without sway; ilos_gains picks by its model with the sway.
+    Flown (the Jacobian), the one it picks must have the slow pair nearer the placed one."""
+    v, speed = VESSELS[vessel], 1.0
+    gains = ilos_gains(v, speed, w, zeta, 10.0, 0.5, cross_current_m_s=0.16)
+    placements = ilos_placements(speed, w, zeta, 10.0, 0.5, cross_current_m_s=0.16)
+    assert len(placements) == 2
+
+    def flown_shift(candidate: dict[str, float]) -> float:
+        got = flown_poles(v, candidate, speed, 0.0, PAPER_CURRENT)
+        return matched_distance(got[:2], placed_pair(w, zeta))
+
+    shifts = [flown_shift(p) for p in placements]
+    assert flown_shift(gains) == min(shifts) < 0.8 * max(shifts), shifts
 
 
 # ----------------------------------------------------------------------------- a run
