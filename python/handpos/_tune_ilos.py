@@ -81,8 +81,8 @@ current the two placements are
     - root "+": Delta = 0.39 U / w, sigma = 0.10 U, k_psi = 14.0 w^2, k_r = 8.47 w (its yaw
       loop's own roots are real, -2.2 w and -6.2 w),
 
-and at ``n = n_min`` (``zeta > 0.762``, where ``n_min > 5``) they are one. Both place the model exactly; they
-differ in what the model leaves out: the sway moves the slow pair of root "+" about half as
+and at ``n = n_min`` (``zeta > 0.762``, where ``n_min > 5``) they are one. Both place the
+model exactly; they differ in what the model leaves out: the sway moves the slow pair of root "+" about half as
 far (1 % against 2 % of ``w`` on the LAUV at ``w = 0.1``, 2 % against 4 % on the USV), so
 :func:`ilos_gains` takes, of those within the bound below, the one whose slow pair the
 vessel's sway (:func:`ilos_poles` with it) moves least (:func:`ilos_placements` gives
@@ -264,8 +264,10 @@ def ilos_gains(vessel: Vessel, speed_m_s: float, cross_omega_rad_s: float, dampi
     slow pair at ``s^2 + 2 zeta w s + w^2`` (``w = cross_omega_rad_s``, ``zeta = damping``)
     at the speed ``u_d = speed_m_s``, the yaw pair at ``max(5, n_min(zeta)) w`` and the surge
     pole at ``-surge_pole_1_s`` (the module documentation derives it). ``cross_current_m_s``
-    is the current across the line the equilibrium is placed in (0: none; the placed poles
-    depend on it only through ``cos psi_0``, 0.99 at the paper's 0.16 m/s at 1.06 m/s).
+    is the current across the line the equilibrium is placed in (m/s, to starboard of the
+    line, as ``IlosController.cross_current_estimate_m_s``; 0: none); the gains depend on it
+    only through ``c = cos psi_0`` (``Delta`` as ``c^3``, ``sigma`` as ``c``: 0.97 and 0.99
+    at the paper's 0.16 m/s at 1.062 m/s).
 
     Of the placements whose yaw loop is no faster than ``heading_pole_max_1_s``
     (:func:`ilos_placements`), the one whose slow pair ``vessel``'s sway, which the

@@ -4,13 +4,13 @@ equilibrium on the line, and a run's decay rate."""
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import pytest
-from scipy.optimize import linear_sum_assignment
 
 import handpos
 from handpos import Scenario
@@ -74,12 +74,17 @@ def closed_loop_jacobian(vessel: handpos.Vessel, gains: dict[str, float], speed:
     return z0, jac
 
 
+def matching(got: list[complex], want: list[complex]) -> tuple[float, list[int]]:
+    """Each of ``want`` paired with one of ``got``, none twice, so that the largest distance
+    is least: that distance and the indices in ``got`` (by trying every pairing)."""
+    assert len(got) >= len(want)
+    return min((max((abs(got[i] - t) for i, t in zip(chosen, want)), default=0.0), list(chosen))
+               for chosen in itertools.permutations(range(len(got)), len(want)))
+
+
 def matched_distance(got: list[complex], want: list[complex]) -> float:
-    """The largest distance between ``want`` and ``got`` paired one to one (nearest overall)."""
-    cost = np.abs(np.subtract.outer(np.array(got), np.array(want)))
-    rows, cols = linear_sum_assignment(cost)
-    assert len(cols) == len(want)
-    return float(cost[rows, cols].max())
+    """The largest distance between ``want`` and ``got`` paired one to one (the best pairing)."""
+    return matching(got, want)[0]
 
 
 def flown_poles(vessel: handpos.Vessel, gains: dict[str, float], speed: float,
@@ -122,11 +127,9 @@ def check_placed(gains: dict[str, float], speed: float, w: float, zeta: float,
                  v_perp: float) -> None:
     poles = ilos_poles(gains, speed, cross_current_m_s=v_perp)
     assert len(poles) == 5
-    want = placed_pair(w, zeta) + [-0.4]
-    cost = np.abs(np.subtract.outer(np.array(poles), np.array(want)))
-    rows, cols = linear_sum_assignment(cost)
-    assert cost[rows, cols].max() < 1e-5 * w
-    yaw = [p for i, p in enumerate(poles) if i not in set(rows)]
+    distance, paired = matching(poles, placed_pair(w, zeta) + [-0.4])
+    assert distance < 1e-5 * w
+    yaw = [p for i, p in enumerate(poles) if i not in paired]
     # the yaw pair: damped 1/sqrt 2, at |s| = 5 w where that places (zeta <= 0.7), further
     # out where it does not
     assert yaw[0] == pytest.approx(yaw[1].conjugate(), abs=1e-9 * w)
