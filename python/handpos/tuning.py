@@ -89,6 +89,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from handpos import _tune_ilos
 from handpos._format import float_text
 from handpos._handpos import Vessel
 from handpos.scenario import (ControllerConfig, GaussMarkovCurrentConfig, IlosConfig,
@@ -535,9 +536,7 @@ def _tuned_scenario(sc: Scenario, l_m: float, designs: Mapping[str, AxisDesign],
     ctl = data["controller"]
     if ctl["mode"] == "ilos":
         assert ilos is not None
-        ctl.update({"lookahead": ilos["lookahead_m"], "sigma": ilos["sigma_m_s"],
-                    "surge_gain": ilos["surge_gain_1_s"], "heading_gain": ilos["heading_gain_1_s2"],
-                    "yaw_rate_gain": ilos["yaw_rate_gain_1_s"]})
+        ctl.update({_tune_ilos.SCENARIO_KEYS[k]: _round(v) for k, v in ilos.items()})
     else:
         ctl.update({"hand_distance": _round(l_m),
                     "kv": [_round(designs["along"].kv), _round(designs["cross"].kv)],
@@ -550,10 +549,7 @@ def _tuned_scenario(sc: Scenario, l_m: float, designs: Mapping[str, AxisDesign],
              "ki": [_round(designs["along"].ki), _round(designs["cross"].ki)]}
     compare: dict[str, Any] = {"tracking": dict(gains), "path_following": dict(gains)}
     if ilos is not None:
-        compare["ilos"] = {"lookahead": ilos["lookahead_m"], "sigma": ilos["sigma_m_s"],
-                           "surge_gain": ilos["surge_gain_1_s"],
-                           "heading_gain": ilos["heading_gain_1_s2"],
-                           "yaw_rate_gain": ilos["yaw_rate_gain_1_s"]}
+        compare["ilos"] = {_tune_ilos.SCENARIO_KEYS[k]: _round(v) for k, v in ilos.items()}
     data["compare"] = compare
     data["name"] = name or f"{sc.name}-tuned"
     base = sc.description or sc.name
@@ -873,13 +869,19 @@ def tune(scenario: Scenario | str | os.PathLike[str], *, settling_s: float | Non
             out[axis] = AxisDesign(axis, fast[axis], w, DAMPING, kv, kp, ki, dict(bounds[axis]))
         return out
 
-    def ilos_for(w: float) -> dict[str, float] | None:
-        try:
-            from handpos._tune_ilos import ilos_gains
-        except ImportError:  # pragma: no cover - the ILOS part is its own module
-            return None
-        u = min(s for _, s in world.legs)
-        return ilos_gains(world.vessel, u, w, DAMPING, fast["cross"], fast["along"])
+    ilos_notes: list[str] = []
+
+    def ilos_for(w: float) -> dict[str, float]:
+        # The same pair for ILOS (handpos._tune_ilos), as fast as its yaw loop may go under
+        # the rudder's bound (its yaw pair sits at least 5 w).
+        course, u = min(world.legs, key=lambda leg: leg[1])
+        cross = _line_frame(world.mean_current, course)[1]
+        w_ilos = min(w, 0.999 * _tune_ilos.max_cross_omega_rad_s(DAMPING, fast["cross"]))
+        ilos_notes[:] = [] if w_ilos >= w else [
+            f"ILOS: its yaw loop under the rudder's bound ({fast['cross']:.3g} 1/s) allows its "
+            f"slow pair no faster than w = {w_ilos:.3g} rad/s (hand position: {w:.3g})"]
+        return _tune_ilos.ilos_gains(world.vessel, u, w_ilos, DAMPING, fast["cross"],
+                                     fast["along"], cross_current_m_s=cross)
 
     def build(w: float) -> Scenario:
         return _tuned_scenario(sc, l_m, design(w), ilos_for(w), shaping, name)
@@ -920,6 +922,8 @@ def tune(scenario: Scenario | str | os.PathLike[str], *, settling_s: float | Non
             break
     designs = design(omega)
     tuned = build(omega)
+    ilos = ilos_for(omega)
+    limited += ilos_notes
     conditions, vessel_failing = _conditions(tuned, world)
     own_run = {"before": own_run_before, "after": _own_run(tuned)}
     verification = None
@@ -943,7 +947,7 @@ def tune(scenario: Scenario | str | os.PathLike[str], *, settling_s: float | Non
         after_t[~np.asarray(checked["after"]["table"]["converged"], dtype=bool)] = np.inf
     return TuneResult(
         scenario=tuned, original=sc, settling_s=settling_s, hand_distance_m=l_m,
-        hand_distance_reason=l_reason, designs=designs, ilos=ilos_for(omega), shaping=shaping,
+        hand_distance_reason=l_reason, designs=designs, ilos=ilos, shaping=shaping,
         feasibility=feasibility,
         drift={"omega_floor_rad_s": omega_drift, "error_3sigma_m": drift_error,
                "axis_sigmas_m_s": _axis_sigmas(world)} if world.drift is not None else {},
@@ -1032,14 +1036,16 @@ def _heading_tolerance_deg(world: _World) -> float | None:
 # ------------------------------------------------------------------------------ writing
 def write_report(result: TuneResult, folder: str | os.PathLike[str], *,
                  figures: bool = True) -> list[Path]:
-    """``tune.json`` and (``figures``) ``poles.png`` and ``settling.png`` in ``folder``."""
+    """``tune.json``, ``tune.txt`` (the table ``handpos tune`` prints) and (``figures``)
+    ``poles.png`` and ``settling.png`` in ``folder`` (created if needed); the paths written."""
     from handpos._atomic import atomic_write_text
     from handpos.result import to_json_safe
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    written = [out / "tune.json"]
+    written = [out / "tune.json", out / "tune.txt"]
     atomic_write_text(written[0], json.dumps(to_json_safe(result.to_json()), indent=2) + "\n")
+    atomic_write_text(written[1], "\n".join([*result.limited_by, *result.table()]) + "\n")
     if figures:
         from handpos import _tune_plots
 

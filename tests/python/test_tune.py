@@ -13,7 +13,7 @@ import pytest
 import scipy.linalg
 
 import handpos
-from handpos import tuning
+from handpos import _tune_ilos, tuning
 from handpos.cli import main
 from handpos.scenario import Scenario
 
@@ -173,8 +173,9 @@ def test_ilos_gets_the_same_pair_in_the_compare_table() -> None:
     compare = result.scenario.compare
     assert compare.tracking.kv == result.scenario.controller.kv  # type: ignore[union-attr]
     assert compare.path_following.kp == result.scenario.controller.kp  # type: ignore[union-attr]
-    if result.ilos is not None:
-        assert compare.ilos.lookahead_m == result.ilos["lookahead_m"]
+    assert result.ilos is not None
+    assert compare.ilos.lookahead_m == pytest.approx(result.ilos["lookahead_m"], rel=1e-3)
+    assert compare.ilos.sigma_m_s == pytest.approx(result.ilos["sigma_m_s"], rel=1e-3)
 
 
 # ------------------------------------------------------------------------------ the command
@@ -191,7 +192,8 @@ def test_the_command_writes_a_scenario_that_loads_and_a_report(tmp_path: Path,
     tuned = Scenario.from_toml(out)
     data = json.loads((report / "tune.json").read_text())
     assert data["gains_after"]["kv"] == list(tuned.controller.kv)  # type: ignore[union-attr]
-    assert {p.name for p in report.iterdir()} == {"tune.json", "poles.png", "settling.png"}
+    assert {p.name for p in report.iterdir()} == {"tune.json", "tune.txt", "poles.png",
+                                                  "settling.png"}
     # An existing file is kept unless --force.
     assert main(["tune", "usv", "--out", str(out), "--report", str(report), "--no-verify",
                  "--quiet"]) == 1
@@ -208,3 +210,25 @@ def test_the_command_refuses_an_impossible_specification(tmp_path: Path,
     err = capsys.readouterr().err
     assert "--settling-s 5" in err and "thrust limit" in err
     assert not (tmp_path / "x.toml").exists()
+
+
+def test_compare_tuned_flies_the_three_controllers_with_one_pair(tmp_path: Path) -> None:
+    """compare --tuned: both hand-position rows with the tuned gains, ILOS with the gains of
+    the same pair (handpos._tune_ilos), written in comparison.json."""
+    code = main(["compare", "usv", "--tuned", "--settling-s", "90", "--no-gif", "--quiet",
+                 "--out", str(tmp_path)])
+    assert code == 0
+    gains = json.loads((tmp_path / "comparison.json").read_text())["gains"]
+    tuned = tuning.tune("usv", settling_s=90.0, verify=False)
+    assert gains["tracking"]["kv"] == list(tuned.scenario.controller.kv)  # type: ignore[union-attr]
+    assert gains["path_following"]["ki"] == list(tuned.scenario.controller.ki)  # type: ignore[union-attr]
+    assert tuned.ilos is not None
+    assert gains["ilos"]["lookahead"] == pytest.approx(tuned.ilos["lookahead_m"], rel=1e-3)
+    # ILOS's slow pair is the hand-position pair: the linearised ILOS loop's slowest poles.
+    w = tuned.designs["cross"].omega_rad_s
+    slow = sorted(_tune_ilos.ilos_poles(tuned.ilos, 1.0, cross_current_m_s=0.16), key=abs)[:2]
+    assert math.sqrt(abs(slow[0] * slow[1])) == pytest.approx(w, rel=1e-3)
+
+
+def test_settling_time_is_refused_without_tuned() -> None:
+    assert main(["compare", "usv", "--settling-s", "90", "--quiet"]) == 2
