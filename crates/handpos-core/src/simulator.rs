@@ -614,8 +614,17 @@ impl<T: Real> Simulator<T> {
     /// `current_m_s` (NED, m/s), for the controller flown
     /// ([`Autopilot::predicted_heading_rad`]): what a run's verdict compares the heading with.
     pub fn predicted_heading_rad(&self, leg: usize, current_m_s: Vector2<T>) -> Result<T, Error> {
+        self.autopilot_on_leg(leg)?.predicted_heading_rad(current_m_s)
+    }
+
+    /// A copy of the controller flown, on leg `leg` of the waypoint path (on its own line,
+    /// for any `leg`, without a path): whose [`Autopilot::predicted_heading_rad`] is
+    /// [`Simulator::predicted_heading_rad`]. Made once, it gives the steady heading of that
+    /// leg for any current without a copy per call (a drifting current's verdict asks for it
+    /// at every judged sample).
+    pub fn autopilot_on_leg(&self, leg: usize) -> Result<Autopilot<T>, Error> {
         let Some(flight) = &self.flight else {
-            return self.controller.predicted_heading_rad(current_m_s);
+            return Ok(self.controller.clone());
         };
         let waypoints = flight.path.waypoints();
         if leg > waypoints.last_leg() {
@@ -627,7 +636,7 @@ impl<T: Real> Simulator<T> {
         }
         let mut on_leg = self.controller.clone();
         on_leg.set_line(waypoints.line(leg, flight.leg_start_s)?, self.sample.t_s)?;
-        on_leg.predicted_heading_rad(current_m_s)
+        Ok(on_leg)
     }
 
     /// The plant.

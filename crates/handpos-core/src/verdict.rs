@@ -12,7 +12,12 @@
 //! - a heading error `psi - psi_ss`, wrapped to `[-pi, pi]` (a vessel that settled after a
 //!   whole number of turns has settled), within `heading_tolerance_rad` (default 1 deg), with
 //!   `psi_ss` the heading of the predicted steady state
-//!   ([`crate::SteadyState::heading_rad`], the crab angle of Theorem 1 / Corollary 1);
+//!   ([`crate::SteadyState::heading_rad`], the crab angle of Theorem 1 / Corollary 1). In a
+//!   constant current `psi_ss` is one number ([`ConvergenceMonitor::observe`]); in a drifting
+//!   one the steady heading moves with the current (the crab angle `atan2(-V_y, u_d - V_x)`
+//!   turns by degrees as `V` drifts), so each sample is compared with the steady heading of
+//!   the true current at that sample ([`ConvergenceMonitor::observe_against`]), not that of
+//!   the mean current: a vessel that follows the drift exactly has converged;
 //! - a yaw rate `|r|` within `yaw_rate_tolerance_rad_s` (default 0.5 deg/s), since the
 //!   equilibrium has `r = 0`: this catches a vessel whose hand position tracks the line while
 //!   its heading spins (no sway damping, Assumption 6 broken), whose position error alone
@@ -164,9 +169,29 @@ impl<T: Real> ConvergenceMonitor<T> {
     }
 
     /// One recorded sample: time (s), position error `[along, cross]` of `h` in the line frame
-    /// (m), heading psi (rad, NED, unwrapped is fine) and yaw rate r (rad/s). Samples before
-    /// the window are only checked for finiteness.
+    /// (m), heading psi (rad, NED, unwrapped is fine) and yaw rate r (rad/s), its heading
+    /// compared with the monitor's predicted heading (a constant current). Samples before the
+    /// window are only checked for finiteness.
+    #[inline]
     pub fn observe(&mut self, t_s: f64, error_m: Vector2<T>, heading_rad: T, yaw_rate_rad_s: T) {
+        self.judge(t_s, error_m, heading_rad, yaw_rate_rad_s, self.predicted_heading_rad);
+    }
+
+    /// [`ConvergenceMonitor::observe`] with the sample's own steady heading
+    /// `reference_heading_rad` (rad, NED) in place of the monitor's: in a drifting current,
+    /// the predicted heading for the true current at that sample (see the module
+    /// documentation). A non-finite reference fails the run as a non-finite value does.
+    #[inline]
+    pub fn observe_against(&mut self, t_s: f64, error_m: Vector2<T>, heading_rad: T, yaw_rate_rad_s: T, reference_heading_rad: T) {
+        if !reference_heading_rad.is_finite() {
+            self.fail(test_names::NON_FINITE);
+            return;
+        }
+        self.judge(t_s, error_m, heading_rad, yaw_rate_rad_s, reference_heading_rad);
+    }
+
+    #[inline(always)]
+    fn judge(&mut self, t_s: f64, error_m: Vector2<T>, heading_rad: T, yaw_rate_rad_s: T, reference_heading_rad: T) {
         let all_finite =
             t_s.is_finite() && error_m.x.is_finite() && error_m.y.is_finite() && heading_rad.is_finite() && yaw_rate_rad_s.is_finite();
         if !all_finite {
@@ -181,7 +206,7 @@ impl<T: Real> ConvergenceMonitor<T> {
             Mode::Tracking => error_m.norm(),
             Mode::PathFollowing => error_m.y.abs(),
         };
-        let heading = wrap_pi(heading_rad - self.predicted_heading_rad).abs();
+        let heading = wrap_pi(heading_rad - reference_heading_rad).abs();
         let yaw_rate = yaw_rate_rad_s.abs();
         self.worst_position = self.worst_position.max(position);
         self.sum_sq_position += position * position;

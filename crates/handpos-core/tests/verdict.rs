@@ -168,3 +168,79 @@ fn the_rms_position_error_is_over_the_windows_samples_only() {
     p.observe(95.0, Vector2::zeros(), 0.3, 0.0);
     assert!((p.verdict().rms_position_error_m - 8f64.sqrt()).abs() < 1e-12);
 }
+
+/// The steady heading of ERRATA.md ("Steady state of Theorem 1"), written out here: the
+/// current in the frame of a line of course `chi` (`V_along = V_x cos chi + V_y sin chi`,
+/// `V_cross = -V_x sin chi + V_y cos chi`), then `chi + atan2(-V_cross, u_d - V_along)` in
+/// tracking (Theorem 1), `chi + atan2(-V_cross, u_d)` in path following (Corollary 1).
+fn crab_heading(mode: Mode, chi: f64, u_d: f64, v: Vector2<f64>) -> f64 {
+    let along = v.x * chi.cos() + v.y * chi.sin();
+    let cross = -v.x * chi.sin() + v.y * chi.cos();
+    match mode {
+        Mode::Tracking => chi + (-cross).atan2(u_d - along),
+        _ => chi + (-cross).atan2(u_d),
+    }
+}
+
+#[test]
+fn in_a_drifting_current_each_sample_is_judged_against_the_crab_angle_of_its_own_current() {
+    // A vessel that sits exactly at the moving equilibrium: every sample's heading is the crab
+    // angle of that sample's current, 0.4 deg off (so the test measures the error, not a
+    // zero), no position error, no yaw rate. The current turns from 0.10 to 0.22 m/s across
+    // a line of course 30 deg over the window, which moves the crab angle by about 6 deg.
+    let (chi, u_d) = (30f64.to_radians(), 1.0);
+    let vessel = Vessel::lauv().unwrap();
+    let line = Line::new(Vector2::new(3.0, -2.0), chi, u_d).unwrap();
+    let offset = 0.4f64.to_radians();
+    for mode in [Mode::Tracking, Mode::PathFollowing] {
+        let controller = Controller::new(&vessel, line, 1.0, Gains::uniform(0.5, 10.0, 0.007), mode).unwrap();
+        let current_at = |t: f64| {
+            let across = 0.10 + 0.12 * ((t - 90.0) / 10.0).clamp(0.0, 1.0);
+            // -0.05 m/s along the line, `across` to its right (line frame), in NED.
+            Vector2::new(-0.05 * chi.cos() - across * chi.sin(), -0.05 * chi.sin() + across * chi.cos())
+        };
+        let mean = current_at(95.0);
+        let mean_heading = check_conditions(&controller, mean).unwrap().steady_state.heading_rad;
+        assert!((mean_heading - crab_heading(mode, chi, u_d, mean)).abs() < 1e-12);
+        let mut against_own = ConvergenceMonitor::new(ConvergenceCriterion::default(), mode, mean_heading, 0.0, 100.0).unwrap();
+        let mut against_mean = against_own;
+        let mut spread = (f64::INFINITY, f64::NEG_INFINITY);
+        for i in 0..=1000 {
+            let t = i as f64 * 0.1;
+            let v = current_at(t);
+            let psi = crab_heading(mode, chi, u_d, v) + offset;
+            spread = (spread.0.min(psi), spread.1.max(psi));
+            // The reference the caller gives: the code's predicted heading for this current.
+            let reference = check_conditions(&controller, v).unwrap().steady_state.heading_rad;
+            against_own.observe_against(t, Vector2::zeros(), psi, 0.0, reference);
+            against_mean.observe(t, Vector2::zeros(), psi, 0.0);
+        }
+        assert!(spread.1 - spread.0 > 5f64.to_radians(), "{mode:?}: the crab angle moves by degrees");
+        let own = against_own.verdict();
+        assert!(own.converged, "{mode:?}: {own:?}");
+        assert!((own.worst_heading_error_rad - offset).abs() < 1e-9, "{mode:?}: {own:?}");
+        // The old reference, the mean current's crab angle: the same samples fail.
+        let mean = against_mean.verdict();
+        assert_eq!(mean.failed, Some(test_names::HEADING), "{mode:?}: {mean:?}");
+        assert!(mean.worst_heading_error_rad > 2f64.to_radians(), "{mode:?}: {mean:?}");
+    }
+}
+
+#[test]
+fn a_constant_reference_judges_as_observe_does_and_a_non_finite_one_fails() {
+    // `observe` is `observe_against` with the monitor's heading: the same verdict, bit for bit.
+    let mut a = monitor(Mode::Tracking);
+    let mut b = monitor(Mode::Tracking);
+    for i in 0..=200 {
+        let t = i as f64 * 0.5;
+        let (e, psi, r) = (Vector2::new(0.03 * (t * 0.7).sin(), 0.05 * (t * 0.3).cos()), 0.3 + 0.01 * (t * 0.2).sin(), 0.001 * t.cos());
+        a.observe(t, e, psi, r);
+        b.observe_against(t, e, psi, r, 0.3);
+    }
+    assert_eq!(a, b);
+    assert!(a.verdict().converged && a.verdict().worst_heading_error_rad > 0.0);
+    let mut m = monitor(Mode::Tracking);
+    m.observe_against(95.0, Vector2::zeros(), 0.3, 0.0, f64::NAN);
+    m.observe_against(96.0, Vector2::zeros(), 0.3, 0.0, 0.3);
+    assert_eq!(m.verdict().failed, Some(test_names::NON_FINITE));
+}
