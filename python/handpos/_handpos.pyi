@@ -444,7 +444,7 @@ def judge_convergence(
     r_rad_s: FloatArray,
     *,
     mode: Literal["tracking", "path_following"],
-    predicted_heading_rad: float,
+    predicted_heading_rad: float | FloatArray,
     t_start_s: float,
     t_end_s: float,
     window_fraction: float = 0.1,
@@ -453,7 +453,9 @@ def judge_convergence(
     yaw_rate_tolerance_rad_s: float = ...,
 ) -> Verdict:
     """Judges recorded samples by the convergence criterion of `handpos_core::verdict` (the last
-    `window_fraction` of the run from `t_start_s` to `t_end_s`); arrays of equal length."""
+    `window_fraction` of the run from `t_start_s` to `t_end_s`); arrays of equal length.
+    `predicted_heading_rad` is one heading (a constant current) or an array with one per
+    sample (a drifting current: the steady heading of each sample's true current)."""
 
 class _BinaryWriter(Protocol):
     def write(self, data: bytes, /) -> int | None: ...
@@ -480,7 +482,8 @@ def run_batch(
     to one row: ``{column: 1-D array}`` in the order of ``simulators``, the columns of
     ``BATCH_COLUMNS``. ``converged``, ``diverged``: bool (the convergence criterion of a single
     run's summary.json, on the last ``window_fraction`` of the planned run, against the
-    steady-state heading of the leg active at the end); ``failed``: object, the first test that
+    steady-state heading of the leg active at the end, in a drifting current that of each
+    judged sample's true current); ``failed``: object, the first test that
     failed (``"non_finite"``, ``"no_samples_in_window"``, ``"position"``, ``"heading"``,
     ``"yaw_rate"``), ``"diverged"`` or ``"error"`` for a run stopped while every sample passed,
     None when converged; ``steps_run``, ``samples_judged``, ``final_leg``: int64; ``error``:

@@ -45,6 +45,10 @@
 //! steady-state heading of the leg active at the end. A waypoint run keeps one monitor per
 //! leg that can still be the last one, and reads the verdict of the leg it ended on. A run
 //! that diverged ([`Error::Diverged`]) or stopped on any other error is not converged.
+//! In a drifting current ([`Current::GaussMarkov`]) that heading is, at each judged sample,
+//! the steady heading for the true current of that sample ([`Sample::current_m_s`], the
+//! `current_x`/`current_y` a single run records), as the module doc of
+//! [`handpos_core::verdict`] says; in a constant current it is one number per leg, as before.
 //!
 //! # Determinism
 //!
@@ -90,7 +94,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 pub use handpos_core;
 use handpos_core::nalgebra::Vector2;
 use handpos_core::verdict::{test_names, wrap_pi, ConvergenceCriterion, ConvergenceMonitor};
-use handpos_core::{Error, Mode, Sample, Simulator};
+use handpos_core::{Autopilot, Current, Error, Mode, Sample, Simulator};
 use rayon::prelude::*;
 
 mod lanes;
@@ -180,7 +184,8 @@ pub struct Row {
     /// The cross-track error at the last sample (m).
     pub final_cross_m: f64,
     /// `psi - psi_ss` at the last sample, wrapped to `[-180, 180]` (deg), against the
-    /// steady-state heading of the leg active at the end.
+    /// steady-state heading of the leg active at the end (in a drifting current, that of the
+    /// last sample's current, as the verdict judges it).
     pub final_heading_error_deg: f64,
     /// The yaw rate at the last sample (deg/s).
     pub final_yaw_rate_deg_s: f64,
@@ -190,7 +195,8 @@ pub struct Row {
     pub worst_position_error_m: f64,
     /// The root mean square of the position error over the window's samples (m); 0 if none.
     pub rms_position_error_m: f64,
-    /// The largest wrapped `|psi - psi_ss|` in the window (deg).
+    /// The largest wrapped `|psi - psi_ss|` in the window (deg); in a drifting current each
+    /// sample's `psi_ss` is that of its own true current.
     pub worst_heading_error_deg: f64,
     /// The largest `|r|` in the window (deg/s).
     pub worst_yaw_rate_deg_s: f64,
@@ -308,6 +314,10 @@ struct Plan {
     /// One monitor per leg from the one active at the start (index `first_leg + i`).
     monitors: Vec<ConvergenceMonitor<f64>>,
     headings: Vec<f64>,
+    /// In a drifting current, the controller on each of those legs, whose steady heading for
+    /// a sample's true current is that sample's reference; empty in a constant current (one
+    /// heading per leg, `headings`, and no cost per sample).
+    drifting: Vec<Autopilot<f64>>,
     first_leg: usize,
     /// Where the monitors' window starts (the same for all: one planned run).
     window_start_s: f64,
@@ -326,17 +336,22 @@ fn plan(sim: &Simulator<f64>, duration_s: f64, criterion: ConvergenceCriterion<f
         Some((path, leg)) => (leg, path.waypoints().leg_count()),
         None => (0, 1),
     };
+    let drifts = !matches!(sim.world().current, Current::Constant(_));
     let mut monitors = Vec::with_capacity(legs - first_leg);
     let mut headings = Vec::with_capacity(legs - first_leg);
+    let mut drifting = Vec::with_capacity(if drifts { legs - first_leg } else { 0 });
     for leg in first_leg..legs {
         let heading = sim.predicted_heading_rad(leg, current)?;
         monitors.push(ConvergenceMonitor::new(criterion, mode, heading, t_start, t_end)?);
         headings.push(heading);
+        if drifts {
+            drifting.push(sim.autopilot_on_leg(leg)?);
+        }
     }
     let window_start_s = monitors.first().map_or(f64::NEG_INFINITY, ConvergenceMonitor::window_start_s);
     // As `simulate()` computes it in Python (python/handpos/_running.py), operation for operation.
     let settle_window_s = criterion.window_fraction * (t_end - t_start);
-    Ok(Plan { steps, monitors, headings, first_leg, window_start_s, settle_window_s })
+    Ok(Plan { steps, monitors, headings, drifting, first_leg, window_start_s, settle_window_s })
 }
 
 /// The streaming reduction of one run to its row.
@@ -374,14 +389,26 @@ impl Reducer {
         // The true error (the vehicle, not its measurement): a run is judged on what it did.
         let (e, f, tau) = (s.error_m, s.applied_f, s.output.tau);
         let (psi, r) = (s.state.heading_rad, s.state.velocity.z);
-        self.observe_parts(s.t_s, s.leg, [e.x, e.y], psi, r, [f.x, f.y], [tau.x, tau.y], s.saturation.any());
+        self.observe_parts(s.t_s, s.leg, [e.x, e.y], psi, r, [f.x, f.y], [tau.x, tau.y], s.saturation.any(), s.current_m_s);
     }
 
     /// [`Reducer::observe`] from the numbers it reads in a sample: time, leg, `[along, cross]`
-    /// error, heading, yaw rate, applied inputs, `tau`, whether an input is saturated.
+    /// error, heading, yaw rate, applied inputs, `tau`, whether an input is saturated, the true
+    /// current (NED, m/s; read only in a drifting current).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn observe_parts(&mut self, t_s: f64, leg: usize, e: [f64; 2], psi: f64, r: f64, f: [f64; 2], tau: [f64; 2], saturated: bool) {
+    fn observe_parts(
+        &mut self,
+        t_s: f64,
+        leg: usize,
+        e: [f64; 2],
+        psi: f64,
+        r: f64,
+        f: [f64; 2],
+        tau: [f64; 2],
+        saturated: bool,
+        current_m_s: Vector2<f64>,
+    ) {
         // Legs only move forward: a leg before the active one cannot be the last.
         let live = leg.saturating_sub(self.plan.first_leg).min(self.plan.monitors.len().saturating_sub(1));
         if live > self.live {
@@ -391,8 +418,18 @@ impl Reducer {
         // monitors for a finite sample there (the same verdict, without a call per leg).
         let quiet = t_s < self.plan.window_start_s && e[0].is_finite() && e[1].is_finite() && psi.is_finite() && r.is_finite();
         if !quiet {
-            for m in &mut self.plan.monitors[self.live..] {
-                m.observe(t_s, Vector2::new(e[0], e[1]), psi, r);
+            let error = Vector2::new(e[0], e[1]);
+            if self.plan.drifting.is_empty() {
+                for m in &mut self.plan.monitors[self.live..] {
+                    m.observe(t_s, error, psi, r);
+                }
+            } else {
+                // The steady heading of this sample's current, leg by leg (only in the window,
+                // or for a non-finite sample, which fails whatever the reference).
+                for (m, on_leg) in self.plan.monitors[self.live..].iter_mut().zip(&self.plan.drifting[self.live..]) {
+                    let reference = on_leg.predicted_heading_rad(current_m_s).unwrap_or(f64::NAN);
+                    m.observe_against(t_s, error, psi, r, reference);
+                }
             }
         }
         // NaN compares false: a non-finite error counts as outside.
@@ -423,7 +460,12 @@ impl Reducer {
         let s = sim.sample();
         let index = s.leg.saturating_sub(self.plan.first_leg).min(self.plan.monitors.len().saturating_sub(1));
         let verdict = self.plan.monitors[index].verdict();
-        let heading = self.plan.headings[index];
+        // In a drifting current the final error is against the steady heading of the last
+        // sample's current, as the verdict judges it.
+        let heading = match self.plan.drifting.get(index) {
+            Some(on_leg) => on_leg.predicted_heading_rad(s.current_m_s).unwrap_or(f64::NAN),
+            None => self.plan.headings[index],
+        };
         let diverged = matches!(stop, Some(Error::Diverged { .. }));
         let failed = match (&stop, verdict.failed) {
             (_, Some(test)) => Failed::from_test(test),
@@ -543,7 +585,8 @@ fn run_lanes(sims: [&Simulator<f64>; lanes::N], plans: [Plan; lanes::N], cancel:
                 taken += 1;
                 for (lane, reducer) in reducers.iter_mut().enumerate() {
                     let (t, e, psi, r, f, tau) = lanes.observed(lane);
-                    reducer.observe_parts(t, 0, e, psi, r, f, tau, false);
+                    // A lane's world is the paper's, its current constant (and not read).
+                    reducer.observe_parts(t, 0, e, psi, r, f, tau, false, sims[lane].current_m_s());
                 }
             }
         }

@@ -65,7 +65,7 @@ fn options(workers: usize) -> Options {
 
 /// What a single run gives, reduced independently: every sample recorded (the start too),
 /// then judged as `simulate()` does, against the heading the controller of the finished run
-/// predicts (the leg active at the end).
+/// predicts (the leg active at the end; in a drifting current, for each sample's current).
 struct Expected {
     converged: bool,
     failed: Option<&'static str>,
@@ -94,15 +94,22 @@ fn by_hand(mut sim: Simulator<f64>, duration_s: f64) -> Expected {
             Err(e) => panic!("{e}"),
         }
     }
-    // The heading `simulate()` compares with: the finished run's controller's prediction.
-    let heading = match sim.controller() {
+    // The heading `simulate()` compares with: the finished run's controller's prediction, for
+    // the current at the start in a constant current, for each sample's own in a drifting one.
+    let heading_in = |current: Vector2<f64>| match sim.controller() {
         Some(c) => check_conditions(c, current).unwrap().steady_state.heading_rad,
         None => sim.autopilot().ilos().unwrap().predicted_heading_rad(current).unwrap(),
     };
+    let heading = heading_in(current);
+    let drifts = !matches!(sim.world().current, Current::Constant(_));
     let mode = sim.autopilot().mode();
     let mut monitor = ConvergenceMonitor::new(ConvergenceCriterion::default(), mode, heading, 0.0, steps as f64 * sim.dt_s()).unwrap();
     for s in &samples {
-        monitor.observe(s.t_s, s.error_m, s.state.heading_rad, s.state.velocity.z);
+        if drifts {
+            monitor.observe_against(s.t_s, s.error_m, s.state.heading_rad, s.state.velocity.z, heading_in(s.current_m_s));
+        } else {
+            monitor.observe(s.t_s, s.error_m, s.state.heading_rad, s.state.velocity.z);
+        }
     }
     let verdict = monitor.verdict();
     let inside: Vec<bool> = samples
@@ -126,6 +133,7 @@ fn by_hand(mut sim: Simulator<f64>, duration_s: f64) -> Expected {
         f64::NAN
     };
     let last = samples.last().unwrap();
+    let heading = if drifts { heading_in(last.current_m_s) } else { heading };
     Expected {
         converged: verdict.converged && !diverged,
         failed: verdict.failed,
@@ -373,4 +381,77 @@ fn an_ilos_run_in_a_cross_current_no_heading_can_hold_is_a_row_not_an_error() {
     let row = rows[1].as_ref().unwrap();
     assert!(!row.converged && row.steps_run == 6000, "{row:?}");
     assert!(rows[0].is_some());
+}
+
+/// The paper's world and controller with faster outer-loop poles (kp 2, kv 10, kI 0.2: Hurwitz,
+/// kv kp = 20 > kI), in a current that drifts slowly and widely about the paper's (correlation
+/// time 3000 s, 5 cm/s, 20 deg): the vessel follows the moving equilibrium closely, and the crab
+/// angle moves by degrees over the run. `ilos`: the ILOS baseline in the same world.
+fn drifting(seed: u64, ilos: bool) -> Simulator<f64> {
+    let vessel = Vessel::lauv().unwrap();
+    let gm = GaussMarkovCurrent::new(CURRENT, 3000.0, 0.05, 20f64.to_radians(), RandomStream::new(seed, 0)).unwrap();
+    let world = World::paper(CURRENT).unwrap().with_current(Current::GaussMarkov(gm));
+    let line = Line::along_x(1.0).unwrap();
+    let plant = Plant::linear(vessel.clone());
+    if ilos {
+        let controller = IlosController::new(&vessel, line, IlosGains::lauv()).unwrap();
+        return Simulator::in_world(plant, controller, world, None, initial(45.0), 0.05, Sampling::Hold, 0.0).unwrap();
+    }
+    let controller = Controller::new(&vessel, line, 1.0, Gains::uniform(2.0, 10.0, 0.2), Mode::Tracking).unwrap();
+    Simulator::in_world(plant, controller, world, None, initial(45.0), 0.05, Sampling::Hold, 0.0).unwrap()
+}
+
+/// The worst wrapped heading error (deg) over the window `t >= window_start_s` of a run's
+/// samples, against `reference(sample)`.
+fn worst_heading_deg(samples: &[Sample<f64>], window_start_s: f64, reference: impl Fn(&Sample<f64>) -> f64) -> f64 {
+    samples
+        .iter()
+        .filter(|s| s.t_s >= window_start_s)
+        .map(|s| wrap_pi(s.state.heading_rad - reference(s)).abs().to_degrees())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_drifting_current_is_judged_against_the_crab_angle_of_the_true_current_at_each_sample() {
+    let duration = 600.0;
+    for ilos in [false, true] {
+        let sim = drifting(1, ilos);
+        let rows = run(std::slice::from_ref(&sim), duration, &options(1), &Control::default()).unwrap();
+        let row = rows[0].as_ref().unwrap();
+        // Every sample, recorded.
+        let mut samples = vec![*sim.sample()];
+        let mut end = sim.clone();
+        end.run(end.steps_for(duration).unwrap(), |s| samples.push(*s)).unwrap();
+        // The steady heading of ERRATA.md for the line along x (course 0, u_d = 1 m/s: the
+        // line frame is NED): atan2(-V_y, u_d - V_x) (Theorem 1); ILOS: -asin(V_y / u_d).
+        let steady = |v: Vector2<f64>| if ilos { -v.y.asin() } else { (-v.y).atan2(1.0 - v.x) };
+        let window_start = 0.9 * duration;
+        let own = worst_heading_deg(&samples, window_start, |s| steady(s.current_m_s));
+        let mean = worst_heading_deg(&samples, window_start, |_| steady(CURRENT));
+        let (low, high) = samples.iter().map(|s| steady(s.current_m_s)).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        let what = if ilos { "ILOS" } else { "hand position" };
+        assert!((high - low).to_degrees() > 2.0, "{what}: the crab angle moves by degrees: {low} to {high} rad");
+        // Judged against each sample's true current: within 1 deg, and converged.
+        assert!((row.worst_heading_error_deg - own).abs() < 1e-9, "{what}: row {} by hand {own}", row.worst_heading_error_deg);
+        assert!(own < 1.0 && row.converged && row.failed == Failed::None, "{what}: {row:?}");
+        let last = samples.last().unwrap();
+        assert!((row.final_heading_error_deg - wrap_pi(last.state.heading_rad - steady(last.current_m_s)).to_degrees()).abs() < 1e-9);
+        // The old reference, the mean current's crab angle: the same run fails on its heading.
+        assert!(mean > 1.0, "{what}: against the mean current's heading {mean} deg");
+        let old = by_mean_heading(&sim, &samples, duration);
+        assert_eq!(old.failed, Some(handpos_core::verdict::test_names::HEADING), "{what}: {old:?}");
+        // And the independent reduction agrees with the row.
+        assert_row_is(row, &by_hand(sim.clone(), duration), what);
+    }
+}
+
+/// The verdict before the heading followed the drift: every sample judged against the
+/// steady heading of the mean current (the one the run starts in).
+fn by_mean_heading(sim: &Simulator<f64>, samples: &[Sample<f64>], duration_s: f64) -> handpos_core::verdict::Verdict<f64> {
+    let heading = sim.predicted_heading_rad(0, sim.world().current.mean_m_s()).unwrap();
+    let mut monitor = ConvergenceMonitor::new(ConvergenceCriterion::default(), sim.autopilot().mode(), heading, 0.0, duration_s).unwrap();
+    for s in samples {
+        monitor.observe(s.t_s, s.error_m, s.state.heading_rad, s.state.velocity.z);
+    }
+    monitor.verdict()
 }

@@ -39,8 +39,9 @@ pub fn columns() -> Vec<&'static str> {
 ///
 /// - ``converged`` (bool): the convergence criterion of a single run's ``summary.json``
 ///   (``judge_convergence`` on the last ``window_fraction`` of the planned run, with these
-///   tolerances, against the steady-state heading of the leg active at the end); false for a
-///   run that diverged or stopped on an error;
+///   tolerances, against the steady-state heading of the leg active at the end: in a
+///   drifting current, that of each judged sample's true current); false for a run that
+///   diverged or stopped on an error;
 /// - ``failed`` (object: str or None): the first test that failed (``"non_finite"``,
 ///   ``"no_samples_in_window"``, ``"position"``, ``"heading"``, ``"yaw_rate"``), or
 ///   ``"diverged"`` / ``"error"`` for a run stopped while every sample passed; None when

@@ -774,6 +774,8 @@ fn check_conditions_py<'py>(
 
 /// Judges recorded samples by the convergence criterion of `handpos_core::verdict` (the last
 /// `window_fraction` of the run from `t_start_s` to `t_end_s`); arrays of equal length.
+/// `predicted_heading_rad` is one heading (a constant current) or an array with one per
+/// sample (a drifting current: the steady heading of each sample's true current).
 #[pyfunction]
 #[pyo3(signature = (
     t_s, along_m, cross_m, psi_rad, r_rad_s, *, mode, predicted_heading_rad, t_start_s, t_end_s,
@@ -789,7 +791,7 @@ fn judge_convergence<'py>(
     psi_rad: PyReadonlyArray1<'_, f64>,
     r_rad_s: PyReadonlyArray1<'_, f64>,
     #[pyo3(from_py_with = convert::mode)] mode: &str,
-    predicted_heading_rad: f64,
+    predicted_heading_rad: &Bound<'_, PyAny>,
     t_start_s: f64,
     t_end_s: f64,
     window_fraction: f64,
@@ -799,17 +801,43 @@ fn judge_convergence<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let mode = mode_from_name(mode)?;
     let criterion = ConvergenceCriterion { window_fraction, position_tolerance_m, heading_tolerance_rad, yaw_rate_tolerance_rad_s };
-    let mut monitor =
-        ConvergenceMonitor::new(criterion, mode, predicted_heading_rad, t_start_s, t_end_s).map_err(to_pyerr)?;
+    // An array first: a one-sample array would also convert to a float.
+    let per_sample = predicted_heading_rad.extract::<PyReadonlyArray1<'_, f64>>().ok();
+    let constant = match &per_sample {
+        Some(_) => None,
+        None => Some(predicted_heading_rad.extract::<f64>().map_err(|_| {
+            config_error(format!(
+                "predicted_heading_rad must be a number or a 1-D float64 array with one heading per sample, got {}",
+                describe(predicted_heading_rad)
+            ))
+        })?),
+    };
     let (t, along, cross, psi, r) = (t_s.as_array(), along_m.as_array(), cross_m.as_array(), psi_rad.as_array(), r_rad_s.as_array());
     let n = t.len();
-    for (name, len) in [("along_m", along.len()), ("cross_m", cross.len()), ("psi_rad", psi.len()), ("r_rad_s", r.len())] {
-        if len != n {
+    let reference = per_sample.as_ref().map(|a| a.as_array());
+    let reference_len = reference.as_ref().map(|a| a.len());
+    for (name, len) in [("along_m", Some(along.len())), ("cross_m", Some(cross.len())), ("psi_rad", Some(psi.len())), ("r_rad_s", Some(r.len())), ("predicted_heading_rad", reference_len)] {
+        if let Some(len) = len
+            && len != n
+        {
             return Err(config_error(format!("{name} must have as many samples as t_s ({n}), got {len}")));
         }
     }
-    for i in 0..n {
-        monitor.observe(t[i], Vector2::new(along[i], cross[i]), psi[i], r[i]);
+    // With a per-sample reference the monitor's own heading is not used (every sample is
+    // judged against its own, a non-finite one failing as `non_finite`).
+    let heading = constant.unwrap_or(0.0);
+    let mut monitor = ConvergenceMonitor::new(criterion, mode, heading, t_start_s, t_end_s).map_err(to_pyerr)?;
+    match &reference {
+        None => {
+            for i in 0..n {
+                monitor.observe(t[i], Vector2::new(along[i], cross[i]), psi[i], r[i]);
+            }
+        }
+        Some(reference) => {
+            for i in 0..n {
+                monitor.observe_against(t[i], Vector2::new(along[i], cross[i]), psi[i], r[i], reference[i]);
+            }
+        }
     }
     verdict_dict(py, &monitor.verdict(), monitor.window_start_s(), &criterion)
 }
