@@ -79,14 +79,21 @@ fn a_step_in_a_world_beyond_the_papers_allocates_nothing() {
         )
         .unwrap();
         sim.step().unwrap();
+        // Each step judged as a drifting current's verdict judges it: against the steady
+        // heading of that step's current, from a controller on the leg made beforehand.
+        let on_leg = sim.autopilot_on_leg(1).unwrap();
+        let mut monitor = handpos_core::verdict::ConvergenceMonitor::new(Default::default(), mode, 0.0, 0.0, 300.0).unwrap();
         // 30,000 steps: past the first corner in both modes.
         let (allocations, leg) = allocations_during(|| {
             for _ in 0..30_000 {
-                sim.step().unwrap();
+                let s = sim.step().unwrap();
+                let reference = on_leg.predicted_heading_rad(s.current_m_s).unwrap();
+                monitor.observe_against(s.t_s, s.error_m, s.state.heading_rad, s.state.velocity.z, reference);
             }
             sim.sample().leg
         });
         assert!(leg >= 1, "{mode:?}: no leg change in the measured steps");
+        assert!(monitor.verdict().samples_judged > 0);
         assert_eq!(allocations, 0, "{mode:?}: {allocations} allocations in 30,000 steps");
     }
 }
