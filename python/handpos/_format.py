@@ -78,9 +78,11 @@ def verdict_line(summary: Mapping[str, Any]) -> str:
     if not isinstance(verdict, Mapping):
         return "verdict: none"
     crit = verdict["criterion"]
+    # In a drifting current each sample is judged against the steady heading of its own current.
+    prediction = "prediction for each sample's current" if summary.get("true_current_varied") else "prediction"
     tolerances = (f"|e| <= {number(crit['position_tolerance_m'], 'g')} m, heading within "
                   f"{number(math.degrees(crit['heading_tolerance_rad']), 'g')} deg of the "
-                  f"prediction, |r| <= {number(math.degrees(crit['yaw_rate_tolerance_rad_s']), 'g')} deg/s")
+                  f"{prediction}, |r| <= {number(math.degrees(crit['yaw_rate_tolerance_rad_s']), 'g')} deg/s")
     window = f"over the last {number(float(summary['duration']) - float(verdict['window_start_s']), 'g')} s"
     if summary.get("converged"):
         return f"verdict: converged ({tolerances} {window})"

@@ -147,7 +147,9 @@ def run_fields(
     window before the planned end (so a run stopped early has not converged) exactly as
     ``run_batch`` judges it, and the divergence or interruption, whose partial data is kept.
     An ILOS run (``controller.mode == "ilos"``) is judged as path following of the pivot
-    point, against the heading of its own ``check()``, chi - asin(V_perp / u_d)."""
+    point, against the heading of its own ``check()``, chi - asin(V_perp / u_d). In a drifting
+    current each judged sample is compared with that steady heading for the true current at
+    that sample (the recorded ``current_x``, ``current_y``), not for the mean current."""
     from handpos import _handpos as native
 
     controller = simulator.controller
@@ -162,7 +164,8 @@ def run_fields(
                            divergence_error=native.DivergenceError, criterion={})
     # On a waypoint path the steady state a run must reach is the last leg's: the report and
     # the predicted heading are those of the leg active at the end (for a line, the same).
-    # The current is the mean one (a drifting current's configured mean).
+    # The current is the mean one (a drifting current's configured mean); the verdict's
+    # heading follows the drift, sample by sample (handpos_batch's judge).
     if check is not None:
         report = dict(check(simulator, preflight))
     elif waypoints_m is None:

@@ -305,8 +305,9 @@ class Result:
         ``true_current_m_s`` is the summary's ``true_current`` when the data has no
         ``current_x``, ``current_y`` (else their last sample: the true current at the end).
         The predicted crab angle is the NED heading of the steady state of Theorem 1
-        (``phi = atan2(-V_y, u_d - V_x)`` in the line frame, plus the line's course).
-        ``verdict`` is ``handpos._handpos.judge_convergence``'s dict; the summary's
+        (``phi = atan2(-V_y, u_d - V_x)`` in the line frame, plus the line's course), in the
+        mean current; in a drifting current the verdict compares each judged sample with the
+        steady heading of the true current at that sample instead. ``verdict`` is ``handpos._handpos.judge_convergence``'s dict; the summary's
         ``converged`` is its verdict (``False`` for a diverged or interrupted run, ``None``
         when no verdict was given). ``steps`` is the steps simulated (default: the samples
         less one, right only when every step was recorded). ``thrust_limits_n`` and
