@@ -59,10 +59,12 @@ until the approach at the approach speed dominates), or, without it, the scenari
 gains' dominant pair: the tuned gains are at least as fast as those they start from.
 
 **The rest.** ``l`` is kept unless condition (16) ``b = Y2 + X2/l > 0`` (or ``a > 0``) holds
-with less than a factor :data:`HAND_DISTANCE_MARGIN` on ``l``. With actuator limits and no
-shaping for getting under way, the shaping is turned on (``steerage_speed = u_d / 2``, and
-``wait_distance = 10 m`` for tracking, README "Under way from every start"): from rest the
-paper's law asks for thrust astern, which a propeller that does not reverse cannot give.
+with less than a factor :data:`HAND_DISTANCE_MARGIN` on ``l``. With actuator limits, no
+shaping for getting under way, and a start that does not reach the line with the gains given,
+the shaping is turned on (``steerage_speed = u_d / 2``, and ``wait_distance = 10 m`` for
+tracking, README "Under way from every start"): from rest the paper's law asks for thrust
+astern, which a propeller that does not reverse cannot give. Where the start converges it is
+not added: a waiting reference delays a mission for the starts far behind it.
 ILOS is tuned to the same pair (:mod:`handpos._tune_ilos`).
 
 # What is refused
@@ -426,6 +428,9 @@ def _fast_pole_bounds(world: _World, l_m: float) -> dict[str, dict[str, float]]:
             rate = None if act.rudder_rate_deg_s is None else math.radians(act.rudder_rate_deg_s)
             margin = min(limits[1], -limits[0]) if limits is not None else None
             per_input = l_m * abs(k["tau_r_per_rudder"])  # m/s^2 of h per rad
+        # The rate limit as the delay of slewing the whole margin: conservative for small
+        # signals, which it does not limit, it keeps a large swing out of a limit cycle and
+        # the velocity loop slow against the noise a navigation filter still passes.
         slew = margin / rate if (rate is not None and margin is not None) else 0.0
         delay = hold_s + lag + slew
         bounds = {"cap": FAST_POLE_CAP_1_S}
@@ -612,7 +617,7 @@ def _settling(sc: Scenario) -> float:
 
 
 def _verify(scenarios: Mapping[str, Scenario], headings: int, positions: int, radius_m: float,
-            workers: int | None, heading_tolerance_deg: float | None,
+            workers: int | None,
             progress: Callable[[str, int, int], object] | None) -> dict[str, Any]:
     """The sweep of starts of every scenario given: ``headings`` initial headings all around x
     ``positions`` hand positions drawn uniformly in a disk of ``radius_m`` about the start of
@@ -635,8 +640,6 @@ def _verify(scenarios: Mapping[str, Scenario], headings: int, positions: int, ra
                                                             "radius": radius_m}}}}
             if sc.initial.hand_position_m is None:
                 spec["vary"]["initial.position"] = spec["vary"].pop("initial.hand_position")
-            if heading_tolerance_deg is not None:
-                spec["criterion"] = {"heading_tolerance_deg": heading_tolerance_deg}
             done = (lambda d, t, n=name: progress(n, d, t)) if progress is not None else None
             result = sweeps.sweep(spec, workers=workers, figures=False, progress=done)
             out[name] = {"summary": result.summary, "table": result.table}
@@ -855,9 +858,13 @@ def tune(scenario: Scenario | str | os.PathLike[str], *, settling_s: float | Non
         omega_own, _ = dominant_pair(min(own.kv), min(own.kp), min(own.ki))
     else:
         omega_own = 0.0
+    own_run_before = _own_run(sc)
     shaping: dict[str, float] = {}
     if (isinstance(own, ControllerConfig) and own.steerage_speed_m_s is None
-            and sc.actuators.limited):
+            and sc.actuators.limited and not own_run_before["converged"]):
+        # Limits, and the scenario's start does not get to the line: the shaping for getting
+        # under way (a waiting reference delays a mission that converges without it, so it is
+        # not added where the start converges already).
         shaping["steerage_speed"] = _round(0.5 * min(s for _, s in world.legs))
         if own.mode == "tracking":
             shaping["wait_distance"] = WAIT_DISTANCE_M
@@ -886,7 +893,6 @@ def tune(scenario: Scenario | str | os.PathLike[str], *, settling_s: float | Non
     def build(w: float) -> Scenario:
         return _tuned_scenario(sc, l_m, design(w), ilos_for(w), shaping, name)
 
-    own_run_before = _own_run(sc)
     goal_s = settling_s
     if goal_s is None and own_run_before["converged"]:
         # At least as fast as the gains the scenario has, from its own start.
@@ -934,12 +940,10 @@ def tune(scenario: Scenario | str | os.PathLike[str], *, settling_s: float | Non
         first = _first_point(sc)
         distance = math.hypot(start[0] - first[0], start[1] - first[1])
         radius = radius_m if radius_m is not None else max(50.0, 1.2 * distance)
-        heading_tol = _heading_tolerance_deg(world)
         settings = {"headings": headings, "positions": positions, "radius_m": radius,
-                    "centre_m": list(first), "heading_tolerance_deg": heading_tol,
-                    "runs_each": headings * positions}
+                    "centre_m": list(first), "runs_each": headings * positions}
         checked = _verify({"before": sc, "after": tuned}, headings, positions, radius, workers,
-                          heading_tol, progress)
+                          progress)
         verification = {k: _sweep_digest(v) for k, v in checked.items()}
         before_t = np.asarray(checked["before"]["table"]["settling_time_s"], dtype=np.float64)
         after_t = np.asarray(checked["after"]["table"]["settling_time_s"], dtype=np.float64)
@@ -1015,22 +1019,6 @@ def _conditions(tuned: Scenario, world: _World) -> tuple[list[dict[str, Any]], l
                    "assumption7_path_following", "eq13_speed", "eq35_speed"}
     failing = [name for name, c in merged.items() if not c["holds"] and name in vessel_only]
     return list(merged.values()), failing
-
-
-def _heading_tolerance_deg(world: _World) -> float | None:
-    """The sweep's heading tolerance: the criterion's 1 deg, plus, in a drifting current, the
-    largest change of the crab angle over the corners of the spread (the verdict compares with
-    the mean current's)."""
-    if world.drift is None:
-        return None
-    widest = 0.0
-    for course, speed in world.legs:
-        mean = _line_frame(world.mean_current, course)
-        phi0 = math.atan2(-mean[1], speed - mean[0])
-        for v in world.currents[1:]:
-            vx, vy = _line_frame(v, course)
-            widest = max(widest, abs(math.atan2(-vy, speed - vx) - phi0))
-    return 1.0 + math.degrees(widest)
 
 
 # ------------------------------------------------------------------------------ writing

@@ -523,7 +523,8 @@ def test_unknown_name_lists_the_shipped_scenarios(command: str, tmp_path: Path) 
     completed = run_cli([command, "papr", *(["--out", str(tmp_path)] if command == "run" else [])])
     assert completed.code == 2
     assert completed.err == ("handpos: error: papr: neither a scenario file nor a shipped "
-                             "scenario (shipped: lauv-realistic, lauv-survey, paper, usv)\n")
+                             "scenario (shipped: lauv-realistic, lauv-realistic-tuned, lauv-survey, "
+                             "lauv-survey-tuned, paper, paper-tuned, usv, usv-tuned)\n")
     assert_no_traceback(completed)
 
 

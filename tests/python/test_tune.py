@@ -232,3 +232,51 @@ def test_compare_tuned_flies_the_three_controllers_with_one_pair(tmp_path: Path)
 
 def test_settling_time_is_refused_without_tuned() -> None:
     assert main(["compare", "usv", "--settling-s", "90", "--quiet"]) == 2
+
+
+# ------------------------------------------------------------------------------ shipped
+def _specifications() -> dict[str, float | None]:
+    """The shipped tuned scenarios and their specifications, as scripts/tune makes them."""
+    script = Path(__file__).resolve().parents[2] / "scripts" / "tune"
+    specs: dict[str, float | None] = {}
+    for line in script.read_text().splitlines():
+        words = line.split("#")[0].split()
+        if words[:1] == ["tune"] and len(words) >= 2:
+            settling = words[words.index("--settling-s") + 1] if "--settling-s" in words else None
+            specs[words[1]] = None if settling is None else float(settling)
+    return specs
+
+
+def test_scripts_tune_makes_the_four_shipped_tuned_scenarios() -> None:
+    assert set(_specifications()) == {"paper", "lauv-realistic", "lauv-survey", "usv"}
+    shipped = handpos.scenario.shipped_scenarios()
+    assert all(f"{name}-tuned" in shipped for name in _specifications())
+
+
+@pytest.mark.parametrize("name", ["paper", "lauv-realistic", "lauv-survey", "usv"])
+def test_a_shipped_tuned_scenario_is_what_tune_gives_and_converges(name: str) -> None:
+    """The file shipped is what tune gives today (scripts/tune regenerates it), and it
+    converges from its own start with no input switching between its limits."""
+    again = tuning.tune(name, settling_s=_specifications()[name], verify=False)
+    shipped = Scenario.shipped(f"{name}-tuned")
+    assert shipped.controller == again.scenario.controller
+    assert shipped.compare == again.scenario.compare
+    after = again.own_run["after"]
+    assert after["converged"], after
+    assert after["thrust_switches"] == 0 and after["rudder_switches"] == 0
+    spec = _specifications()[name]
+    if spec is not None:
+        assert after["settling_time_s"] <= spec
+    else:  # at least as fast as the gains it started from, where those converge
+        before = again.own_run["before"]
+        assert not before["converged"] or after["settling_time_s"] <= before["settling_time_s"]
+
+
+def test_an_unshaped_start_that_never_gets_under_way_gets_the_shaping() -> None:
+    """sweeps/scenarios/usv-10hz.toml: the paper's law asks for thrust astern from its start
+    and never reaches the line; the tuned scenario has the shaping and converges."""
+    base = Path(__file__).resolve().parents[2] / "sweeps" / "scenarios" / "usv-10hz.toml"
+    result = tuning.tune(base, verify=False)
+    assert not result.own_run["before"]["converged"]
+    assert result.shaping == {"steerage_speed": 0.5, "wait_distance": tuning.WAIT_DISTANCE_M}
+    assert result.own_run["after"]["converged"]
