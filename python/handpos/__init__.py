@@ -39,17 +39,26 @@ from handpos.comparison import Comparison, compare
 
 if TYPE_CHECKING:
     from handpos.sweeps import SweepError, SweepResult, sweep
+    from handpos.tuning import TuneError, TuneResult, tune
 
 _SWEEPS = ("SweepError", "SweepResult", "sweep")
+_TUNING = ("TuneError", "TuneResult", "tune")
 
 
 def __getattr__(name: str) -> Any:
     """``sweep``, ``SweepResult`` and ``SweepError`` come from :mod:`handpos.sweeps` when first
-    asked for: its pydantic models cost ~20 ms to build, which ``handpos run`` need not pay."""
+    asked for: its pydantic models cost ~20 ms to build, which ``handpos run`` need not pay;
+    ``tune``, ``TuneResult`` and ``TuneError`` from :mod:`handpos.tuning`, which imports it."""
     if name in _SWEEPS:
         from handpos import sweeps
 
         value = getattr(sweeps, name)
+        globals()[name] = value
+        return value
+    if name in _TUNING:  # handpos tune's module, which imports the sweeps'
+        from handpos import tuning
+
+        value = getattr(tuning, name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'handpos' has no attribute {name!r}")
@@ -71,6 +80,8 @@ __all__ = [
     "SimulatorBusyError",
     "SweepError",
     "SweepResult",
+    "TuneError",
+    "TuneResult",
     "Vessel",
     "World",
     "__version__",
@@ -81,4 +92,5 @@ __all__ = [
     "pivot_state_from_point",
     "point_state_from_pivot",
     "sweep",
+    "tune",
 ]
