@@ -769,7 +769,7 @@ class TuneResult:
         own_b, own_a = self.own_run["before"], self.own_run["after"]
         rows = [["", "before", "after"]]
         gb, ga = _gains(self.original.controller), _gains(self.scenario.controller)
-        for key in ("hand_distance", "kv", "kp", "ki"):
+        for key in dict.fromkeys([*gb, *ga]):  # the keys of either controller, in order
             rows.append([key, _gain_text(gb.get(key)), _gain_text(ga.get(key))])
         for key, label in (("converged", "own start: converged"),
                            ("settling_time_s", "own start: settling [s]"),

@@ -280,3 +280,15 @@ def test_an_unshaped_start_that_never_gets_under_way_gets_the_shaping() -> None:
     assert not result.own_run["before"]["converged"]
     assert result.shaping == {"steerage_speed": 0.5, "wait_distance": tuning.WAIT_DISTANCE_M}
     assert result.own_run["after"]["converged"]
+
+
+def test_an_ilos_scenario_gets_ilos_gains_for_the_pair() -> None:
+    data = Scenario.from_name("usv").to_dict()
+    data["controller"] = {"mode": "ilos"}
+    result = tuning.tune(Scenario.from_dict(data), verify=False)
+    tuned = result.scenario.controller
+    assert isinstance(tuned, handpos.scenario.IlosConfig)
+    assert result.ilos is not None
+    assert tuned.lookahead_m == pytest.approx(result.ilos["lookahead_m"], rel=1e-3)
+    assert result.own_run["after"]["converged"]
+    assert any(row.split()[0] == "lookahead" for row in result.table())
