@@ -37,7 +37,9 @@ that delay ``tau`` its phase margin is ``90 deg - k_v tau``; a margin of 60 deg 
 per axis. Measurement noise passed without a filter moves ``mu`` by
 ``sigma_mu = sqrt((k_v sigma_v)^2 + (k_p sigma_p)^2)`` a sample, ``sigma_v^2 = sigma_speed^2 +
 (U_d sigma_psi)^2 + (l sigma_r)^2``; the input's jitter (``sigma_mu m11 / b11`` of thrust,
-``sigma_mu / (l |tau_r per rad|)`` of rudder) is kept below :data:`NOISE_FRACTION` of its range.
+``sigma_mu / (l |tau_r per rad|)`` of rudder), at the fastest pair the pole allows, is kept
+below :data:`NOISE_FRACTION` of its range. (With a filter the noise is the filter's; the runs
+report the commands' jitter, ``thrust_cmd_jitter_n`` and ``rudder_cmd_jitter_deg``.)
 ``a`` is capped at :data:`FAST_POLE_CAP_1_S` (the paper's k_v): the settling time depends on
 ``w``, not on ``a`` (a faster velocity loop buys nothing the position loop needs, and asks for
 forces). Last, the sampled-data condition with a margin: both fast poles are lowered until the
@@ -331,6 +333,13 @@ def _feasible(world: _World, settling_s: float | None) -> dict[str, Any]:
         if least < lo + margin:
             raise _refuse(sc, f"the steady state needs {least:.3g} N of thrust, less than the "
                               f"limit {lo:g} N plus its {LIMIT_MARGIN:.0%} margin")
+    rudder = sc.actuators.rudder_rad
+    if rudder is not None:
+        margin = LIMIT_MARGIN * (rudder[1] - rudder[0])
+        if not rudder[0] + margin < 0.0 < rudder[1] - margin:
+            raise _refuse(sc, f"the steady state needs the rudder at 0 deg (r = v_r = 0), not "
+                              f"{LIMIT_MARGIN:.0%} of the range inside [actuators] rudder_deg = "
+                              f"{[round(math.degrees(x), 6) for x in rudder]}")
     # The fastest the start can reach the reference: h at most U_max + |V| over ground.
     h0 = _start_hand(sc)
     reach = u_max + fastest
@@ -347,8 +356,7 @@ def _start_hand(sc: Scenario) -> tuple[float, float]:
     initial = sc.initial
     if initial.hand_position_m is not None:
         return initial.hand_position_m
-    assert isinstance(sc.controller, ControllerConfig)
-    l = sc.controller.hand_distance_m
+    l = sc.controller.hand_distance_m  # 0 for ILOS, which steers the pivot point
     x, y = initial.position_m or (0.0, 0.0)
     return x + l * math.cos(initial.heading_rad), y + l * math.sin(initial.heading_rad)
 
@@ -361,9 +369,11 @@ def _reach_time_s(sc: Scenario, h0: tuple[float, float], speed_m_s: float) -> fl
     trajectory = sc.trajectory
     if isinstance(trajectory, WaypointsConfig):
         start, (x1, y1) = trajectory.points_m[0], trajectory.points_m[1]
-        course, ref_speed, t0 = math.atan2(y1 - start[1], x1 - start[0]), trajectory.speeds_m_s[0], trajectory.t0_s
+        course = math.atan2(y1 - start[1], x1 - start[0])
+        ref_speed, t0 = trajectory.speeds_m_s[0], trajectory.t0_s
     else:
-        start, course, ref_speed, t0 = trajectory.start_m, trajectory.course_rad, trajectory.speed_m_s, 0.0
+        start, course = trajectory.start_m, trajectory.course_rad
+        ref_speed, t0 = trajectory.speed_m_s, 0.0
     dx, dy = h0[0] - start[0], h0[1] - start[1]
     along, cross = _line_frame((dx, dy), course)
     mode = sc.controller.mode
@@ -404,6 +414,23 @@ def _noise_sigma_v(sc: Scenario, l_m: float, speed_m_s: float) -> tuple[float, f
     return sigma_v, n.position_m
 
 
+def _noise_bound_1_s(sigma_v: float, sigma_p: float, jitter_m_s2: float) -> float:
+    """The largest fast pole ``a`` whose loop, at the fastest pair it allows (``w = a /
+    SEPARATION``), moves mu by at most ``jitter_m_s2`` a sample (RMS) from white measurement
+    noise: ``sqrt((k_v sigma_v)^2 + (k_p sigma_p)^2)``, increasing in ``a`` (bisection)."""
+    def jitter(a: float) -> float:
+        kv, kp, _ = place(a, a / SEPARATION)
+        return math.hypot(kv * sigma_v, kp * sigma_p)
+
+    lo, hi = 0.0, FAST_POLE_CAP_1_S
+    if jitter(hi) <= jitter_m_s2:
+        return math.inf
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if jitter(mid) <= jitter_m_s2 else (lo, mid)
+    return lo
+
+
 def _fast_pole_bounds(world: _World, l_m: float) -> dict[str, dict[str, float]]:
     """Per axis ("along": thrust, "cross": rudder), the bounds of the module doc (1/s)."""
     sc = world.scenario
@@ -438,9 +465,8 @@ def _fast_pole_bounds(world: _World, l_m: float) -> dict[str, dict[str, float]]:
             name = "rate" if slew >= max(lag, hold_s) else "lag" if lag >= hold_s else "hold"
             bounds[name] = PHASE_BUDGET_RAD / delay
         if noise is not None and limits is not None:
-            sigma_v, _ = noise
             jitter_allowed = NOISE_FRACTION * (limits[1] - limits[0]) * per_input  # m/s^2
-            bounds["noise"] = jitter_allowed / sigma_v if sigma_v > 0 else math.inf
+            bounds["noise"] = _noise_bound_1_s(*noise, jitter_allowed)
         out[axis] = bounds
     return out
 
@@ -583,6 +609,10 @@ def _switches(x: FloatArray, limits: Sequence[float] | None) -> int:
     return int(np.count_nonzero(flips))
 
 
+def _jitter(x: Any) -> float:
+    return float(np.sqrt(np.mean(np.diff(np.asarray(x, dtype=np.float64)) ** 2) / 2.0))
+
+
 def _own_run(sc: Scenario) -> dict[str, Any]:
     """The scenario's run from its own start, as ``handpos run`` flies it."""
     result = sc.run()
@@ -602,10 +632,11 @@ def _own_run(sc: Scenario) -> dict[str, Any]:
         "worst_position_error_m": float(np.max(e[window])) if judged else None,
         "thrust_switches": _switches(np.asarray(result["thrust"][half]), thrust_limits),
         "rudder_switches": _switches(np.asarray(result["rudder"][half]), rudder_limits),
-        "thrust_step_rms_n": float(np.sqrt(np.mean(np.diff(result["thrust"][window]) ** 2)))
+        # The commands' step-to-step change in the window, over sqrt(2): the per-sample jitter
+        # of a white one, what measurement noise does to them (the actuators smooth it).
+        "thrust_cmd_jitter_n": _jitter(result["thrust_cmd"][window]) if judged else None,
+        "rudder_cmd_jitter_deg": math.degrees(_jitter(result["rudder_cmd"][window]))
         if judged else None,
-        "rudder_step_rms_deg": float(np.degrees(np.sqrt(np.mean(
-            np.diff(result["rudder"][window]) ** 2)))) if judged else None,
     }
 
 
@@ -776,7 +807,9 @@ class TuneResult:
                            ("saturated_time_s", "own start: at a limit [s]"),
                            ("worst_position_error_m", "own start: worst |e| in window [m]"),
                            ("thrust_switches", "own start: thrust limit-to-limit switches"),
-                           ("rudder_switches", "own start: rudder limit-to-limit switches")):
+                           ("rudder_switches", "own start: rudder limit-to-limit switches"),
+                           ("thrust_cmd_jitter_n", "own start: thrust command jitter [N]"),
+                           ("rudder_cmd_jitter_deg", "own start: rudder command jitter [deg]")):
             rows.append([label, _cell(own_b.get(key)), _cell(own_a.get(key))])
         if self.verification:
             b, t = self.verification["before"], self.verification["after"]

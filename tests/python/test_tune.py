@@ -292,3 +292,27 @@ def test_an_ilos_scenario_gets_ilos_gains_for_the_pair() -> None:
     assert tuned.lookahead_m == pytest.approx(result.ilos["lookahead_m"], rel=1e-3)
     assert result.own_run["after"]["converged"]
     assert any(row.split()[0] == "lookahead" for row in result.table())
+
+
+def test_unfiltered_noise_bounds_the_fast_pole_and_the_run_keeps_to_it() -> None:
+    """lauv-realistic without its filter: white noise through k_v and k_p. At the bound, the
+    jitter of mu (the placement written out here, at w = a / 5) is 5 % of the input's range;
+    flown with the tuned gains, the commanded thrust jitters as that formula predicts for them."""
+    sc = _with("lauv-realistic", navigation={"filter": "none"})
+    result = tuning.tune(sc, verify=False)
+    along = result.designs["along"]
+    n = sc.noise
+    sigma_v = math.sqrt(n.speed_m_s ** 2 + (1.0 * n.heading_rad) ** 2
+                        + (1.0 * n.yaw_rate_rad_s) ** 2)  # U_d ~ 1 m/s, l = 1 m
+
+    def thrust_jitter_n(kv: float, kp: float) -> float:
+        return math.hypot(kv * sigma_v, kp * n.position_m) * 19.0  # m11 / b11 = 19 kg (LAUV)
+
+    a = along.bounds_1_s["noise"]
+    w, zeta = a / tuning.SEPARATION, tuning.DAMPING
+    at_bound = thrust_jitter_n(a + 2 * zeta * w, w * w + 2 * zeta * w * a)
+    assert at_bound == pytest.approx(tuning.NOISE_FRACTION * 10.0, rel=1e-6)
+    predicted = thrust_jitter_n(along.kv, along.kp)
+    flown = result.own_run["after"]["thrust_cmd_jitter_n"]
+    assert flown == pytest.approx(predicted, rel=0.15)
+    assert flown <= tuning.NOISE_FRACTION * 10.0
