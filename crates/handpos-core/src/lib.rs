@@ -13,6 +13,8 @@
 //! Layout:
 //! - [`vessel`]: the 3-DOF model (eq. 1-3, Appendix I), moved to its pivot point (Assumption 5);
 //! - [`line`]: the straight reference line;
+//! - [`path`]: curved paths by arc length (arcs, circles, rounded waypoint corners, splines) and
+//!   a constant-speed time reference along them;
 //! - [`reference`](mod@reference): a path of straight legs through waypoints, and a [`Mission`] that flies it
 //!   leg by leg with the controller;
 //! - [`controller`]: the control law, stateless ([`Controller::evaluate`]) or sampled
@@ -32,8 +34,8 @@
 //! 1. `real`, `random`: the float type, `c`, `to_f64`, `wrap_pi`; the seeded random streams;
 //! 2. `error`, `trig`, `rk4`: the error type and its checks (`finite`, `positive`,
 //!    `no_overflow`, `finite_time`); the near-step `sin`, `cos`; the integrator;
-//! 3. `vessel`, `line`, `approach`, `actuators`, `environment`: the model, the line, the shaping
-//!    of the outer loop for getting under way, the limits, the current;
+//! 3. `vessel`, `line`, `path`, `approach`, `actuators`, `environment`: the model, the line, the
+//!    curved paths, the shaping of the outer loop for getting under way, the limits, the current;
 //! 4. `plant`, `sensors`, `navigation`, `controller`: the plant's extra forces, the navigation
 //!    (the sensors and the filter after them), the control law;
 //! 5. `ilos`, `verdict`, `integration`, `telemetry`: the baseline controller, the verdict, the
@@ -73,6 +75,7 @@ pub mod ilos;
 mod integration;
 pub mod line;
 pub mod navigation;
+pub mod path;
 pub mod plant;
 pub mod random;
 mod real;
@@ -103,6 +106,7 @@ pub use sensors::{NavigationNoise, Sensors};
 pub use navigation::{KalmanFilter, KalmanSettings, Navigation};
 pub use error::Error;
 pub use line::Line;
+pub use path::{AnyPath, Arc, CatmullRom, Circle, Path, PathPoint, PathReference, Piece, PieceKind, Projection, ReferenceState, RoundedLeg, RoundedWaypoints, Segment, Spline, SplinePiece};
 pub use reference::{LegSpeeds, Mission, OwnedMission, WaypointPath, Waypoints, MAX_WAYPOINTS};
 pub use sampled::{add_preflight, check_sampled, largest_stable_loop_dt_s, preflight, sampled_loop, Preflight, SampledLoop};
 pub use simulator::{Envelope, Sample, Sampling, Simulator, World};
