@@ -233,6 +233,32 @@ pub trait Path<T: Real> {
     }
 }
 
+/// A path borrowed: what it borrows is the path (`PathReference::new(&spline, ..)`).
+impl<T: Real, P: Path<T> + ?Sized> Path<T> for &P {
+    fn length_m(&self) -> T {
+        (**self).length_m()
+    }
+    fn is_closed(&self) -> bool {
+        (**self).is_closed()
+    }
+    #[inline]
+    fn point_at(&self, s_m: T) -> PathPoint<T> {
+        (**self).point_at(s_m)
+    }
+    fn piece_count(&self) -> usize {
+        (**self).piece_count()
+    }
+    fn piece(&self, index: usize) -> Option<Piece<T>> {
+        (**self).piece(index)
+    }
+    fn min_radius_m(&self) -> T {
+        (**self).min_radius_m()
+    }
+    fn nearest(&self, position_m: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
+        (**self).nearest(position_m, hint_s_m, window_m)
+    }
+}
+
 /// Newton's method for [`Path::nearest`] on any path.
 fn newton_projection<T: Real, P: Path<T> + ?Sized>(path: &P, h: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
     let lo = hint_s_m - window_m;
@@ -640,6 +666,9 @@ impl<'a, T: Real> RoundedWaypoints<'a, T> {
             let (turn, exit_tangent_m) = if i + 1 < n_legs {
                 let next = leg_vector(i + 1);
                 let turn = wrap_pi(next.y.atan2(next.x) - d.y.atan2(d.x));
+                // Collinear legs within the rounding of atan2: no corner (not an arc of 1e-16 rad
+                // that would report a curvature 1/R to the conditions).
+                let turn = if turn.abs() <= T::default_epsilon() * c(8.0) { T::zero() } else { turn };
                 let tangent_m = radius * (turn.abs() * half).tan();
                 let next_m = next.norm();
                 if !(tangent_m <= leg_m * half && tangent_m <= next_m * half) {
@@ -1126,7 +1155,8 @@ pub struct ReferenceState<T: Real> {
 
 /// A point moving along `path` at constant speed `speed_m_s`, at arc length `s0_m` at time
 /// `t0_s` (s, the controller's clock, `f64` whatever `T` as for [`crate::Line`]):
-/// `s(t) = s0 + u_d (t - t0)`, summed in f64 and then rounded to `T`.
+/// `s(t) = s0 + u_d (t - t0)`, summed in f64 and then rounded to `T` (in f32 its resolution
+/// is then `|s| 6e-8`: 6 mm at 100 km along).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathReference<T: Real, P: Path<T>> {
     path: P,

@@ -333,7 +333,18 @@ fn collinear_waypoints_round_to_the_straight_line() {
     let path = RoundedWaypoints::new(&points, 5.0, &mut table).unwrap();
     assert!((path.length_m() - 30.0 * 2f64.sqrt()).abs() < 1e-12);
     let p = path.point_at(20.0);
-    assert!((p.position_m - v(20.0, 20.0) / 2f64.sqrt()).norm() < 1e-12 && p.curvature_1_m.abs() < 1e-12);
+    assert!((p.position_m - v(20.0, 20.0) / 2f64.sqrt()).norm() < 1e-12 && p.curvature_1_m == 0.0);
+    // No corner to report: the atan2 of the two legs may differ in the last bit, not the path.
+    let nearly = [v(0.0, 0.0), v(0.1, 0.600_000_000_000_000_1), v(0.3, 1.799_999_999_999_999_8)]; // atan2 of the legs differ by 2.2e-16
+    let mut nearly_table = [RoundedLeg::default(); 2];
+    let nearly = RoundedWaypoints::new(&nearly, 5.0, &mut nearly_table).unwrap();
+    assert_eq!(nearly.min_radius_m(), f64::INFINITY);
+    let corner = path.piece(1).unwrap();
+    assert_eq!((corner.kind, corner.length_m, corner.max_curvature_1_m), (PieceKind::Corner { waypoint: 1 }, 0.0, 0.0));
+    assert_eq!(path.min_radius_m(), f64::INFINITY);
+    // A path borrowed is the path.
+    let reference = PathReference::new(&path, 2.0, 0.0, 0.0).unwrap();
+    assert_eq!(reference.reference_at(3.0).point, path.point_at(6.0));
 }
 
 // ---------------------------------------------------------------------------------------------
