@@ -106,7 +106,7 @@ pub use sensors::{NavigationNoise, Sensors};
 pub use navigation::{KalmanFilter, KalmanSettings, Navigation};
 pub use error::Error;
 pub use line::Line;
-pub use path::{AnyPath, Arc, CatmullRom, Circle, Path, PathPoint, PathReference, Piece, PieceKind, Projection, ReferenceState, RoundedLeg, RoundedWaypoints, Segment, Spline, SplinePiece};
+pub use path::{AnyPath, Arc, CatmullRom, Circle, OwnedPath, Path, PathPoint, PathReference, PathSpec, Piece, PieceKind, Projection, ReferenceState, RoundedLeg, RoundedWaypoints, Segment, Spline, SplinePiece};
 pub use reference::{LegSpeeds, Mission, OwnedMission, WaypointPath, Waypoints, MAX_WAYPOINTS};
 pub use sampled::{add_preflight, check_sampled, largest_stable_loop_dt_s, preflight, sampled_loop, Preflight, SampledLoop};
 pub use simulator::{Envelope, Sample, Sampling, Simulator, World};

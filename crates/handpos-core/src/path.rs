@@ -77,6 +77,10 @@
 //!
 //! No allocation: the paths borrow their points, and the rounded corners and the spline keep
 //! their per-piece tables in slices the caller provides ([`RoundedLeg`], [`SplinePiece`]).
+//! [`OwnedPath`] holds any of them with its points and tables in fixed-capacity arrays (at most
+//! [`MAX_PATH_POINTS`]), with no lifetime, for a simulator or a binding (and with the `serde`
+//! feature it is saved as what it was built from, a [`PathSpec`], and rebuilt and checked
+//! from it).
 //! Nothing here is used by the controller yet; the paper's straight line is [`crate::Line`].
 
 use nalgebra::Vector2;
@@ -780,6 +784,7 @@ const GAUSS_WEIGHTS: [f64; 5] =
     [0.236_926_885_056_189_1, 0.478_628_670_499_366_5, 0.568_888_888_888_888_9, 0.478_628_670_499_366_5, 0.236_926_885_056_189_1];
 
 /// Which Catmull-Rom: the knot intervals `d_i = |P_(i+1) - P_i|^alpha`.
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CatmullRom {
     /// `alpha = 0`: equal knot intervals, `m_i = (P_(i+1) - P_(i-1)) / 2`.
@@ -1200,5 +1205,275 @@ impl<T: Real, P: Path<T>> PathReference<T, P> {
             velocity_m_s: point.tangent * u,
             acceleration_m_s2: point.normal() * (u * u * point.curvature_1_m),
         }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// A path that owns its points and tables
+
+/// The most points an [`OwnedPath`] holds (as [`crate::Waypoints`]' owned form holds).
+pub const MAX_PATH_POINTS: usize = 64;
+
+/// What a path is built from: the arguments of its constructor. [`OwnedPath::new`] builds it.
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathSpec<'a, T: Real> {
+    /// [`Segment::new`].
+    Segment {
+        /// Start (NED, m).
+        start_m: Vector2<T>,
+        /// End (NED, m).
+        end_m: Vector2<T>,
+    },
+    /// [`Arc::new`].
+    Arc {
+        /// Centre (NED, m).
+        centre_m: Vector2<T>,
+        /// Radius (m).
+        radius_m: T,
+        /// Position angle of the start about the centre, from north (rad).
+        start_angle_rad: T,
+        /// Sweep (rad).
+        sweep_rad: T,
+        /// Clockwise (a starboard turn) or not.
+        clockwise: bool,
+    },
+    /// [`Circle::new`].
+    Circle {
+        /// Centre (NED, m).
+        centre_m: Vector2<T>,
+        /// Radius (m).
+        radius_m: T,
+        /// Position angle of the start about the centre, from north (rad).
+        start_angle_rad: T,
+        /// Clockwise (a starboard turn) or not.
+        clockwise: bool,
+    },
+    /// [`RoundedWaypoints::new`].
+    Rounded {
+        /// The waypoints (NED, m).
+        points_m: &'a [Vector2<T>],
+        /// The corner radius (m).
+        turn_radius_m: T,
+    },
+    /// [`Spline::new`].
+    Spline {
+        /// The points (NED, m).
+        points_m: &'a [Vector2<T>],
+        /// Which Catmull-Rom.
+        kind: CatmullRom,
+    },
+}
+
+/// The scalars of a [`PathSpec`], the points being kept apart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Params<T: Real> {
+    Segment { start_m: Vector2<T>, end_m: Vector2<T> },
+    Arc { centre_m: Vector2<T>, radius_m: T, start_angle_rad: T, sweep_rad: T, clockwise: bool },
+    Circle { centre_m: Vector2<T>, radius_m: T, start_angle_rad: T, clockwise: bool },
+    Rounded { turn_radius_m: T },
+    Spline { kind: CatmullRom },
+}
+
+/// The built path of an [`OwnedPath`], its tables in place.
+// (The spline's table is large, 23 kB in f64; there is no heap to box it on.)
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+enum Built<T: Real> {
+    Segment(Segment<T>),
+    Arc(Arc<T>),
+    Circle(Circle<T>),
+    Rounded { legs: [RoundedLeg<T>; MAX_PATH_POINTS], turn_radius_m: T, length_m: T },
+    Spline { pieces: [SplinePiece<T>; MAX_PATH_POINTS], kind: CatmullRom, length_m: T },
+}
+
+/// Any path with its own copy of its points and tables (at most [`MAX_PATH_POINTS`] points, no
+/// allocation), with no lifetime: [`OwnedPath::path`] is the borrowed path over them, and it is
+/// a [`Path`] itself, exactly as that one.
+#[cfg_attr(feature = "serde", derive(serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "SavedSpec<T>", bound(deserialize = "T: serde::Deserialize<'de>")))]
+#[derive(Debug, Clone, PartialEq)]
+pub struct OwnedPath<T: Real> {
+    params: Params<T>,
+    points_m: [Vector2<T>; MAX_PATH_POINTS],
+    len: usize,
+    built: Built<T>,
+}
+
+impl<T: Real> OwnedPath<T> {
+    /// Builds `spec` as its constructor does, copying the points (at most
+    /// [`MAX_PATH_POINTS`]); fails as that constructor fails, or with
+    /// [`Error::InvalidParameter`] for too many points.
+    pub fn new(spec: PathSpec<'_, T>) -> Result<Self, Error> {
+        let mut points = [Vector2::zeros(); MAX_PATH_POINTS];
+        let copy = |points_m: &[Vector2<T>], points: &mut [Vector2<T>; MAX_PATH_POINTS]| {
+            if points_m.len() > MAX_PATH_POINTS {
+                return Err(Error::InvalidParameter {
+                    name: "number of path points",
+                    value: points_m.len() as f64,
+                    expected: "at most MAX_PATH_POINTS (64)",
+                });
+            }
+            points[..points_m.len()].copy_from_slice(points_m);
+            Ok(points_m.len())
+        };
+        let (params, len, built) = match spec {
+            PathSpec::Segment { start_m, end_m } => (Params::Segment { start_m, end_m }, 0, Built::Segment(Segment::new(start_m, end_m)?)),
+            PathSpec::Arc { centre_m, radius_m, start_angle_rad, sweep_rad, clockwise } => (
+                Params::Arc { centre_m, radius_m, start_angle_rad, sweep_rad, clockwise },
+                0,
+                Built::Arc(Arc::new(centre_m, radius_m, start_angle_rad, sweep_rad, clockwise)?),
+            ),
+            PathSpec::Circle { centre_m, radius_m, start_angle_rad, clockwise } => (
+                Params::Circle { centre_m, radius_m, start_angle_rad, clockwise },
+                0,
+                Built::Circle(Circle::new(centre_m, radius_m, start_angle_rad, clockwise)?),
+            ),
+            PathSpec::Rounded { points_m, turn_radius_m } => {
+                let len = copy(points_m, &mut points)?;
+                let mut legs = [RoundedLeg::default(); MAX_PATH_POINTS];
+                let length_m = RoundedWaypoints::new(&points[..len], turn_radius_m, &mut legs)?.length_m();
+                (Params::Rounded { turn_radius_m }, len, Built::Rounded { legs, turn_radius_m, length_m })
+            }
+            PathSpec::Spline { points_m, kind } => {
+                let len = copy(points_m, &mut points)?;
+                let mut pieces = [SplinePiece::default(); MAX_PATH_POINTS];
+                let length_m = Spline::new(&points[..len], kind, &mut pieces)?.length_m();
+                (Params::Spline { kind }, len, Built::Spline { pieces, kind, length_m })
+            }
+        };
+        Ok(Self { params, points_m: points, len, built })
+    }
+
+    /// What it was built from.
+    pub fn spec(&self) -> PathSpec<'_, T> {
+        let points_m = &self.points_m[..self.len];
+        match self.params {
+            Params::Segment { start_m, end_m } => PathSpec::Segment { start_m, end_m },
+            Params::Arc { centre_m, radius_m, start_angle_rad, sweep_rad, clockwise } => {
+                PathSpec::Arc { centre_m, radius_m, start_angle_rad, sweep_rad, clockwise }
+            }
+            Params::Circle { centre_m, radius_m, start_angle_rad, clockwise } => {
+                PathSpec::Circle { centre_m, radius_m, start_angle_rad, clockwise }
+            }
+            Params::Rounded { turn_radius_m } => PathSpec::Rounded { points_m, turn_radius_m },
+            Params::Spline { kind } => PathSpec::Spline { points_m, kind },
+        }
+    }
+
+    /// The path, borrowed from this one's arrays.
+    #[inline]
+    pub fn path(&self) -> AnyPath<'_, T> {
+        let pieces = self.len.saturating_sub(1);
+        match &self.built {
+            Built::Segment(p) => AnyPath::Segment(*p),
+            Built::Arc(p) => AnyPath::Arc(*p),
+            Built::Circle(p) => AnyPath::Circle(*p),
+            Built::Rounded { legs, turn_radius_m, length_m } => AnyPath::Rounded(RoundedWaypoints {
+                points_m: &self.points_m[..self.len],
+                legs: &legs[..pieces],
+                turn_radius_m: *turn_radius_m,
+                length_m: *length_m,
+            }),
+            Built::Spline { pieces: table, kind, length_m } => {
+                AnyPath::Spline(Spline { pieces: &table[..pieces], kind: *kind, length_m: *length_m })
+            }
+        }
+    }
+}
+
+impl<T: Real> Path<T> for OwnedPath<T> {
+    fn length_m(&self) -> T {
+        self.path().length_m()
+    }
+    fn is_closed(&self) -> bool {
+        self.path().is_closed()
+    }
+    #[inline]
+    fn point_at(&self, s_m: T) -> PathPoint<T> {
+        self.path().point_at(s_m)
+    }
+    fn piece_count(&self) -> usize {
+        self.path().piece_count()
+    }
+    fn piece(&self, index: usize) -> Option<Piece<T>> {
+        self.path().piece(index)
+    }
+    fn nearest(&self, position_m: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
+        self.path().nearest(position_m, hint_s_m, window_m)
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real + serde::Serialize> serde::Serialize for OwnedPath<T> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.spec().serialize(serializer)
+    }
+}
+
+/// A [`PathSpec`] as saved, before [`OwnedPath::new`] builds and checks it.
+#[cfg(feature = "serde")]
+#[derive(serde::Deserialize)]
+#[serde(bound(deserialize = "T: serde::Deserialize<'de>"))]
+enum SavedSpec<T: Real> {
+    Segment { start_m: Vector2<T>, end_m: Vector2<T> },
+    Arc { centre_m: Vector2<T>, radius_m: T, start_angle_rad: T, sweep_rad: T, clockwise: bool },
+    Circle { centre_m: Vector2<T>, radius_m: T, start_angle_rad: T, clockwise: bool },
+    Rounded { points_m: UpTo<Vector2<T>>, turn_radius_m: T },
+    Spline { points_m: UpTo<Vector2<T>>, kind: CatmullRom },
+}
+
+#[cfg(feature = "serde")]
+impl<T: Real> TryFrom<SavedSpec<T>> for OwnedPath<T> {
+    type Error = Error;
+    fn try_from(saved: SavedSpec<T>) -> Result<Self, Error> {
+        match saved {
+            SavedSpec::Segment { start_m, end_m } => Self::new(PathSpec::Segment { start_m, end_m }),
+            SavedSpec::Arc { centre_m, radius_m, start_angle_rad, sweep_rad, clockwise } => {
+                Self::new(PathSpec::Arc { centre_m, radius_m, start_angle_rad, sweep_rad, clockwise })
+            }
+            SavedSpec::Circle { centre_m, radius_m, start_angle_rad, clockwise } => {
+                Self::new(PathSpec::Circle { centre_m, radius_m, start_angle_rad, clockwise })
+            }
+            SavedSpec::Rounded { points_m, turn_radius_m } => Self::new(PathSpec::Rounded { points_m: points_m.points(), turn_radius_m }),
+            SavedSpec::Spline { points_m, kind } => Self::new(PathSpec::Spline { points_m: points_m.points(), kind }),
+        }
+    }
+}
+
+/// At most [`MAX_PATH_POINTS`] points, read without allocating (as `reference.rs` reads a
+/// waypoint path's; that module is a layer above this one).
+#[cfg(feature = "serde")]
+struct UpTo<X>([X; MAX_PATH_POINTS], usize);
+
+#[cfg(feature = "serde")]
+impl<T: Real> UpTo<Vector2<T>> {
+    fn points(&self) -> &[Vector2<T>] {
+        &self.0[..self.1]
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de, T: Real + serde::Deserialize<'de>> serde::Deserialize<'de> for UpTo<Vector2<T>> {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Elements<T>(core::marker::PhantomData<T>);
+        impl<'de, T: Real + serde::Deserialize<'de>> serde::de::Visitor<'de> for Elements<T> {
+            type Value = UpTo<Vector2<T>>;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                write!(f, "a sequence of at most {MAX_PATH_POINTS} points")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut out = UpTo([Vector2::zeros(); MAX_PATH_POINTS], 0);
+                while let Some(x) = seq.next_element()? {
+                    if out.1 == MAX_PATH_POINTS {
+                        return Err(serde::de::Error::invalid_length(out.1 + 1, &self));
+                    }
+                    out.0[out.1] = x;
+                    out.1 += 1;
+                }
+                Ok(out)
+            }
+        }
+        deserializer.deserialize_seq(Elements(core::marker::PhantomData))
     }
 }

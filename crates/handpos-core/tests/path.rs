@@ -10,9 +10,9 @@ use std::f64::consts::PI;
 
 use alloc_count::allocations_during;
 use handpos_core::nalgebra::Vector2;
-use handpos_core::path::{yaw_rate_for_curvature_rad_s, SPLINE_INTERVALS};
+use handpos_core::path::{yaw_rate_for_curvature_rad_s, MAX_PATH_POINTS, SPLINE_INTERVALS};
 use handpos_core::{
-    AnyPath, Arc, CatmullRom, Circle, Error, Path, PathReference, PieceKind, RoundedLeg, RoundedWaypoints, Segment, Spline,
+    AnyPath, Arc, CatmullRom, Circle, Error, OwnedPath, Path, PathReference, PathSpec, PieceKind, RoundedLeg, RoundedWaypoints, Segment, Spline,
     SplinePiece,
 };
 
@@ -536,7 +536,9 @@ fn building_and_evaluating_paths_allocates_nothing() {
     let (allocations, sum) = allocations_during(|| {
         let spline = Spline::new(&points, CatmullRom::Centripetal, &mut splines).unwrap();
         let rounded = RoundedWaypoints::new(&corners, 8.0, &mut legs).unwrap();
+        let owned = OwnedPath::new(PathSpec::Spline { points_m: &points, kind: CatmullRom::Uniform }).unwrap();
         let paths = [
+            owned.path(),
             AnyPath::Spline(spline),
             AnyPath::Rounded(rounded),
             AnyPath::Circle(Circle::new(v(0.0, 0.0), 30.0, 0.0, true).unwrap()),
@@ -558,4 +560,88 @@ fn building_and_evaluating_paths_allocates_nothing() {
     });
     assert!(sum.is_finite());
     assert_eq!(allocations, 0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Owned paths
+
+/// Every kind, as a spec, with the borrowed path built here by its own constructor.
+fn check_owned_matches_borrowed(spec: PathSpec<'_, f64>, borrowed: AnyPath<'_, f64>) {
+    let owned = OwnedPath::new(spec).unwrap();
+    assert_eq!(owned.spec(), spec);
+    assert_eq!(owned.length_m(), borrowed.length_m());
+    assert_eq!(owned.piece_count(), borrowed.piece_count());
+    for i in 0..borrowed.piece_count() {
+        assert_eq!(owned.piece(i), borrowed.piece(i));
+    }
+    for k in -10..=210 {
+        let s = borrowed.length_m() * k as f64 / 200.0;
+        assert_eq!(owned.point_at(s), borrowed.point_at(s), "{spec:?} at {s}");
+        let h = v(3.0, -2.0) + borrowed.point_at(s).position_m;
+        assert_eq!(owned.nearest(&h, s, 4.0), borrowed.nearest(&h, s, 4.0));
+    }
+}
+
+#[test]
+fn an_owned_path_is_the_borrowed_one() {
+    let corners = corner_points();
+    let points = spline_points();
+    let mut legs = [RoundedLeg::default(); 8];
+    let mut pieces = [SplinePiece::default(); 8];
+    check_owned_matches_borrowed(
+        PathSpec::Rounded { points_m: &corners, turn_radius_m: 8.0 },
+        AnyPath::Rounded(RoundedWaypoints::new(&corners, 8.0, &mut legs).unwrap()),
+    );
+    check_owned_matches_borrowed(
+        PathSpec::Spline { points_m: &points, kind: CatmullRom::Chordal },
+        AnyPath::Spline(Spline::new(&points, CatmullRom::Chordal, &mut pieces).unwrap()),
+    );
+    let (c, r) = (v(4.0, 5.0), 30.0);
+    check_owned_matches_borrowed(
+        PathSpec::Circle { centre_m: c, radius_m: r, start_angle_rad: 0.3, clockwise: false },
+        AnyPath::Circle(Circle::new(c, r, 0.3, false).unwrap()),
+    );
+    check_owned_matches_borrowed(
+        PathSpec::Arc { centre_m: c, radius_m: r, start_angle_rad: 0.3, sweep_rad: 1.0, clockwise: true },
+        AnyPath::Arc(Arc::new(c, r, 0.3, 1.0, true).unwrap()),
+    );
+    check_owned_matches_borrowed(
+        PathSpec::Segment { start_m: c, end_m: v(40.0, 9.0) },
+        AnyPath::Segment(Segment::new(c, v(40.0, 9.0)).unwrap()),
+    );
+    // Too many points, and what the constructors refuse, are refused.
+    let many: Vec<Vector2<f64>> = (0..=MAX_PATH_POINTS).map(|i| v(i as f64, (i % 2) as f64)).collect();
+    assert!(matches!(
+        OwnedPath::new(PathSpec::Spline { points_m: &many, kind: CatmullRom::Centripetal }),
+        Err(Error::InvalidParameter { name: "number of path points", .. })
+    ));
+    assert!(OwnedPath::new(PathSpec::Spline { points_m: &many[..MAX_PATH_POINTS], kind: CatmullRom::Centripetal }).is_ok());
+    assert!(matches!(
+        OwnedPath::new(PathSpec::Rounded { points_m: &corners, turn_radius_m: 15.0 }),
+        Err(Error::InvalidWaypoint { index: 3, .. })
+    ));
+}
+
+#[cfg(feature = "serde")]
+#[test]
+fn an_owned_path_is_saved_as_its_spec_and_restored_checked() {
+    let corners = corner_points();
+    let points = spline_points();
+    let specs = [
+        PathSpec::Rounded { points_m: &corners, turn_radius_m: 8.0 },
+        PathSpec::Spline { points_m: &points, kind: CatmullRom::Centripetal },
+        PathSpec::Circle { centre_m: v(1.0, 2.0), radius_m: 30.0, start_angle_rad: 0.1, clockwise: true },
+        PathSpec::Arc { centre_m: v(1.0, 2.0), radius_m: 30.0, start_angle_rad: 0.1, sweep_rad: 2.0, clockwise: false },
+        PathSpec::Segment { start_m: v(1.0, 2.0), end_m: v(0.1, 0.7) },
+    ];
+    for spec in specs {
+        let owned = OwnedPath::new(spec).unwrap();
+        let text = serde_json::to_string(&owned).unwrap();
+        let back: OwnedPath<f64> = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, owned, "{text}");
+    }
+    // A saved radius that does not fit is refused when read, naming the corner.
+    let text = serde_json::to_string(&OwnedPath::new(specs[0]).unwrap()).unwrap().replace("\"turn_radius_m\":8.0", "\"turn_radius_m\":15.0");
+    let err = serde_json::from_str::<OwnedPath<f64>>(&text).unwrap_err().to_string();
+    assert!(err.contains("turn radius") && err.contains("index 3"), "{err}");
 }
