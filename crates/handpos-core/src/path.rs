@@ -68,7 +68,8 @@
 //!   per piece at `u_j = j / SPLINE_INTERVALS` by 5-point Gauss-Legendre quadrature on each
 //!   interval (Abramowitz, Stegun 25.4.30), and `u(s)` is found by Newton's method on
 //!   `S(u) - s` (derivative `|p'(u)|`) within the interval, the same quadrature giving `S`
-//!   between `u_j` and `u`: the path then moves at `|dp/ds| = 1` to the quadrature's accuracy.
+//!   between `u_j` and `u`, from the cubic Hermite interpolant of the inverse `u(S)` (slopes
+//!   `1/|p'(u_j)|`): the path then moves at `|dp/ds| = 1` to the quadrature's accuracy.
 //!
 //! **Conditions**: a vehicle at speed `U` on a piece of curvature `kappa` must turn at
 //! `r = U kappa` ([`yaw_rate_for_curvature_rad_s`]); [`Path::piece`] gives each straight, arc
@@ -807,7 +808,7 @@ impl CatmullRom {
 
 /// The table entry of one piece of a [`Spline`]: the cubic `p(u) = a + b u + c u^2 + d u^3`
 /// (the Hermite form of the module documentation, expanded), its arc length `S(u_j)` at
-/// `u_j = j / SPLINE_INTERVALS`, the unwrapped course there, and its largest `|kappa|` (the
+/// `u_j = j / SPLINE_INTERVALS`, `|p'(u_j)|` and the unwrapped course there, and its largest `|kappa|` (the
 /// largest over the quadrature nodes and interval ends, 97 samples, refined by golden section
 /// around the largest). The caller provides the storage (one per piece, `Default` to fill an
 /// array); [`Spline::new`] fills it.
@@ -817,6 +818,8 @@ pub struct SplinePiece<T: Real> {
     s_start_m: T,
     length_m: T,
     arc_m: [T; SPLINE_INTERVALS + 1],
+    /// `|p'(u_j)|` (m), the slope `dS/du` at the table's nodes.
+    speed_m: [T; SPLINE_INTERVALS + 1],
     course_rad: [T; SPLINE_INTERVALS + 1],
     max_curvature_1_m: T,
 }
@@ -828,6 +831,7 @@ impl<T: Real> Default for SplinePiece<T> {
             s_start_m: T::zero(),
             length_m: T::zero(),
             arc_m: [T::zero(); SPLINE_INTERVALS + 1],
+            speed_m: [T::zero(); SPLINE_INTERVALS + 1],
             course_rad: [T::zero(); SPLINE_INTERVALS + 1],
             max_curvature_1_m: T::zero(),
         }
@@ -886,8 +890,21 @@ impl<T: Real> SplinePiece<T> {
         let u0 = c::<T>(j as f64) * du;
         let u1 = u0 + du;
         let (s0, s1) = (self.arc_m[j], self.arc_m[j + 1]);
-        let mut u = u0 + du * ((sigma_m - s0) / (s1 - s0)).clamp(T::zero(), T::one());
-        let tolerance = T::default_epsilon() * c(4.0);
+        // First guess: the cubic Hermite interpolant of the inverse u(S) on the interval, from
+        // its values u_j, u_(j+1) and slopes du/dS = 1/|p'| at both ends (error O(dS^4), ~1e-8).
+        let span = s1 - s0;
+        let x = ((sigma_m - s0) / span).clamp(T::zero(), T::one());
+        let (x2, x3) = (x * x, x * x * x);
+        let (two, three) = (c::<T>(2.0), c::<T>(3.0));
+        let h10 = x3 - two * x2 + x;
+        let h01 = three * x2 - two * x3;
+        let h11 = x3 - x2;
+        let mut u = (u0 + du * h01 + span * (h10 / self.speed_m[j] + h11 / self.speed_m[j + 1])).clamp(u0, u1);
+        // Newton converges quadratically: a step below eps^(3/4) leaves an error of the order
+        // of its square, far below the rounding of u. (Waiting for a step of a few ulps
+        // instead spends every iteration where the rounding of g keeps the steps above that.)
+        let root = T::default_epsilon().sqrt();
+        let tolerance = root * root.sqrt();
         for _ in 0..MAX_PARAMETER_ITERATIONS {
             let g = s0 + self.arc_between(u0, u) - sigma_m;
             let next = (u - g / self.velocity(u).norm()).clamp(u0, u1);
@@ -913,8 +930,8 @@ impl<T: Real> SplinePiece<T> {
     }
 }
 
-/// Newton iterations for `u(s)` on a spline piece: from the linear interpolation of the table,
-/// 3 or 4 reach the rounding of `u`.
+/// Newton iterations for `u(s)` on a spline piece at most: from the Hermite interpolation of the
+/// table, 2 reach the rounding of `u`.
 const MAX_PARAMETER_ITERATIONS: usize = 12;
 
 /// A Catmull-Rom spline through points (module documentation), parametrised by arc length,
@@ -1001,7 +1018,9 @@ impl<'a, T: Real> Spline<'a, T> {
             sample(T::zero(), &mut course)?;
             let mut courses = [T::zero(); SPLINE_INTERVALS + 1];
             let mut arcs = [T::zero(); SPLINE_INTERVALS + 1];
+            let mut speeds = [T::zero(); SPLINE_INTERVALS + 1];
             courses[0] = course;
+            speeds[0] = piece.velocity(T::zero()).norm();
             for j in 0..SPLINE_INTERVALS {
                 let u0 = c::<T>(j as f64) * du;
                 let (half, mid) = (du * c::<T>(0.5), u0 + du * c::<T>(0.5));
@@ -1011,9 +1030,11 @@ impl<'a, T: Real> Spline<'a, T> {
                 sample(u0 + du, &mut course)?;
                 courses[j + 1] = course;
                 arcs[j + 1] = arcs[j] + piece.arc_between(u0, u0 + du);
+                speeds[j + 1] = piece.velocity(u0 + du).norm();
             }
             piece.course_rad = courses;
             piece.arc_m = arcs;
+            piece.speed_m = speeds;
             piece.length_m = arcs[SPLINE_INTERVALS];
             piece.max_curvature_1_m = refine_max_curvature(&piece, best.1, du * c(0.5));
             table[i] = piece;
