@@ -232,7 +232,8 @@ pub trait Path<T: Real> {
     /// The point nearest `position_m`, searched within `[hint_s_m - window_m, hint_s_m +
     /// window_m]` (m) from the hint (the previous projection): Newton's method on
     /// `f(s) = (p(s) - h) . t(s)`, `f'(s) = 1 - kappa e` (module documentation), each step kept
-    /// in the window. Unique in the window when `h` is in the tube `|e| < 1/|kappa|` over it.
+    /// in the window (of `|window_m|`). Unique in the window when `h` is in the tube
+    /// `|e| < 1/|kappa|` over it. A NaN input gives a NaN point, not converged; nothing panics.
     fn nearest(&self, position_m: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
         newton_projection(self, position_m, hint_s_m, window_m)
     }
@@ -266,6 +267,7 @@ impl<T: Real, P: Path<T> + ?Sized> Path<T> for &P {
 
 /// Newton's method for [`Path::nearest`] on any path.
 fn newton_projection<T: Real, P: Path<T> + ?Sized>(path: &P, h: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
+    let window_m = window_m.abs();
     let lo = hint_s_m - window_m;
     let hi = hint_s_m + window_m;
     let mut s = hint_s_m;
@@ -404,6 +406,7 @@ impl<T: Real> Path<T> for Segment<T> {
     /// Closed form: `s = (h - start) . t`, clamped to the window.
     fn nearest(&self, position_m: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
         let s = (position_m - self.start_m).dot(&self.tangent);
+        let window_m = window_m.abs();
         let lo = hint_s_m - window_m;
         let hi = hint_s_m + window_m;
         let converged = s >= lo && s <= hi;
@@ -576,7 +579,7 @@ impl<T: Real> Path<T> for Circle<T> {
         let s0 = r.sign * (theta - r.start_angle_rad) * r.radius_m;
         let s = s0 + ((hint_s_m - s0) / length).round() * length;
         let point = r.point(s);
-        Projection { point, cross_track_m: point.cross_track_m(position_m), converged: true }
+        Projection { point, cross_track_m: point.cross_track_m(position_m), converged: s.is_finite() }
     }
 }
 

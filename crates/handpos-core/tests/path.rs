@@ -494,6 +494,32 @@ fn any_path_dispatches_to_its_kind() {
 }
 
 #[test]
+fn non_finite_arguments_give_non_finite_points_and_no_panic() {
+    let corners = corner_points();
+    let points = spline_points();
+    let paths = [
+        OwnedPath::new(PathSpec::Rounded { points_m: &corners, turn_radius_m: 8.0 }).unwrap(),
+        OwnedPath::new(PathSpec::Spline { points_m: &points, kind: CatmullRom::Centripetal }).unwrap(),
+        OwnedPath::new(PathSpec::Circle { centre_m: v(0.0, 0.0), radius_m: 3.0, start_angle_rad: 0.0, clockwise: true }).unwrap(),
+        OwnedPath::new(PathSpec::Arc { centre_m: v(0.0, 0.0), radius_m: 3.0, start_angle_rad: 0.0, sweep_rad: 1.0, clockwise: true }).unwrap(),
+        OwnedPath::new(PathSpec::Segment { start_m: v(0.0, 0.0), end_m: v(3.0, 0.0) }).unwrap(),
+    ];
+    for path in &paths {
+        assert!(path.point_at(f64::NAN).position_m.x.is_nan());
+        let _ = (path.point_at(f64::INFINITY), path.point_at(f64::NEG_INFINITY));
+        let got = path.nearest(&v(1.0, 2.0), f64::NAN, 5.0);
+        assert!(!got.converged, "{:?}", path.spec());
+        let _ = path.nearest(&v(f64::NAN, 2.0), 1.0, 5.0);
+        let _ = path.nearest(&v(1.0, 2.0), 1.0, f64::NAN);
+        // A negative window is its magnitude.
+        assert_eq!(path.nearest(&v(1.0, 2.0), 1.0, -5.0), path.nearest(&v(1.0, 2.0), 1.0, 5.0));
+    }
+    assert!(PathReference::new(paths[0].path(), 1.0, 0.0, f64::NAN).is_err());
+    assert!(PathReference::new(paths[0].path(), 0.0, 0.0, 0.0).is_err());
+    assert!(PathReference::new(paths[0].path(), 1.0, f64::INFINITY, 0.0).is_err());
+}
+
+#[test]
 fn single_precision_paths_agree_with_double() {
     let points64 = spline_points();
     let points32: Vec<Vector2<f32>> = points64.iter().map(|p| p.cast::<f32>()).collect();
