@@ -692,6 +692,8 @@ impl<'a, T: Real> RoundedWaypoints<'a, T> {
                 (T::zero(), T::zero())
             };
             let start_m = points_m[i] + tangent * entry_tangent_m;
+            // (>= 0 even in floats: both tangent lengths are <= half the leg, and rounded
+            // subtraction is monotone, so leg - t1 >= leg/2 >= t2.)
             let straight_m = leg_m - entry_tangent_m - exit_tangent_m;
             let (arc_m, curvature_1_m, centre_m) = if turn == T::zero() {
                 (T::zero(), T::zero(), start_m)

@@ -327,6 +327,22 @@ fn a_turn_radius_that_does_not_fit_is_refused_by_corner() {
 }
 
 #[test]
+fn corners_that_fit_to_the_limit_meet_with_no_straight_between() {
+    // A square's side of 10 m between two right-angled corners of R = 5 m: their tangent
+    // lengths fill it, and the two quarter circles meet (a half circle of radius 5 m).
+    for side in [10.0, 0.3, 7.1] {
+        let points = [v(0.0, 0.0), v(side, 0.0), v(side, side), v(0.0, side)];
+        let mut table = [RoundedLeg::default(); 3];
+        let path = RoundedWaypoints::new(&points, side / 2.0, &mut table).unwrap();
+        let middle = path.piece(2).unwrap();
+        assert!(middle.length_m >= 0.0 && middle.length_m < 1e-14 * side, "{middle:?}");
+        assert!((path.length_m() - (side / 2.0 + PI * side / 2.0 + side / 2.0)).abs() < 1e-13 * side);
+        let top = path.point_at(side / 2.0 + PI * side / 4.0);
+        assert!((top.position_m - v(side, side / 2.0)).norm() < 1e-13 * side && (top.tangent - v(0.0, 1.0)).norm() < 1e-13);
+    }
+}
+
+#[test]
 fn collinear_waypoints_round_to_the_straight_line() {
     let points = [v(0.0, 0.0), v(10.0, 10.0), v(30.0, 30.0)];
     let mut table = [RoundedLeg::default(); 2];
