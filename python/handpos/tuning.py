@@ -584,7 +584,8 @@ def _tuned_scenario(sc: Scenario, l_m: float, designs: Mapping[str, AxisDesign],
     data["compare"] = compare
     data["name"] = name or f"{sc.name}-tuned"
     base = sc.description or sc.name
-    data["description"] = f"{base}; gains from handpos tune"
+    suffix = "; gains from handpos tune"
+    data["description"] = base if base.endswith(suffix) else base + suffix
     return Scenario.from_dict(data, source=f"{data['name']} (tuned)")
 
 
