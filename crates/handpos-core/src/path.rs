@@ -83,6 +83,18 @@
 //! feature it is saved as what it was built from, a [`PathSpec`], and rebuilt and checked
 //! from it).
 //! Nothing here is used by the controller yet; the paper's straight line is [`crate::Line`].
+//!
+//! **For the controller that will fly it** (the derivation the wiring is to follow): with
+//! eq. (9), `xi_34' = mu` for the hand position's velocity relative to the water, and the
+//! error `e = h - p_d` moves with the ground velocity, `e' = xi_34 + V - p_d'`. The outer loop
+//! `mu = p_d'' - k_v (xi_34 - p_d') - k_p e - k_I int e`, written in a fixed frame (NED) with
+//! the same gains on both axes, gives `e'' = mu - p_d'' + V' = -k_v (e' - V) - k_p e -
+//! k_I int e + V'`: the line's error equation of eq. (12), whatever the curve. So for a
+//! constant current the integral states still converge to `k_v V / k_I`, the current
+//! estimate of eq. (23), and the closed loop has the polynomial of condition (15). In the
+//! path's rotating frame instead, a constant current turns with the course, and the integral
+//! states would have to follow a sinusoid on a circle (a steady error): per-axis gains along
+//! and across a curve need that frame, and with it lose the exact current estimate.
 
 use nalgebra::Vector2;
 
