@@ -761,6 +761,23 @@ impl<T: Real> Controller<T> {
         }
     }
 
+    /// eq. (9) for an outer-loop demand `mu` given in NED (m/s^2) at the NED heading whose
+    /// `(sin psi, cos psi)` are given: `[tau_u, l tau_r] = R(psi)^T mu - [a1, a2]`, and the
+    /// physical inputs `f`, as [`Controller::update`] computes them in the line frame (the
+    /// model is invariant under rotation, so the same formula holds in any fixed frame). For a
+    /// reference that is not this controller's line ([`crate::curve_tracking`]).
+    #[inline]
+    pub(crate) fn linearize_ned(&self, state: &VesselState<T>, (sin_psi, cos_psi): (T, T), mu: &Vector2<T>) -> (Vector2<T>, Vector2<T>) {
+        let k = &self.k;
+        let l = self.hand_distance_m;
+        let (u, v, r) = (state.velocity.x, state.velocity.y, state.velocity.z);
+        let a1 = k.f_ur_times_m11(u, v, r) * self.inv.m11 - v * r - l * r * r;
+        let a2 = u * r + k.x_of(u) * r + k.y_of(u) * v + l * (k.f_r_times_det(u, v, r) * self.inv.det);
+        let tau_u = cos_psi * mu.x + sin_psi * mu.y - a1;
+        let tau_r = (-sin_psi * mu.x + cos_psi * mu.y - a2) * self.inv.hand_distance;
+        (Vector2::new(tau_u, tau_r), Vector2::new(tau_u * self.inv.thrust_per_tau_u, tau_r * self.inv.rudder_per_tau_r))
+    }
+
     /// The outer loop of eq. (12) / (34) written as a velocity loop, `mu = -k_v (xi_34 - w)`,
     /// with the demanded velocity `w` shaped by `approach` (see [`crate::approach`]).
     #[inline(never)]

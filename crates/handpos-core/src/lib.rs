@@ -38,8 +38,8 @@
 //!    curved paths, the shaping of the outer loop for getting under way, the limits, the current;
 //! 4. `plant`, `sensors`, `navigation`, `controller`: the plant's extra forces, the navigation
 //!    (the sensors and the filter after them), the control law;
-//! 5. `ilos`, `verdict`, `integration`, `telemetry`: the baseline controller, the verdict, the
-//!    hold step, the record of an update;
+//! 5. `ilos`, `verdict`, `integration`, `telemetry`, `curve_tracking`: the baseline controller,
+//!    the verdict, the hold step, the record of an update, the controller on a curved reference;
 //! 6. `conditions`: the conditions of the controllers (using the plant and the limits);
 //! 7. `autopilot`, `reference`: either controller; the waypoint path flown leg by leg;
 //! 8. `simulator`: the run;
@@ -69,6 +69,7 @@ pub mod approach;
 pub mod autopilot;
 pub mod conditions;
 pub mod controller;
+pub mod curve_tracking;
 pub mod environment;
 pub mod error;
 pub mod ilos;
@@ -99,6 +100,7 @@ pub use actuators::{ActuatorDynamics, ActuatorLimits, ActuatorStep, Actuators, S
 pub use autopilot::Autopilot;
 pub use ilos::{IlosController, IlosGains};
 pub use controller::{ControlOutput, Controller, Gains, Mode};
+pub use curve_tracking::{CurveOutput, CurveTracker};
 pub use environment::{Current, GaussMarkovCurrent};
 pub use plant::{Plant, QuadraticDamping, RudderLift};
 pub use random::RandomStream;

@@ -82,9 +82,10 @@
 //! [`MAX_PATH_POINTS`]), with no lifetime, for a simulator or a binding (and with the `serde`
 //! feature it is saved as what it was built from, a [`PathSpec`], and rebuilt and checked
 //! from it).
-//! Nothing here is used by the controller yet; the paper's straight line is [`crate::Line`].
+//! The paper's straight line is [`crate::Line`]; [`crate::curve_tracking`] flies a
+//! [`PathReference`] with the paper's controller (tracking; the simulator does not yet).
 //!
-//! **For the controller that will fly it** (the derivation the wiring is to follow): with
+//! **For the controller that flies it** ([`crate::curve_tracking`]): with
 //! eq. (9), `xi_34' = mu` for the hand position's velocity relative to the water, and the
 //! error `e = h - p_d` moves with the ground velocity, `e' = xi_34 + V - p_d'`. The outer loop
 //! `mu = p_d'' - k_v (xi_34 - p_d') - k_p e - k_I int e`, written in a fixed frame (NED) with
