@@ -14,8 +14,8 @@
 ``handpos compare [SCENARIO.toml | NAME] [--out DIR] [--quiet] [--no-gif] [--tuned [--settling-s S]]``
     Fly the scenario with hand-position tracking, hand-position path following and ILOS from
     the same state (:func:`handpos.compare`); with ``--tuned``, each with the gains
-    ``handpos tune`` gives for one specification (the same dominant poles); write ``comparison.csv``, ``comparison.json``,
-    the figures and ``compare.gif`` to DIR (default ``./handpos-out/<name>-compare``) and
+    ``handpos tune`` gives for one specification (the same dominant poles); write
+    ``comparison.csv``, ``comparison.json``, the figures and ``compare.gif`` to DIR (default ``./handpos-out/<name>-compare``) and
     print the table.
 ``handpos sweep SWEEP.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--quiet] [--keep-cache] [--metric NAME] [--window-fraction F] [--position-tolerance-m M] [--heading-tolerance-deg D] [--yaw-rate-tolerance-deg-s R]``
     Run a Monte-Carlo sweep of a base scenario (:mod:`handpos.sweeps`): write ``runs.csv``
@@ -552,11 +552,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     out_file = Path(args.out) if args.out is not None else Path(f"{stem}-tuned.toml")
     report_dir = Path(args.report) if args.report is not None else (
         Path("handpos-out") / f"{stem}-tune")
+    if out_file.is_dir():
+        _error(f"--out {out_file}: is a folder, not a scenario file")
+        return EXIT_FAILED
     if out_file.exists() and not args.force:
         _error(f"--out {out_file}: exists (--force overwrites it)")
-        return EXIT_FAILED
-    if out_file.exists() and out_file.is_dir():
-        _error(f"--out {out_file}: is a folder, not a scenario file")
         return EXIT_FAILED
     try:
         _prepare_out_dir(report_dir)
@@ -565,6 +565,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         _error(str(err))
         return EXIT_FAILED
     bar = None if args.quiet else _Progress(f"handpos: verifying {scenario.name}", sys.stderr)
+
     def progress(name: str, done: int, total: int) -> None:
         if bar is not None:
             bar((done + (total if name == "after" else 0)) / (2 * total))
