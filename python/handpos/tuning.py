@@ -796,7 +796,7 @@ class TuneResult:
 
     def table(self) -> list[str]:
         """The before/after table ``handpos tune`` prints."""
-        from handpos._format import number, table
+        from handpos._format import table
 
         own_b, own_a = self.own_run["before"], self.own_run["after"]
         rows = [["", "before", "after"]]
@@ -821,7 +821,6 @@ class TuneResult:
                              _pct(t["settling_time_s"], p)])
             rows.append(["sweep: at a limit p95 [s]", _pct(b["saturated_time_s"], "p95"),
                          _pct(t["saturated_time_s"], "p95")])
-        del number
         return table(rows, [False, True, True])
 
 
