@@ -13,6 +13,7 @@ mod csv;
 mod errors;
 mod ilos;
 mod mission;
+mod path;
 mod record;
 mod saved;
 mod world;

@@ -26,7 +26,7 @@ pub const CURRENT_STREAM: u64 = 0;
 pub const NOISE_STREAM: u64 = 1;
 
 /// The items of a dict argument `name`, every key one of `allowed`.
-fn fields<'py>(obj: &Bound<'py, PyAny>, name: &str, allowed: &[&str]) -> PyResult<HashMap<String, Bound<'py, PyAny>>> {
+pub(crate) fn fields<'py>(obj: &Bound<'py, PyAny>, name: &str, allowed: &[&str]) -> PyResult<HashMap<String, Bound<'py, PyAny>>> {
     let dict = obj
         .cast::<PyDict>()
         .map_err(|_| config_error(format!("{name} must be a dict with keys {}, got {}", allowed.join(", "), describe(obj))))?;
@@ -45,7 +45,7 @@ fn fields<'py>(obj: &Bound<'py, PyAny>, name: &str, allowed: &[&str]) -> PyResul
     Ok(out)
 }
 
-fn required<'a, 'py>(map: &'a HashMap<String, Bound<'py, PyAny>>, name: &str, key: &str) -> PyResult<&'a Bound<'py, PyAny>> {
+pub(crate) fn required<'a, 'py>(map: &'a HashMap<String, Bound<'py, PyAny>>, name: &str, key: &str) -> PyResult<&'a Bound<'py, PyAny>> {
     map.get(key).ok_or_else(|| config_error(format!("{name}: missing key {key:?}")))
 }
 
