@@ -11,7 +11,7 @@ use nalgebra::{Matrix3, Vector2};
 use crate::controller::{Controller, Mode};
 use crate::vessel::Coefficients;
 use crate::error::{finite, positive, Error};
-use crate::real::{c, Real};
+use crate::real::{c, to_f64, Real};
 
 /// How `value` must compare with `bound` for a condition to hold.
 #[non_exhaustive]
@@ -757,4 +757,325 @@ pub fn steady_input_conditions<T: Real>(
             limits.rudder_rad(),
         ),
     ]
+}
+
+// ---------------------------------------------------------------------------------------------
+// Turns: the conditions of flying a curved path (issue 20)
+
+/// The share of the rudder's range (on the side a turn needs) held back from a steady turn:
+/// [`check_turns`]' `"turn_yaw_rate"` holds when the turn needs at most `1 - 0.2 = 80 %` of it.
+///
+/// Why a margin: the steady turn uses the rudder to hold the yaw rate alone, and the outer
+/// loop needs authority left to correct with. A constant current `V` is the one disturbance
+/// this can be sized by: on a path of curvature `kappa` flown at `u_d` over ground, the hand
+/// position's velocity through the water is `w = u_d t - V`, and its course through the water
+/// turns at `|w x w'| / |w|^2 = u_d^2 kappa (u_d - V.t) / |w|^2`, which over the directions
+/// of `t` is largest with the current following (`V.t = |V|`), at `u_d^2 kappa / (u_d - |V|)`
+/// (its derivative in `cos(angle(V, t))` is `|V| (u_d^2 - |V|^2) > 0`). Holding back `0.2` of
+/// the rudder covers a following current up to `0.2 u_d`: the paper's 0.167 m/s at 1 m/s. The
+/// rest of what the loop needs (the transient where the curvature jumps, a model error) is
+/// not sized by this, and a turn near the bound is marginal.
+pub const TURN_RUDDER_MARGIN: f64 = 0.2;
+
+/// A steady turn of the model at the pivot point ([`steady_turn`]).
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyTurn<T: Real> {
+    /// The surge `u_r` it was computed at (m/s).
+    pub surge_m_s: T,
+    /// The rudder held (rad).
+    pub rudder_rad: T,
+    /// The yaw rate `r` (rad/s, > 0 to starboard).
+    pub yaw_rate_rad_s: T,
+    /// The sway at the pivot point `v_r = -X(u) r / Y(u)` (m/s).
+    pub sway_m_s: T,
+    /// Where along the centre line (m ahead of the pivot point) the body does not sway, the
+    /// turn's centre being abeam of it: `x_c = -v_r / r = X(u) / Y(u)`.
+    pub centre_abeam_m: T,
+    /// The radius of the pivot point's circle, `sqrt(u^2 + v^2) / |r|` (m).
+    pub pivot_radius_m: T,
+}
+
+/// The steady turn of the model at surge `surge_m_s` (held, by the thrust) with the rudder
+/// held at `rudder_rad`: the steady state of the sway and yaw rows of eq. (3),
+/// `v' = X(u) r + Y(u) v = 0` and `r' = F_r(u, v, r) + tau_r = 0` with
+/// `tau_r = (tau_r/rudder) rudder`. At a fixed `u` both are linear in `(v, r)` (eq. 43:
+/// `F_r` is linear in `v` and `r`), so the 2x2 solve is exact, not a linearisation:
+/// `v = -X r / Y`, then `F_r(u, -X/Y, 1) r = -tau_r`, so
+/// `r = -(tau_r/rudder) rudder / F_r(u, -X/Y, 1)`.
+///
+/// Every point of the body at `x` ahead of the pivot then moves at `(u, v + x r)`: the turn's
+/// centre is abeam of `x_c = X/Y`, at `u / r` to the side. The equilibrium exists wherever the
+/// denominator is not zero; it is a stable one of the open loop only where the sway-yaw
+/// dynamics are (the LAUV's linear model loses that near 1.2 m/s), and the controller holds it
+/// by feedback either way. NaN where no steady turn exists (`Y(u) = 0`, or a zero
+/// denominator), which a condition reports as not holding.
+pub fn steady_turn<T: Real>(k: &Coefficients<T>, surge_m_s: T, rudder_rad: T) -> SteadyTurn<T> {
+    let x = k.x_of(surge_m_s);
+    let y = k.y_of(surge_m_s);
+    let centre_abeam_m = x / y;
+    // F_r per unit yaw rate on the steady sway line v = -X r / Y.
+    let f_r_per_r = k.f_r(surge_m_s, -centre_abeam_m, T::one());
+    let yaw_rate_rad_s = -k.tau_r_per_rudder * rudder_rad / f_r_per_r;
+    let sway_m_s = -centre_abeam_m * yaw_rate_rad_s;
+    SteadyTurn {
+        surge_m_s,
+        rudder_rad,
+        yaw_rate_rad_s,
+        sway_m_s,
+        centre_abeam_m,
+        pivot_radius_m: (surge_m_s * surge_m_s + sway_m_s * sway_m_s).sqrt() / yaw_rate_rad_s.abs(),
+    }
+}
+
+/// The smallest radius (m) of a turn that [`check_turns`]' `"turn_yaw_rate"` passes at speed
+/// `speed_m_s` with the rudder limited to `rudder_limit_rad` (the magnitude on the side the
+/// turn needs): `u_d / ((1 - TURN_RUDDER_MARGIN) |r_max|)`, `r_max` the yaw rate of the steady
+/// turn at `u_r = u_d` with the rudder at its limit ([`steady_turn`]). A rounded corner's
+/// `turn_radius` below it asks for more than the rudder gives. It takes the pivot's surge as
+/// `u_d`, which holds for a hand distance small against the radius (the check computes the
+/// surge on the turn exactly, [`check_turns`]). Fails unless both are positive and finite.
+pub fn min_turn_radius_m<T: Real>(k: &Coefficients<T>, speed_m_s: T, rudder_limit_rad: T) -> Result<T, Error> {
+    let speed_m_s = positive("turn speed (m/s)", speed_m_s)?;
+    let limit = positive("rudder limit (rad)", rudder_limit_rad)?;
+    let r_max = steady_turn(k, speed_m_s, limit).yaw_rate_rad_s.abs();
+    Ok(speed_m_s / ((T::one() - c(TURN_RUDDER_MARGIN)) * r_max))
+}
+
+/// The surge at the pivot point and the centre-abeam point `x_c` of the steady turn in which
+/// the hand position, `l` ahead of the pivot, runs at `u_d` on a circle of curvature `kappa`
+/// (still water): the yaw rate is `r = u_d kappa` and the hand is at
+/// `R = sqrt((l - x_c)^2 + (u/r)^2)` from the centre, so `u = u_d sqrt(1 - ((l - x_c) kappa)^2)`
+/// with `x_c = X(u)/Y(u)` ([`steady_turn`]), found by fixed-point iteration from `u = u_d`
+/// (`x_c` changes slowly with `u`). `None` when no forward turn exists
+/// (`|l - x_c| kappa >= 1`).
+fn turn_surge<T: Real>(k: &Coefficients<T>, speed_m_s: T, curvature_1_m: T, hand_distance_m: T) -> (T, T, Option<T>) {
+    let mut u = speed_m_s;
+    let mut x_c = k.x_of(u) / k.y_of(u);
+    if curvature_1_m == T::zero() {
+        return (u, x_c, Some(u));
+    }
+    for _ in 0..32 {
+        x_c = k.x_of(u) / k.y_of(u);
+        let q = (hand_distance_m - x_c) * curvature_1_m;
+        let room = T::one() - q * q;
+        if !(room > T::zero()) {
+            return (speed_m_s, x_c, None);
+        }
+        u = speed_m_s * room.sqrt();
+    }
+    (u, x_c, Some(u))
+}
+
+/// What [`check_turns`] checks a path against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurnCheck<T: Real> {
+    /// The speed along the path `u_d` (m/s, > 0): of the reference over ground (tracking), of
+    /// the hand position through the water (path following).
+    pub speed_m_s: T,
+    /// The hand distance `l` (m, > 0).
+    pub hand_distance_m: T,
+    /// The rudder's `[min, max]` (rad), or `None` for ideal actuators (no limit).
+    pub rudder_rad: Option<[T; 2]>,
+    /// Tracking or path following (the tube of the projection, `"curvature_tube"`, is path
+    /// following's; ILOS projects as path following does).
+    pub mode: Mode,
+    /// Where the hand position starts (NED, m), for `"curvature_tube"` (path following only).
+    pub start_m: Option<Vector2<T>>,
+}
+
+/// One condition of [`check_turns`], with the piece of the path it is about.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurnCondition<T: Real> {
+    /// The piece's index ([`crate::path::Path::piece`]).
+    pub piece_index: usize,
+    /// The piece.
+    pub piece: crate::path::Piece<T>,
+    /// The condition.
+    pub condition: Condition<T>,
+}
+
+/// A placeholder to fill the caller's slice with before [`check_turns`] writes it: piece 0,
+/// a straight of zero length, a condition named `""` that does not hold.
+impl<T: Real> Default for TurnCondition<T> {
+    fn default() -> Self {
+        let nan = T::zero() / T::zero();
+        let piece = crate::path::Piece { kind: crate::path::PieceKind::Straight, s_start_m: T::zero(), length_m: T::zero(), max_curvature_1_m: T::zero() };
+        Self { piece_index: 0, piece, condition: Condition::new("", "", "", nan, Relation::Less, nan) }
+    }
+}
+
+/// How many conditions [`check_turns`] writes for `path` with `check`: two per piece
+/// (`"turn_yaw_rate"`, `"turn_hand_distance"`), and `"curvature_tube"` in path following with
+/// a start.
+pub fn turn_condition_count<T: Real, P: crate::path::Path<T> + ?Sized>(path: &P, check: &TurnCheck<T>) -> usize {
+    2 * path.piece_count() + usize::from(check.mode == Mode::PathFollowing && check.start_m.is_some())
+}
+
+/// The conditions of flying `path` with the model `k` (the controller's [`Coefficients`]),
+/// per piece ([`crate::path::Path::piece`], each with its largest `|kappa|`), written into
+/// `out` in order (per piece `"turn_yaw_rate"` then `"turn_hand_distance"`, then
+/// `"curvature_tube"`); returns how many ([`turn_condition_count`]). In still water, with the
+/// turn held steady over the piece (a short piece needs less: the check is for its smallest
+/// radius held):
+///
+/// - `"turn_yaw_rate"`: `u_d |kappa| < (1 - TURN_RUDDER_MARGIN) |r_max(u)|`. A vehicle on a
+///   curve of curvature `kappa` at `u_d` turns at `r = u_d kappa`
+///   ([`crate::path::yaw_rate_for_curvature_rad_s`]); `r_max(u)` is the steady turn of the
+///   model with the rudder at its limit on the side the turn needs ([`steady_turn`]), at the
+///   pivot's surge `u` on the turn (as `"turn_hand_distance"` derives it). The side: the sign
+///   of the turn times that of `r` per unit rudder; for a spline piece, whose curvature may
+///   change sign, the smaller side. Without rudder limits (ideal actuators) the model holds
+///   any steady turn, and the condition holds (its bound is infinite).
+/// - `"turn_hand_distance"`: `R = 1/|kappa| > |l - x_c|`. In the steady turn every point `x`
+///   ahead of the pivot moves at `(u, v + x r)` through the water, so the turn's centre is
+///   abeam of `x_c = X(u)/Y(u)` (where `v = -X r/Y` vanishes), at `u/r` to the side. The hand
+///   position `h`, `l` ahead of the pivot, is on the circle `R = sqrt((l - x_c)^2 + (u/r)^2)`,
+///   and the pivot on `sqrt(x_c^2 + (u/r)^2) = sqrt(R^2 - (l - x_c)^2 + x_c^2)` (inside `h`'s
+///   circle unless `x_c > l/2`). With `r = u_d/R` the surge is
+///   `u = u_d sqrt(1 - ((l - x_c)/R)^2)`: a steady turn going forward exists only for
+///   `R > |l - x_c|`; at `R = |l - x_c|` the vessel spins in place about `h`'s centre.
+/// - `"curvature_tube"` (path following, with a start): `|e_0| < 1/|kappa|` on the piece the
+///   start projects on, `e_0` its cross-track distance. The projection that defines the path
+///   variable is unique only in the tube `|e| < 1/|kappa|` (`crate::path`, `Path::nearest`):
+///   beyond the centre of a turn the nearest point can jump. (Found by sampling each piece at
+///   17 points and refining with `Path::nearest`.)
+///
+/// Fails for a speed or hand distance not positive and finite, rudder limits not finite or
+/// with `min > max`, a start not finite, or `out` shorter than [`turn_condition_count`].
+pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
+    k: &Coefficients<T>,
+    path: &P,
+    check: &TurnCheck<T>,
+    out: &mut [TurnCondition<T>],
+) -> Result<usize, Error> {
+    let u_d = positive("turn speed (m/s)", check.speed_m_s)?;
+    let l = positive("hand distance l (m)", check.hand_distance_m)?;
+    if let Some([lo, hi]) = check.rudder_rad {
+        finite("rudder limit min (rad)", lo)?;
+        finite("rudder limit max (rad)", hi)?;
+        if lo > hi {
+            return Err(Error::InvalidParameter {
+                name: "rudder limits (rad)",
+                value: to_f64(lo),
+                expected: "min <= max",
+            });
+        }
+    }
+    if let Some(start) = check.start_m {
+        finite("start position x (m)", start.x)?;
+        finite("start position y (m)", start.y)?;
+    }
+    let needed = turn_condition_count(path, check);
+    if out.len() < needed {
+        return Err(Error::InvalidParameter {
+            name: "turn conditions output length",
+            value: out.len() as f64,
+            expected: ">= turn_condition_count(path, check)",
+        });
+    }
+    let zero = T::zero();
+    let keep = T::one() - c::<T>(TURN_RUDDER_MARGIN);
+    let mut n = 0;
+    for index in 0..path.piece_count() {
+        let Some(piece) = path.piece(index) else { break };
+        // A corner of zero length (collinear legs) does not turn.
+        let kappa = if piece.length_m > zero { piece.max_curvature_1_m } else { zero };
+        let (u, x_c, _) = turn_surge(k, u_d, kappa, l);
+        let needs = crate::path::yaw_rate_for_curvature_rad_s(u_d, kappa);
+        let (bound, description) = match check.rudder_rad {
+            None => (
+                T::one() / zero,
+                "u_d |kappa| < (1 - 0.2) r_max(u): ideal actuators (no rudder limit), so the model holds any steady turn and this holds",
+            ),
+            Some([lo, hi]) => {
+                let per_rudder = steady_turn(k, u, T::one()).yaw_rate_rad_s;
+                // The rudder's sign that turns the way the piece does; a spline may turn both.
+                let limit = match piece.kind {
+                    crate::path::PieceKind::Spline { .. } => hi.min(-lo),
+                    _ => {
+                        let mid = path.point_at(piece.s_start_m + piece.length_m * c(0.5)).curvature_1_m;
+                        if (mid >= zero) == (per_rudder >= zero) { hi } else { -lo }
+                    }
+                };
+                (
+                    keep * (per_rudder * limit.max(zero)).abs(),
+                    "u_d |kappa| < (1 - 0.2) r_max(u): the yaw rate the piece needs at its smallest radius against the steady turn of the model with the rudder at its limit (on the side the turn needs), at the pivot's surge u on the turn, with 20 % of the rudder held back for the loop",
+                )
+            }
+        };
+        out[n] = TurnCondition {
+            piece_index: index,
+            piece,
+            condition: Condition::new("turn_yaw_rate", "issue 20, eq. (3) steady turn", description, needs, Relation::Less, bound)
+                .decided(kappa == zero || needs <= bound),
+        };
+        out[n + 1] = TurnCondition {
+            piece_index: index,
+            piece,
+            condition: Condition::new(
+                "turn_hand_distance",
+                "issue 20, eq. (3) steady turn",
+                "R = 1/|kappa| > |l - x_c|, x_c = X(u)/Y(u) the point abeam of the turn's centre: h, l ahead of the pivot, runs on R = sqrt((l - x_c)^2 + (u/r)^2), so a forward steady turn exists only then",
+                T::one() / kappa,
+                Relation::Greater,
+                (l - x_c).abs(),
+            ),
+        };
+        n += 2;
+    }
+    if let (Mode::PathFollowing, Some(start)) = (check.mode, check.start_m)
+        && let Some((index, piece, e0)) = start_projection(path, &start)
+    {
+        let kappa = if piece.length_m > zero { piece.max_curvature_1_m } else { zero };
+        out[n] = TurnCondition {
+            piece_index: index,
+            piece,
+            condition: Condition::new(
+                "curvature_tube",
+                "issue 20, path following projection",
+                "|e_0| < 1/|kappa|: the start's cross-track distance against the smallest radius of the piece it projects on; the projection is unique only inside that tube",
+                e0.abs(),
+                Relation::Less,
+                T::one() / kappa,
+            ),
+        };
+        n += 1;
+    }
+    Ok(n)
+}
+
+/// The piece the start projects on, and its cross-track distance: the nearest of 17 samples
+/// per piece (one lap of a closed path), refined by `Path::nearest` within one sample spacing.
+fn start_projection<T: Real, P: crate::path::Path<T> + ?Sized>(
+    path: &P,
+    start: &Vector2<T>,
+) -> Option<(usize, crate::path::Piece<T>, T)> {
+    const SAMPLES: usize = 16;
+    let mut best: Option<(T, T, T)> = None; // (distance^2, s, spacing)
+    for index in 0..path.piece_count() {
+        let piece = path.piece(index)?;
+        let spacing = piece.length_m / c(SAMPLES as f64);
+        for j in 0..=SAMPLES {
+            let s = piece.s_start_m + spacing * c(j as f64);
+            let d2 = (path.point_at(s).position_m - start).norm_squared();
+            if best.is_none_or(|(b, _, _)| d2 < b) {
+                best = Some((d2, s, spacing));
+            }
+        }
+    }
+    let (_, s, spacing) = best?;
+    let projection = path.nearest(start, s, spacing.max(T::default_epsilon()));
+    let s = projection.point.s_m;
+    let e0 = projection.cross_track_m;
+    // The piece holding s (before the start: the first; beyond the end: the last).
+    let mut found = path.piece(0).map(|p| (0, p))?;
+    for index in 0..path.piece_count() {
+        let piece = path.piece(index)?;
+        if s >= piece.s_start_m {
+            found = (index, piece);
+        }
+    }
+    Some((found.0, found.1, e0))
 }

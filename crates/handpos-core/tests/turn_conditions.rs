@@ -1,0 +1,247 @@
+//! The turn and curvature conditions (`handpos_core::check_turns`, issue 20) against
+//! simulations of the vessel's own equations (`Vessel::derivative`, the matrices of eq. 1, not
+//! the coefficients of eq. 3 the conditions are written in) and against plane geometry:
+//! - the steady turn with the rudder held, by RK4 until the yaw rate settles;
+//! - the circle the hand position runs on, flown closed loop by the paper's controller;
+//! - a rounded lauv-survey lawnmower at 1 m/s with the LAUV's limits, a circle, ideal
+//!   actuators, and the path-following tube.
+
+use handpos_core::nalgebra::{Vector2, Vector6};
+use handpos_core::rk4::rk4_step;
+use handpos_core::{
+    check_turns, min_turn_radius_m, steady_turn, turn_condition_count, Circle, Controller, CurveTracker, Error, Gains, Line, Mode,
+    OwnedPath, Path, PathReference, PathSpec, PieceKind, TurnCheck, TurnCondition, Vessel, VesselState, TURN_RUDDER_MARGIN,
+};
+
+/// data/vessels/lauv.toml [limits]: 25 deg.
+const RUDDER_LIMIT_RAD: f64 = 0.4363;
+const HAND_DISTANCE_M: f64 = 1.0;
+
+/// The steady turn of the plant at surge `speed` with the rudder held at `rudder`, simulated:
+/// RK4 of `Vessel::derivative` from a straight run, with the thrust holding the surge at
+/// `speed` (the surge row's own balance `b11 T = d11 u - (m22 v + m23 r) r` plus a
+/// proportional term), until the yaw rate no longer changes. Returns `(u, v, r)` at the pivot.
+fn simulated_turn(vessel: &Vessel<f64>, speed: f64, rudder: f64) -> (f64, f64, f64) {
+    let (m, d, b) = (vessel.mass(), vessel.damping(), vessel.actuation());
+    let dt = 0.01;
+    let mut y = Vector6::new(0.0, 0.0, 0.0, speed, 0.0, 0.0);
+    let mut last_r = f64::NAN;
+    for step in 0..200_000 {
+        let (u, v, r) = (y[3], y[4], y[5]);
+        let thrust = (d[(0, 0)] * u - (m[(1, 1)] * v + m[(1, 2)] * r) * r + 5.0 * m[(0, 0)] * (speed - u)) / b[(0, 0)];
+        let f = Vector2::new(thrust, rudder);
+        y = rk4_step(|_, s| vessel.derivative(s, &f, &Vector2::zeros()), step as f64 * dt, &y, dt);
+        if step > 1000 && (y[5] - last_r).abs() < 1e-14 * (1.0 + y[5].abs()) {
+            return (y[3], y[4], y[5]);
+        }
+        last_r = y[5];
+    }
+    panic!("the turn at {speed} m/s, rudder {rudder} rad, did not settle");
+}
+
+fn survey_points() -> Vec<Vector2<f64>> {
+    // python/handpos/scenarios/lauv-survey.toml
+    [
+        [0.0, 0.0], [200.0, 0.0], [200.0, 40.0], [0.0, 40.0], [0.0, 80.0], [200.0, 80.0],
+        [200.0, 120.0], [0.0, 120.0], [0.0, 160.0], [200.0, 160.0], [200.0, 200.0], [0.0, 200.0],
+    ]
+    .iter()
+    .map(|p| Vector2::new(p[0], p[1]))
+    .collect()
+}
+
+fn lauv_check(rudder: Option<[f64; 2]>, mode: Mode, start_m: Option<Vector2<f64>>) -> TurnCheck<f64> {
+    TurnCheck { speed_m_s: 1.0, hand_distance_m: HAND_DISTANCE_M, rudder_rad: rudder, mode, start_m }
+}
+
+const LIMITS: Option<[f64; 2]> = Some([-RUDDER_LIMIT_RAD, RUDDER_LIMIT_RAD]);
+
+fn turns(path: &OwnedPath<f64>, check: &TurnCheck<f64>) -> Vec<TurnCondition<f64>> {
+    let vessel = Vessel::lauv().unwrap();
+    let n = turn_condition_count(path, check);
+    let mut out = vec![TurnCondition::default(); n];
+    let written = check_turns(vessel.coefficients(), path, check, &mut out).unwrap();
+    out.truncate(written);
+    out
+}
+
+#[test]
+fn the_steady_turn_is_the_simulated_one_with_the_rudder_held() {
+    let vessel = Vessel::lauv().unwrap();
+    let k = vessel.coefficients();
+    for speed in [0.5, 1.0] {
+        for rudder in [RUDDER_LIMIT_RAD, -RUDDER_LIMIT_RAD, 0.1] {
+            let (u, v, r) = simulated_turn(&vessel, speed, rudder);
+            assert!((u - speed).abs() < 1e-9, "surge {u} held at {speed}");
+            let turn = steady_turn(k, speed, rudder);
+            assert!((turn.yaw_rate_rad_s - r).abs() < 1e-9 * r.abs(), "{speed} m/s, {rudder} rad: r {} vs simulated {r}", turn.yaw_rate_rad_s);
+            assert!((turn.sway_m_s - v).abs() < 1e-9 * (1.0 + v.abs()), "sway {} vs {v}", turn.sway_m_s);
+            // The point that does not sway, and the pivot's circle, from the simulated velocities.
+            assert!((turn.centre_abeam_m - (-v / r)).abs() < 1e-9, "x_c {} vs {}", turn.centre_abeam_m, -v / r);
+            assert!((turn.pivot_radius_m - (u * u + v * v).sqrt() / r.abs()).abs() < 1e-9 * turn.pivot_radius_m);
+        }
+        // The smallest radius the check passes: the simulated turn at full rudder, 20 % held back.
+        let (_, _, r_max) = simulated_turn(&vessel, speed, RUDDER_LIMIT_RAD);
+        let expected = speed / ((1.0 - TURN_RUDDER_MARGIN) * r_max.abs());
+        let bound = min_turn_radius_m(k, speed, RUDDER_LIMIT_RAD).unwrap();
+        assert!((bound - expected).abs() < 1e-9 * expected, "{speed} m/s: {bound} m vs {expected} m");
+    }
+}
+
+#[test]
+fn the_hand_runs_on_the_circle_the_turn_condition_derives() {
+    // The paper's controller tracks a circle of radius R = 3 m at 0.5 m/s in still water
+    // (curve tracking, ideal actuators); at steady state the pivot point's surge, sway and
+    // circle must be those of a rigid turn whose centre is abeam of x_c = -v/r:
+    // u = u_d sqrt(1 - ((l - x_c)/R)^2), pivot radius sqrt(R^2 - (l - x_c)^2 + x_c^2).
+    let vessel = Vessel::lauv().unwrap();
+    let (radius, speed, l) = (3.0, 0.5, HAND_DISTANCE_M);
+    let circle = Circle::new(Vector2::zeros(), radius, 0.0, true).unwrap();
+    let reference = PathReference::new(circle, speed, 0.0, 0.0).unwrap();
+    let line = Line::new(Vector2::zeros(), 0.0, speed).unwrap();
+    let controller = Controller::new(&vessel, line, l, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking).unwrap();
+    let mut tracker = CurveTracker::new(controller).unwrap();
+    let dt = 0.01;
+    let mut y = Vector6::new(radius - l, -0.5, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0);
+    let mut error = f64::NAN;
+    for step in 0..100_000 {
+        let t = step as f64 * dt;
+        let out = tracker.update(t, &VesselState::from_vector(&y), &reference.reference_at(t)).unwrap();
+        error = out.error_m.norm();
+        y = rk4_step(|_, s| vessel.derivative(s, &out.f, &Vector2::zeros()), t, &y, dt);
+    }
+    assert!(error < 1e-4, "h on the circle: error {error} m");
+    let (u, v, r) = (y[3], y[4], y[5]);
+    assert!((r - speed / radius).abs() < 1e-4, "yaw rate {r} vs u_d / R");
+    let x_c = -v / r;
+    let derived_u = speed * (1.0 - ((l - x_c) / radius).powi(2)).sqrt();
+    assert!((u - derived_u).abs() < 1e-4, "surge {u} vs derived {derived_u}");
+    let pivot_radius = Vector2::new(y[0], y[1]).norm();
+    let derived = (radius * radius - (l - x_c).powi(2) + x_c * x_c).sqrt();
+    assert!((pivot_radius - derived).abs() < 1e-3, "pivot on {pivot_radius} m vs {derived} m");
+    // And the check's x_c is this one (its surge found by its own iteration).
+    let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: radius, start_angle_rad: 0.0, clockwise: true }).unwrap();
+    let check = TurnCheck { speed_m_s: speed, hand_distance_m: l, rudder_rad: None, mode: Mode::Tracking, start_m: None };
+    let hand = turns(&path, &check).into_iter().find(|t| t.condition.name == "turn_hand_distance").unwrap();
+    assert!((hand.condition.bound - (l - x_c).abs()).abs() < 1e-4, "bound {} vs |l - x_c| {}", hand.condition.bound, (l - x_c).abs());
+    assert!(hand.condition.holds);
+}
+
+#[test]
+fn a_rounded_lawnmower_passes_or_fails_its_corners_by_radius() {
+    let vessel = Vessel::lauv().unwrap();
+    // The bounds from simulations, not from the check: the yaw rate at full rudder at 1 m/s,
+    // and the point abeam of the turn's centre.
+    let (_, v, r_max) = simulated_turn(&vessel, 1.0, RUDDER_LIMIT_RAD);
+    let yaw_bound_m = 1.0 / ((1.0 - TURN_RUDDER_MARGIN) * r_max.abs());
+    let hand_bound_m = (HAND_DISTANCE_M - (-v / r_max)).abs();
+    let points = survey_points();
+    let check = lauv_check(LIMITS, Mode::Tracking, None);
+    for (radius, yaw_ok, hand_ok) in [
+        (0.6 * yaw_bound_m.min(hand_bound_m), false, false),
+        (0.5 * (yaw_bound_m + hand_bound_m), yaw_bound_m < hand_bound_m, yaw_bound_m > hand_bound_m),
+        (5.0, true, true),
+        (15.0, true, true),
+    ] {
+        let path = OwnedPath::new(PathSpec::Rounded { points_m: &points, turn_radius_m: radius }).unwrap();
+        let report = turns(&path, &check);
+        assert_eq!(report.len(), 2 * path.piece_count());
+        for t in &report {
+            assert!(t.condition.name.contains("turn"), "{}", t.condition.name);
+            let corner = matches!(t.piece.kind, PieceKind::Corner { .. });
+            let expected = !corner || if t.condition.name == "turn_yaw_rate" { yaw_ok } else { hand_ok };
+            assert_eq!(t.condition.holds, expected, "radius {radius} m, piece {} {:?}: {:?}", t.piece_index, t.piece.kind, t.condition);
+        }
+    }
+}
+
+#[test]
+fn a_circle_below_the_smallest_radius_fails_by_name_and_ideal_actuators_hold() {
+    let vessel = Vessel::lauv().unwrap();
+    let (_, _, r_max) = simulated_turn(&vessel, 1.0, -RUDDER_LIMIT_RAD);
+    let yaw_bound_m = 1.0 / ((1.0 - TURN_RUDDER_MARGIN) * r_max.abs());
+    for clockwise in [true, false] {
+        let circle = |radius_m| OwnedPath::new(PathSpec::Circle { centre_m: Vector2::new(5.0, 5.0), radius_m, start_angle_rad: 0.3, clockwise }).unwrap();
+        // Just either side of the bound (both below the hand-distance bound, where the check
+        // takes the surge as u_d: the simulated turn's).
+        for (factor, holds) in [(0.98, false), (1.02, true)] {
+            let report = turns(&circle(factor * yaw_bound_m), &lauv_check(LIMITS, Mode::Tracking, None));
+            let yaw = report.iter().find(|t| t.condition.name == "turn_yaw_rate").unwrap();
+            assert_eq!(yaw.condition.holds, holds, "{factor} x the bound: {yaw:?}");
+        }
+        let small = circle(0.8 * yaw_bound_m);
+        let report = turns(&small, &lauv_check(LIMITS, Mode::Tracking, None));
+        let failed: Vec<&str> = report.iter().filter(|t| !t.condition.holds).map(|t| t.condition.name).collect();
+        assert!(failed.contains(&"turn_yaw_rate"), "{failed:?}");
+        // With ideal actuators the yaw rate holds on the same circle (the hand distance is
+        // geometry, and still fails there).
+        let ideal = turns(&small, &lauv_check(None, Mode::Tracking, None));
+        let yaw = ideal.iter().find(|t| t.condition.name == "turn_yaw_rate").unwrap();
+        assert!(yaw.condition.holds && yaw.condition.bound.is_infinite(), "{yaw:?}");
+        assert!(yaw.condition.description.contains("ideal actuators"));
+        // A wide circle holds everything, limited or not.
+        for rudder in [LIMITS, None] {
+            assert!(turns(&circle(20.0), &lauv_check(rudder, Mode::Tracking, None)).iter().all(|t| t.condition.holds));
+        }
+    }
+}
+
+#[test]
+fn a_one_sided_rudder_cannot_turn_the_other_way() {
+    // r per unit rudder is negative at 1 m/s (the fins are aft): a starboard turn needs the
+    // rudder's negative side. With only [0, 0.4363] a clockwise circle fails, a
+    // counter-clockwise one holds.
+    let circle = |clockwise| OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: 20.0, start_angle_rad: 0.0, clockwise }).unwrap();
+    let one_sided = lauv_check(Some([0.0, RUDDER_LIMIT_RAD]), Mode::Tracking, None);
+    let holds = |path: &OwnedPath<f64>| turns(path, &one_sided).iter().find(|t| t.condition.name == "turn_yaw_rate").unwrap().condition.holds;
+    assert!(!holds(&circle(true)));
+    assert!(holds(&circle(false)));
+}
+
+#[test]
+fn path_following_starts_inside_the_tube_or_fails_by_name() {
+    // A circle of radius 10 m about (0, 0): a start at distance d from the centre is
+    // |d - 10| m from the circle; inside the tube only within 10 m of it.
+    let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: 10.0, start_angle_rad: 0.0, clockwise: true }).unwrap();
+    for (start, expected_e, inside) in [
+        (Vector2::new(3.0, 4.0), 5.0, true),    // 5 m inside the circle
+        (Vector2::new(12.0, 9.0), 5.0, true),   // 15 m from the centre
+        (Vector2::new(15.0, 20.0), 15.0, false), // 25 m from the centre
+    ] {
+        let report = turns(&path, &lauv_check(None, Mode::PathFollowing, Some(start)));
+        let tube = report.iter().find(|t| t.condition.name == "curvature_tube").unwrap();
+        assert!((tube.condition.value - expected_e).abs() < 1e-9, "{start:?}: |e0| {}", tube.condition.value);
+        assert!((tube.condition.bound - 10.0).abs() < 1e-12);
+        assert_eq!(tube.condition.holds, inside, "{start:?}");
+    }
+    // Tracking has no projection, hence no tube.
+    let report = turns(&path, &lauv_check(None, Mode::Tracking, Some(Vector2::new(15.0, 20.0))));
+    assert!(report.iter().all(|t| t.condition.name != "curvature_tube"));
+    // On the lawnmower the start projects on the piece it is nearest: 5 m beside the first leg.
+    let points = survey_points();
+    let rounded = OwnedPath::new(PathSpec::Rounded { points_m: &points, turn_radius_m: 10.0 }).unwrap();
+    let report = turns(&rounded, &lauv_check(LIMITS, Mode::PathFollowing, Some(Vector2::new(100.0, -5.0))));
+    let tube = report.last().unwrap();
+    assert_eq!((tube.condition.name, tube.piece_index, tube.condition.holds), ("curvature_tube", 0, true));
+    assert!((tube.condition.value - 5.0).abs() < 1e-9);
+}
+
+#[test]
+fn bad_inputs_are_errors_naming_the_value() {
+    let vessel = Vessel::lauv().unwrap();
+    let k = vessel.coefficients();
+    let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: 10.0, start_angle_rad: 0.0, clockwise: true }).unwrap();
+    let good = lauv_check(LIMITS, Mode::Tracking, None);
+    let mut out = turns(&path, &good);
+    let name = |r: Result<usize, Error>| match r {
+        Err(Error::InvalidParameter { name, .. } | Error::NonFinite { what: name, .. }) => name,
+        other => panic!("expected a refusal, got {other:?}"),
+    };
+    assert!(name(check_turns(k, &path, &TurnCheck { speed_m_s: 0.0, ..good }, &mut out)).contains("speed"));
+    assert!(name(check_turns(k, &path, &TurnCheck { hand_distance_m: -1.0, ..good }, &mut out)).contains("hand distance"));
+    assert!(name(check_turns(k, &path, &TurnCheck { rudder_rad: Some([0.4, -0.4]), ..good }, &mut out)).contains("rudder"));
+    assert!(name(check_turns(k, &path, &TurnCheck { rudder_rad: Some([f64::NAN, 0.4]), ..good }, &mut out)).contains("rudder"));
+    assert!(name(check_turns(k, &path, &good, &mut out[..1])).contains("output length"));
+    assert!(min_turn_radius_m(k, 1.0, -0.1).is_err());
+    assert!(min_turn_radius_m(k, f64::NAN, 0.1).is_err());
+}
