@@ -25,6 +25,8 @@ __all__ = [
     "World",
     "Simulator",
     "check_conditions",
+    "turn_conditions",
+    "min_turn_radius_m",
     "judge_convergence",
     "pivot_state_from_point",
     "point_state_from_pivot",
@@ -419,6 +421,38 @@ def check_conditions(
 ) -> ConditionReport:
     """The condition report of Theorem 1 / Corollary 1 for a controller in a current (and of the
     sampled loop at `dt_s`, if given)."""
+
+class TurnCondition(TypedDict):
+    name: Literal["turn_yaw_rate", "turn_hand_distance", "curvature_tube"]
+    piece: int  # the piece's index along the path
+    piece_kind: Literal["straight", "arc", "corner", "spline"]
+    s_start_m: float  # the arc length where the piece starts
+    length_m: float
+    value: float
+    bound: float
+    relation: Literal[">", "<"]
+    holds: bool
+    description: str
+    equation: str
+
+def turn_conditions(
+    vessel: Vessel,
+    path: Mapping[str, Any],
+    speed_m_s: float,
+    hand_distance_m: float,
+    *,
+    rudder_limits_rad: ArrayLike2 | None = None,
+    start_position_m: ArrayLike2 | None = None,
+    mode: Literal["tracking", "path_following"] = "tracking",
+) -> list[TurnCondition]:
+    """The turn and curvature conditions of flying `path` (a path dict, as World's "path"
+    takes it) at `speed_m_s`, per piece: "turn_yaw_rate" (the yaw rate u_d |kappa| against
+    80 % of the steady turn at the rudder limit; holds without limits), "turn_hand_distance"
+    (R > |l - x_c|) and, in path following with a start, "curvature_tube"."""
+
+def min_turn_radius_m(vessel: Vessel, speed_m_s: float, rudder_limit_rad: float) -> float:
+    """The smallest turn radius "turn_yaw_rate" passes at `speed_m_s` with the rudder limited to
+    `rudder_limit_rad`: the steady turn at full rudder, 20 % held back."""
 
 class ConvergenceCriterion(TypedDict):
     window_fraction: float

@@ -16,6 +16,7 @@ mod mission;
 mod path;
 mod record;
 mod saved;
+mod turns;
 mod world;
 
 use handpos_core::nalgebra::Vector2;
@@ -719,7 +720,7 @@ impl SteadyInputs {
     }
 }
 
-fn condition_dict<'py>(py: Python<'py>, c: &handpos_core::Condition<f64>) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn condition_dict<'py>(py: Python<'py>, c: &handpos_core::Condition<f64>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("name", c.name)?;
     d.set_item("equation", c.equation)?;
@@ -1370,7 +1371,7 @@ fn divergence_or(py: Python<'_>, e: handpos_core::Error, recorder: Recorder) -> 
 }
 
 /// A `Vessel` argument; anything else is a ConfigError naming the argument.
-fn vessel_arg(obj: &Bound<'_, PyAny>) -> PyResult<Vessel<f64>> {
+pub(crate) fn vessel_arg(obj: &Bound<'_, PyAny>) -> PyResult<Vessel<f64>> {
     match obj.cast::<PyVessel>() {
         Ok(v) => Ok(v.get().0.clone()),
         Err(_) => Err(config_error(format!("vessel must be a handpos.Vessel, got {}", describe(obj)))),
@@ -1425,6 +1426,8 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mission::pivot_state_from_point, m)?)?;
     m.add_function(wrap_pyfunction!(mission::point_state_from_pivot, m)?)?;
     m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
+    m.add_function(wrap_pyfunction!(turns::turn_conditions, m)?)?;
+    m.add_function(wrap_pyfunction!(turns::min_turn_radius_m_py, m)?)?;
     m.add_function(wrap_pyfunction!(judge_convergence, m)?)?;
     m.add_function(wrap_pyfunction!(csv::write_csv, m)?)?;
     m.add("BATCH_COLUMNS", batch::columns())?;

@@ -18,9 +18,6 @@
 //! here naming its key, and what only the constructor can judge (corners that overlap, points
 //! that coincide) by the core's error.
 
-// Until World's "path" and the turn conditions call it (their own commits).
-#![allow(dead_code)]
-
 use handpos_core::nalgebra::Vector2;
 use handpos_core::path::MAX_PATH_POINTS;
 use handpos_core::{CatmullRom, OwnedPath, PathSpec};
@@ -142,6 +139,7 @@ fn point_list(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Vector2<f64>>>
 
 /// The dict of a path, as [`owned_path`] takes it (every key filled in): what a `World` gives
 /// back and pickles.
+#[allow(dead_code)] // until World's "path" gives its dict back (helper pyc's part)
 pub(crate) fn path_dict<'py>(py: Python<'py>, path: &OwnedPath<f64>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let xy = |p: &Vector2<f64>| vec![p.x, p.y];
