@@ -423,7 +423,7 @@ def check_conditions(
     sampled loop at `dt_s`, if given)."""
 
 class TurnCondition(TypedDict):
-    name: Literal["turn_yaw_rate", "turn_hand_distance", "curvature_tube"]
+    name: Literal["turn_yaw_rate", "turn_thrust", "turn_hand_distance", "curvature_tube"]
     piece: int  # the piece's index along the path
     piece_kind: Literal["straight", "arc", "corner", "spline"]
     s_start_m: float  # the arc length where the piece starts
@@ -442,12 +442,14 @@ def turn_conditions(
     hand_distance_m: float,
     *,
     rudder_limits_rad: ArrayLike2 | None = None,
+    thrust_limits_n: ArrayLike2 | None = None,
     start_position_m: ArrayLike2 | None = None,
     mode: Literal["tracking", "path_following"] = "tracking",
 ) -> list[TurnCondition]:
     """The turn and curvature conditions of flying `path` (a path dict, as World's "path"
     takes it) at `speed_m_s`, per piece: "turn_yaw_rate" (the yaw rate u_d |kappa| against
-    80 % of the steady turn at the rudder limit; holds without limits), "turn_hand_distance"
+    80 % of the steady turn at the rudder limit; holds without limits), "turn_thrust" (the
+    thrust on the turn against 80 % of the thrust range), "turn_hand_distance"
     (R > |l - x_c|) and, in path following with a start, "curvature_tube"."""
 
 def min_turn_radius_m(vessel: Vessel, speed_m_s: float, rudder_limit_rad: float) -> float:

@@ -67,8 +67,8 @@ def test_a_rounded_lawnmower_fails_only_its_corners_when_too_tight(lauv, yaw_bou
     failed = {(c["piece_kind"], c["name"]) for c in report if not c["holds"]}
     assert ("corner", "turn_yaw_rate") in failed
     assert all(kind == "corner" for kind, _ in failed)
-    # Ten corners, eleven straights, two conditions each, in order along the path.
-    assert len(report) == 2 * 21
+    # Ten corners, eleven straights, three conditions each, in order along the path.
+    assert len(report) == 3 * 21
     assert [c["s_start_m"] for c in report] == sorted(c["s_start_m"] for c in report)
     wide = dict(tight, turn_radius_m=10.0)
     assert all(c["holds"] for c in _handpos.turn_conditions(lauv, wide, 1.0, 1.0, rudder_limits_rad=LIMITS))
@@ -82,6 +82,24 @@ def test_ideal_actuators_hold_the_yaw_rate_on_any_circle(lauv, yaw_bound_m):
     assert not yaw(limited)["holds"]
     assert yaw(ideal)["holds"] and math.isinf(yaw(ideal)["bound"])
     assert yaw(limited)["value"] == pytest.approx(1.0 / (0.9 * yaw_bound_m))
+
+
+def test_the_thrust_on_a_tight_turn_is_the_surge_row_s_balance(lauv):
+    # A circle of 1.2 m at 1 m/s: the steady turn's u, v, r (from the condition's own
+    # hand-distance bound |l - x_c|, x_c = X/Y) must make the surge row of Vessel.derivative
+    # balance with the thrust the condition reports.
+    circle = {"kind": "circle", "centre_m": [0.0, 0.0], "radius_m": 1.2, "clockwise": True}
+    report = _handpos.turn_conditions(lauv, circle, 1.0, 1.0, rudder_limits_rad=LIMITS, thrust_limits_n=[0.0, 10.0])
+    by_name = {c["name"]: c for c in report}
+    x_c = 1.0 - by_name["turn_hand_distance"]["bound"]
+    r = 1.0 / 1.2
+    u = math.sqrt(1.0 - ((1.0 - x_c) / 1.2) ** 2)
+    thrust = by_name["turn_thrust"]["value"]
+    surge_rate = lauv.derivative([0, 0, 0, u, -x_c * r, r], [thrust, 0.0], [0.0, 0.0])[3]
+    assert abs(surge_rate) < 1e-9
+    assert thrust > 10.0 and not by_name["turn_thrust"]["holds"] and by_name["turn_thrust"]["bound"] == 8.0
+    assert by_name["turn_yaw_rate"]["holds"] and by_name["turn_hand_distance"]["holds"]
+    assert "no thrust limit" in _handpos.turn_conditions(lauv, circle, 1.0, 1.0)[1]["description"]
 
 
 def test_path_following_reports_the_start_s_tube(lauv):
@@ -121,6 +139,7 @@ def test_bad_arguments_are_refused_by_name(lauv):
     for kwargs, words in (
         ({"rudder_limits_rad": [0.4, -0.4]}, "rudder"),
         ({"rudder_limits_rad": [0.4]}, "rudder_limits_rad"),
+        ({"thrust_limits_n": [10, 0]}, "thrust"),
         ({"start_position_m": [0, math.inf]}, "start_position_m"),
         ({"mode": "ilos"}, "mode"),
     ):

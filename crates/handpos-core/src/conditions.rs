@@ -763,7 +763,8 @@ pub fn steady_input_conditions<T: Real>(
 // Turns: the conditions of flying a curved path (issue 20)
 
 /// The share of the rudder's range (on the side a turn needs) held back from a steady turn:
-/// [`check_turns`]' `"turn_yaw_rate"` holds when the turn needs at most `1 - 0.2 = 80 %` of it.
+/// [`check_turns`]' `"turn_yaw_rate"` holds when the turn needs at most `1 - 0.2 = 80 %` of it
+/// (and `"turn_thrust"` holds back the same share of the thrust's range: measured there).
 ///
 /// Why a margin: the steady turn uses the rudder to hold the yaw rate alone, and the outer
 /// loop needs authority left to correct with. A constant current `V` is the one disturbance
@@ -877,6 +878,8 @@ pub struct TurnCheck<T: Real> {
     pub hand_distance_m: T,
     /// The rudder's `[min, max]` (rad), or `None` for ideal actuators (no limit).
     pub rudder_rad: Option<[T; 2]>,
+    /// The thrust's `[min, max]` (N), or `None` for no limit.
+    pub thrust_n: Option<[T; 2]>,
     /// Tracking or path following (the tube of the projection, `"curvature_tube"`, is path
     /// following's; ILOS projects as path following does).
     pub mode: Mode,
@@ -906,16 +909,16 @@ impl<T: Real> Default for TurnCondition<T> {
     }
 }
 
-/// How many conditions [`check_turns`] writes for `path` with `check`: two per piece
-/// (`"turn_yaw_rate"`, `"turn_hand_distance"`), and `"curvature_tube"` in path following with
-/// a start.
+/// How many conditions [`check_turns`] writes for `path` with `check`: three per piece
+/// (`"turn_yaw_rate"`, `"turn_thrust"`, `"turn_hand_distance"`), and `"curvature_tube"` in
+/// path following with a start.
 pub fn turn_condition_count<T: Real, P: crate::path::Path<T> + ?Sized>(path: &P, check: &TurnCheck<T>) -> usize {
-    2 * path.piece_count() + usize::from(check.mode == Mode::PathFollowing && check.start_m.is_some())
+    3 * path.piece_count() + usize::from(check.mode == Mode::PathFollowing && check.start_m.is_some())
 }
 
 /// The conditions of flying `path` with the model `k` (the controller's [`Coefficients`]),
 /// per piece ([`crate::path::Path::piece`], each with its largest `|kappa|`), written into
-/// `out` in order (per piece `"turn_yaw_rate"` then `"turn_hand_distance"`, then
+/// `out` in order (per piece `"turn_yaw_rate"`, `"turn_thrust"`, `"turn_hand_distance"`, then
 /// `"curvature_tube"`); returns how many ([`turn_condition_count`]). In still water, with the
 /// turn held steady over the piece (a short piece needs less: the check is for its smallest
 /// radius held):
@@ -928,6 +931,18 @@ pub fn turn_condition_count<T: Real, P: crate::path::Path<T> + ?Sized>(path: &P,
 ///   of the turn times that of `r` per unit rudder; for a spline piece, whose curvature may
 ///   change sign, the smaller side. Without rudder limits (ideal actuators) the model holds
 ///   any steady turn, and the condition holds (its bound is infinite).
+/// - `"turn_thrust"`: the thrust that holds the surge on the turn,
+///   `T = -F_ur(u, v, r) / (tau_u/thrust) = (d11 u - (m22 v + m23 r) r) / b11` (eq. 39 with
+///   `u' = 0`, `v = -x_c r`), below `max - TURN_RUDDER_MARGIN (max - min)` (above `min` if it
+///   is below the middle of the range). The turn's sway and yaw load the surge row through
+///   `C(nu)`: with the LAUV (`m23 < 0` at the pivot, `v r < 0`) the thrust grows as `r^2`, and
+///   it is this, not the rudder, that limits its tight turns at 1 m/s (a circle of 1.2 m
+///   needs 12.8 N of its 10 N. Measured, the paper's controller on circles at 1 m/s flown from
+///   the exact steady turn with the inputs clamped to the LAUV's limits: in still water it
+///   leaves the circle at radii 1.0, 1.2 and 1.4 m (17.3, 12.8, 10.1 N by this formula) and
+///   stays at 1.5 m (9.1 N), and with neither input clamped it stays at all of them (the
+///   zero dynamics are stable there); in the paper's current it leaves at 1.5 m and stays at 2 m
+///   (6.2 N): the margin, 8 N here, separates both). Without thrust limits it holds.
 /// - `"turn_hand_distance"`: `R = 1/|kappa| > |l - x_c|`. In the steady turn every point `x`
 ///   ahead of the pivot moves at `(u, v + x r)` through the water, so the turn's centre is
 ///   abeam of `x_c = X(u)/Y(u)` (where `v = -X r/Y` vanishes), at `u/r` to the side. The hand
@@ -961,6 +976,13 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
                 value: to_f64(lo),
                 expected: "min <= max",
             });
+        }
+    }
+    if let Some([lo, hi]) = check.thrust_n {
+        finite("thrust limit min (N)", lo)?;
+        finite("thrust limit max (N)", hi)?;
+        if lo > hi {
+            return Err(Error::InvalidParameter { name: "thrust limits (N)", value: to_f64(lo), expected: "min <= max" });
         }
     }
     if let Some(start) = check.start_m {
@@ -1011,7 +1033,37 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
             condition: Condition::new("turn_yaw_rate", "issue 20, eq. (3) steady turn", description, needs, Relation::Less, bound)
                 .decided(kappa == zero || needs <= bound),
         };
-        out[n + 1] = TurnCondition {
+        // The surge row at the steady turn (its sway v = -x_c r); its sign does not matter.
+        let r = needs;
+        let thrust = -k.f_ur(u, -x_c * r, r) / k.tau_u_per_thrust;
+        let thrust_condition = match check.thrust_n {
+            None => Condition::new(
+                "turn_thrust",
+                "issue 20, eq. (39) steady turn",
+                "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): no thrust limit, so this holds",
+                thrust,
+                Relation::Less,
+                T::one() / zero,
+            ),
+            Some([lo, hi]) if thrust >= (lo + hi) * c::<T>(0.5) => Condition::new(
+                "turn_thrust",
+                "issue 20, eq. (39) steady turn",
+                "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): the turn's sway and yaw load the surge row through C(nu), and the loop needs thrust left to correct with",
+                thrust,
+                Relation::Less,
+                hi - c::<T>(TURN_RUDDER_MARGIN) * (hi - lo),
+            ),
+            Some([lo, _]) => Condition::new(
+                "turn_thrust",
+                "issue 20, eq. (39) steady turn",
+                "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 > min: the turn's sway and yaw load the surge row through C(nu)",
+                thrust,
+                Relation::Greater,
+                lo,
+            ),
+        };
+        out[n + 1] = TurnCondition { piece_index: index, piece, condition: thrust_condition };
+        out[n + 2] = TurnCondition {
             piece_index: index,
             piece,
             condition: Condition::new(
@@ -1023,7 +1075,7 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
                 (l - x_c).abs(),
             ),
         };
-        n += 2;
+        n += 3;
     }
     if let (Mode::PathFollowing, Some(start)) = (check.mode, check.start_m)
         && let Some((index, piece, e0)) = start_projection(path, &start)

@@ -50,8 +50,11 @@ fn survey_points() -> Vec<Vector2<f64>> {
     .collect()
 }
 
+/// data/vessels/lauv.toml [limits].
+const THRUST: Option<[f64; 2]> = Some([0.0, 10.0]);
+
 fn lauv_check(rudder: Option<[f64; 2]>, mode: Mode, start_m: Option<Vector2<f64>>) -> TurnCheck<f64> {
-    TurnCheck { speed_m_s: 1.0, hand_distance_m: HAND_DISTANCE_M, rudder_rad: rudder, mode, start_m }
+    TurnCheck { speed_m_s: 1.0, hand_distance_m: HAND_DISTANCE_M, rudder_rad: rudder, thrust_n: None, mode, start_m }
 }
 
 const LIMITS: Option<[f64; 2]> = Some([-RUDDER_LIMIT_RAD, RUDDER_LIMIT_RAD]);
@@ -104,10 +107,12 @@ fn the_hand_runs_on_the_circle_the_turn_condition_derives() {
     let dt = 0.01;
     let mut y = Vector6::new(radius - l, -0.5, std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0);
     let mut error = f64::NAN;
+    let mut thrust_commanded = f64::NAN;
     for step in 0..100_000 {
         let t = step as f64 * dt;
         let out = tracker.update(t, &VesselState::from_vector(&y), &reference.reference_at(t)).unwrap();
         error = out.error_m.norm();
+        thrust_commanded = out.f.x;
         y = rk4_step(|_, s| vessel.derivative(s, &out.f, &Vector2::zeros()), t, &y, dt);
     }
     assert!(error < 1e-4, "h on the circle: error {error} m");
@@ -121,8 +126,13 @@ fn the_hand_runs_on_the_circle_the_turn_condition_derives() {
     assert!((pivot_radius - derived).abs() < 1e-3, "pivot on {pivot_radius} m vs {derived} m");
     // And the check's x_c is this one (its surge found by its own iteration).
     let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: radius, start_angle_rad: 0.0, clockwise: true }).unwrap();
-    let check = TurnCheck { speed_m_s: speed, hand_distance_m: l, rudder_rad: None, mode: Mode::Tracking, start_m: None };
-    let hand = turns(&path, &check).into_iter().find(|t| t.condition.name == "turn_hand_distance").unwrap();
+    let check = TurnCheck { speed_m_s: speed, hand_distance_m: l, rudder_rad: None, thrust_n: THRUST, mode: Mode::Tracking, start_m: None };
+    let report = turns(&path, &check);
+    let hand = report.iter().find(|t| t.condition.name == "turn_hand_distance").unwrap();
+    // The thrust the closed loop commands on the turn is the condition's.
+    let thrust = report.iter().find(|t| t.condition.name == "turn_thrust").unwrap();
+    assert!((thrust.condition.value - thrust_commanded).abs() < 1e-4, "thrust {} vs commanded {thrust_commanded} N", thrust.condition.value);
+    assert!(thrust.condition.holds);
     assert!((hand.condition.bound - (l - x_c).abs()).abs() < 1e-4, "bound {} vs |l - x_c| {}", hand.condition.bound, (l - x_c).abs());
     assert!(hand.condition.holds);
 }
@@ -145,8 +155,8 @@ fn a_rounded_lawnmower_passes_or_fails_its_corners_by_radius() {
     ] {
         let path = OwnedPath::new(PathSpec::Rounded { points_m: &points, turn_radius_m: radius }).unwrap();
         let report = turns(&path, &check);
-        assert_eq!(report.len(), 2 * path.piece_count());
-        for t in &report {
+        assert_eq!(report.len(), 3 * path.piece_count());
+        for t in report.iter().filter(|t| t.condition.name != "turn_thrust") {
             assert!(t.condition.name.contains("turn"), "{}", t.condition.name);
             let corner = matches!(t.piece.kind, PieceKind::Corner { .. });
             let expected = !corner || if t.condition.name == "turn_yaw_rate" { yaw_ok } else { hand_ok };
@@ -244,4 +254,71 @@ fn bad_inputs_are_errors_naming_the_value() {
     assert!(name(check_turns(k, &path, &good, &mut out[..1])).contains("output length"));
     assert!(min_turn_radius_m(k, 1.0, -0.1).is_err());
     assert!(min_turn_radius_m(k, f64::NAN, 0.1).is_err());
+}
+
+/// The closed loop flown from the steady turn on a circle of `radius` at 1 m/s in `current`,
+/// the inputs clamped to the LAUV's limits; returns the largest error over the last 100 s of
+/// 600 s.
+fn clamped_circle_error(radius: f64, current: Vector2<f64>) -> f64 {
+    let vessel = Vessel::lauv().unwrap();
+    let k = vessel.coefficients();
+    let (speed, l) = (1.0_f64, HAND_DISTANCE_M);
+    let circle = Circle::new(Vector2::zeros(), radius, 0.0, true).unwrap();
+    let reference = PathReference::new(circle, speed, 0.0, 0.0).unwrap();
+    let line = Line::new(Vector2::zeros(), 0.0, speed).unwrap();
+    let controller = Controller::new(&vessel, line, l, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking).unwrap();
+    let mut tracker = CurveTracker::new(controller).unwrap();
+    // The steady turn (the start only): h at the reference, heading east less the angle
+    // beta = asin((l - x_c) / R) of h's velocity in the body, u = u_d cos beta, v = -x_c r.
+    let mut u = speed;
+    let mut x_c = 0.0;
+    for _ in 0..50 {
+        x_c = k.x_of(u) / k.y_of(u);
+        u = speed * (1.0 - ((l - x_c) / radius).powi(2)).sqrt();
+    }
+    let beta = ((l - x_c) / radius).asin();
+    let psi = std::f64::consts::FRAC_PI_2 - beta;
+    let r = speed / radius;
+    let pivot = Vector2::new(radius, 0.0) - Vector2::new(psi.cos(), psi.sin()) * l;
+    let mut y = Vector6::new(pivot.x, pivot.y, psi, u, -x_c * r, r);
+    let dt = 0.01;
+    let mut worst = 0.0_f64;
+    for step in 0..60_000 {
+        let t = step as f64 * dt;
+        let out = tracker.update(t, &VesselState::from_vector(&y), &reference.reference_at(t)).unwrap();
+        if step >= 50_000 {
+            worst = worst.max(out.error_m.norm());
+        }
+        let f = Vector2::new(out.f.x.clamp(0.0, 10.0), out.f.y.clamp(-RUDDER_LIMIT_RAD, RUDDER_LIMIT_RAD));
+        y = rk4_step(|_, s| vessel.derivative(s, &f, &current), t, &y, dt);
+    }
+    worst
+}
+
+#[test]
+fn the_thrust_limits_the_lauv_s_tight_turns_as_turn_thrust_says() {
+    // At 1 m/s a 1.2 m circle needs a rudder inside 80 % of its range and R > |l - x_c|, but
+    // 12.8 N of thrust against the LAUV's 10 N: flown from its exact steady turn with the
+    // inputs clamped, the loop leaves the circle; a 2 m circle (6.2 N) stays on it. In the
+    // paper's current a 1.5 m circle (9.1 N, inside the 10 N but not the 8 N the margin
+    // leaves) is left too: what the margin is for.
+    let mut check = lauv_check(LIMITS, Mode::Tracking, None);
+    check.thrust_n = THRUST;
+    let still = Vector2::zeros();
+    let paper = Vector2::new(-0.05, 0.16);
+    for (radius, current, flies) in [(1.2, still, false), (2.0, still, true), (1.5, paper, false), (2.0, paper, true)] {
+        let worst = clamped_circle_error(radius, current);
+        // (Flown: on the circle to 1e-3 m; left: metres off, the thrust at its limit.)
+        assert_eq!(worst < 1e-3, flies, "radius {radius} m, current {current:?}: worst error {worst} m over the last 100 s");
+        assert!(flies || worst > 0.5, "radius {radius} m: {worst} m");
+        let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: radius, start_angle_rad: 0.0, clockwise: true }).unwrap();
+        let report = turns(&path, &check);
+        let by_name = |name| report.iter().find(|t| t.condition.name == name).unwrap().condition.holds;
+        assert!(by_name("turn_yaw_rate") && by_name("turn_hand_distance"), "radius {radius}: {report:?}");
+        assert_eq!(by_name("turn_thrust"), flies, "radius {radius}: {report:?}");
+    }
+    // Without thrust limits it holds.
+    let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: 1.2, start_angle_rad: 0.0, clockwise: true }).unwrap();
+    check.thrust_n = None;
+    assert!(turns(&path, &check).iter().find(|t| t.condition.name == "turn_thrust").unwrap().condition.holds);
 }

@@ -27,6 +27,9 @@ fn piece_kind(kind: PieceKind) -> &'static str {
 /// - ``"turn_yaw_rate"``: the yaw rate ``u_d |kappa|`` the piece needs at its smallest radius
 ///   against 80 % of the steady turn the rudder holds at its limit (``rudder_limits_rad``,
 ///   ``[min, max]``; ``None``: ideal actuators, and it holds);
+/// - ``"turn_thrust"``: the thrust that holds the surge on the turn (the turn's sway and yaw
+///   load the surge row) against ``thrust_limits_n`` (``[min, max]``, N), 20 % of the range
+///   held back; ``None``: it holds;
 /// - ``"turn_hand_distance"``: the radius against ``|l - x_c|``, ``x_c`` the point abeam of
 ///   the turn's centre: a steady turn going forward exists only beyond it;
 /// - ``"curvature_tube"`` (``mode="path_following"`` with ``start_position_m``, the hand
@@ -36,7 +39,7 @@ fn piece_kind(kind: PieceKind) -> &'static str {
 /// Each a dict ``{"name", "piece", "piece_kind", "s_start_m", "length_m", "value", "bound",
 /// "relation", "holds", "description", "equation"}``, in order along the path.
 #[pyfunction]
-#[pyo3(signature = (vessel, path, speed_m_s, hand_distance_m, *, rudder_limits_rad = None, start_position_m = None, mode = "tracking"))]
+#[pyo3(signature = (vessel, path, speed_m_s, hand_distance_m, *, rudder_limits_rad = None, thrust_limits_n = None, start_position_m = None, mode = "tracking"))]
 #[allow(clippy::too_many_arguments)] // the Python signature's
 pub(crate) fn turn_conditions<'py>(
     py: Python<'py>,
@@ -45,17 +48,19 @@ pub(crate) fn turn_conditions<'py>(
     #[pyo3(from_py_with = convert::speed_m_s)] speed_m_s: f64,
     #[pyo3(from_py_with = convert::hand_distance_m)] hand_distance_m: f64,
     rudder_limits_rad: Option<&Bound<'_, PyAny>>,
+    thrust_limits_n: Option<&Bound<'_, PyAny>>,
     start_position_m: Option<&Bound<'_, PyAny>>,
     #[pyo3(from_py_with = convert::mode)] mode: &str,
 ) -> PyResult<Bound<'py, PyList>> {
     let path: OwnedPath<f64> = owned_path(path, "path")?;
     let rudder_rad = rudder_limits_rad.filter(|r| !r.is_none()).map(|r| finite_floats::<2>(r, "rudder_limits_rad")).transpose()?;
+    let thrust_n = thrust_limits_n.filter(|t| !t.is_none()).map(|t| finite_floats::<2>(t, "thrust_limits_n")).transpose()?;
     let start_m = start_position_m
         .filter(|s| !s.is_none())
         .map(|s| finite_floats::<2>(s, "start_position_m").map(Vector2::from))
         .transpose()?;
     let mode = if mode == "path_following" { Mode::PathFollowing } else { Mode::Tracking };
-    let check = TurnCheck { speed_m_s, hand_distance_m, rudder_rad, mode, start_m };
+    let check = TurnCheck { speed_m_s, hand_distance_m, rudder_rad, thrust_n, mode, start_m };
     let mut out = vec![TurnCondition::default(); turn_condition_count(&path, &check)];
     let n = check_turns(vessel.coefficients(), &path, &check, &mut out).map_err(to_pyerr)?;
     let list = PyList::empty(py);
