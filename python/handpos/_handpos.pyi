@@ -423,7 +423,7 @@ def check_conditions(
     sampled loop at `dt_s`, if given)."""
 
 class TurnCondition(TypedDict):
-    name: Literal["turn_yaw_rate", "turn_thrust", "turn_hand_distance", "curvature_tube"]
+    name: Literal["turn_yaw_rate", "turn_thrust", "turn_hand_distance", "turn_zero_dynamics", "curvature_tube"]
     piece: int  # the piece's index along the path
     piece_kind: Literal["straight", "arc", "corner", "spline"]
     s_start_m: float  # the arc length where the piece starts
@@ -450,7 +450,8 @@ def turn_conditions(
     takes it) at `speed_m_s`, per piece: "turn_yaw_rate" (the yaw rate u_d |kappa| against
     80 % of the steady turn at the rudder limit; holds without limits), "turn_thrust" (the
     thrust on the turn against 80 % of the thrust range), "turn_hand_distance"
-    (R > |l - x_c|) and, in path following with a start, "curvature_tube"."""
+    (R > |l - x_c|), "turn_zero_dynamics" (the heading left free with h on the turn is
+    stable) and, in path following with a start, "curvature_tube"."""
 
 def min_turn_radius_m(vessel: Vessel, speed_m_s: float, rudder_limit_rad: float) -> float:
     """The smallest turn radius "turn_yaw_rate" passes at `speed_m_s` with the rudder limited to

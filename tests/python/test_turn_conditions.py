@@ -67,8 +67,8 @@ def test_a_rounded_lawnmower_fails_only_its_corners_when_too_tight(lauv, yaw_bou
     failed = {(c["piece_kind"], c["name"]) for c in report if not c["holds"]}
     assert ("corner", "turn_yaw_rate") in failed
     assert all(kind == "corner" for kind, _ in failed)
-    # Ten corners, eleven straights, three conditions each, in order along the path.
-    assert len(report) == 3 * 21
+    # Ten corners, eleven straights, four conditions each, in order along the path.
+    assert len(report) == 4 * 21
     assert [c["s_start_m"] for c in report] == sorted(c["s_start_m"] for c in report)
     wide = dict(tight, turn_radius_m=10.0)
     assert all(c["holds"] for c in _handpos.turn_conditions(lauv, wide, 1.0, 1.0, rudder_limits_rad=LIMITS))

@@ -909,17 +909,17 @@ impl<T: Real> Default for TurnCondition<T> {
     }
 }
 
-/// How many conditions [`check_turns`] writes for `path` with `check`: three per piece
-/// (`"turn_yaw_rate"`, `"turn_thrust"`, `"turn_hand_distance"`), and `"curvature_tube"` in
-/// path following with a start.
+/// How many conditions [`check_turns`] writes for `path` with `check`: four per piece
+/// (`"turn_yaw_rate"`, `"turn_thrust"`, `"turn_hand_distance"`, `"turn_zero_dynamics"`), and
+/// `"curvature_tube"` in path following with a start.
 pub fn turn_condition_count<T: Real, P: crate::path::Path<T> + ?Sized>(path: &P, check: &TurnCheck<T>) -> usize {
-    3 * path.piece_count() + usize::from(check.mode == Mode::PathFollowing && check.start_m.is_some())
+    4 * path.piece_count() + usize::from(check.mode == Mode::PathFollowing && check.start_m.is_some())
 }
 
 /// The conditions of flying `path` with the model `k` (the controller's [`Coefficients`]),
 /// per piece ([`crate::path::Path::piece`], each with its largest `|kappa|`), written into
-/// `out` in order (per piece `"turn_yaw_rate"`, `"turn_thrust"`, `"turn_hand_distance"`, then
-/// `"curvature_tube"`); returns how many ([`turn_condition_count`]). In still water, with the
+/// `out` in order (per piece `"turn_yaw_rate"`, `"turn_thrust"`, `"turn_hand_distance"`,
+/// `"turn_zero_dynamics"`, then `"curvature_tube"`); returns how many ([`turn_condition_count`]). In still water, with the
 /// turn held steady over the piece (a short piece needs less: the check is for its smallest
 /// radius held):
 ///
@@ -951,6 +951,19 @@ pub fn turn_condition_count<T: Real, P: crate::path::Path<T> + ?Sized>(path: &P,
 ///   circle unless `x_c > l/2`). With `r = u_d/R` the surge is
 ///   `u = u_d sqrt(1 - ((l - x_c)/R)^2)`: a steady turn going forward exists only for
 ///   `R > |l - x_c|`; at `R = |l - x_c|` the vessel spins in place about `h`'s centre.
+/// - `"turn_zero_dynamics"`: the heading left free when `h` is held on the turn is stable
+///   there. With `h` exactly on the reference (eq. 9 makes the error dynamics exact), its
+///   velocity in the body is `u_d (cos beta, sin beta)`, `beta = chi - psi`, so
+///   `u = u_d cos beta`, `v + l r = u_d sin beta` and `r = u_d kappa - beta'`; the sway row
+///   `v' = X(u) r + Y(u) v` of eq. (3) becomes
+///   `l beta'' = A beta' + g(beta)`, `A = l Y(u) - X(u) - u`,
+///   `g = u_d (X(u) kappa + Y(u) (sin beta - l kappa))`, whose equilibrium is the steady turn
+///   (`sin beta* = kappa (l - x_c)`). Linearised there, with `X' = -X1`, `Y' = -Y1`:
+///   `g'(beta*) = u_d (u_d kappa^2 (l - x_c) (X1 - Y1 x_c) + Y(u) cos beta*)`, and the
+///   eigenvalues are `(A +- sqrt(A^2 + 4 l g')) / (2 l)`. The value is their largest real part
+///   (1/s), which must be `< 0`. On a straight it is the line's in still water
+///   (`A = -l (a + b)` with Theorem 1's `a`, `b` at `U_d = u_d`, `g' = u_d Y(u_d)`); a current,
+///   which Theorem 1's conditions (13)-(16) handle on a line, is not in it.
 /// - `"curvature_tube"` (path following, with a start): `|e_0| < 1/|kappa|` on the piece the
 ///   start projects on, `e_0` its cross-track distance. The projection that defines the path
 ///   variable is unique only in the tube `|e| < 1/|kappa|` (`crate::path`, `Path::nearest`):
@@ -1004,7 +1017,7 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
         let Some(piece) = path.piece(index) else { break };
         // A corner of zero length (collinear legs) does not turn.
         let kappa = if piece.length_m > zero { piece.max_curvature_1_m } else { zero };
-        let (u, x_c, _) = turn_surge(k, u_d, kappa, l);
+        let (u, x_c, turning) = turn_surge(k, u_d, kappa, l);
         let needs = crate::path::yaw_rate_for_curvature_rad_s(u_d, kappa);
         let (bound, description) = match check.rudder_rad {
             None => (
@@ -1075,7 +1088,8 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
                 (l - x_c).abs(),
             ),
         };
-        n += 3;
+        out[n + 3] = TurnCondition { piece_index: index, piece, condition: zero_dynamics_condition(k, u_d, kappa, l, turning.map(|u| (u, x_c))) };
+        n += 4;
     }
     if let (Mode::PathFollowing, Some(start)) = (check.mode, check.start_m)
         && let Some((index, piece, e0)) = start_projection(path, &start)
@@ -1096,6 +1110,27 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
         n += 1;
     }
     Ok(n)
+}
+
+/// `"turn_zero_dynamics"` ([`check_turns`]) at the steady turn of surge `u` and `x_c`.
+/// NaN (not holding) where there is no forward steady turn (`turn: None`).
+fn zero_dynamics_condition<T: Real>(k: &Coefficients<T>, u_d: T, kappa: T, l: T, turn: Option<(T, T)>) -> Condition<T> {
+    let nan = T::zero() / T::zero();
+    let (u, x_c) = turn.unwrap_or((nan, nan));
+    let cos_beta = u / u_d;
+    let a = l * k.y_of(u) - k.x_of(u) - u;
+    let g = u_d * (u_d * kappa * kappa * (l - x_c) * (k.x1 - k.y1 * x_c) + k.y_of(u) * cos_beta);
+    let disc = a * a + c::<T>(4.0) * l * g;
+    let two_l = c::<T>(2.0) * l;
+    let largest = if disc >= T::zero() { (a + disc.sqrt()) / two_l } else if disc < T::zero() { a / two_l } else { nan };
+    Condition::new(
+        "turn_zero_dynamics",
+        "issue 20, eq. (3) with h held on the turn",
+        "largest real part of the eigenvalues of l beta'' = A beta' + g'(beta*) beta (the heading left free with h on the turn, beta = course - heading), A = l Y - X - u, g' = u_d (u_d kappa^2 (l - x_c)(X1 - Y1 x_c) + Y cos beta*), < 0",
+        largest,
+        Relation::Less,
+        T::zero(),
+    )
 }
 
 /// The piece the start projects on, and its cross-track distance: the nearest of 17 samples

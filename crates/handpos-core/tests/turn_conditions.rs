@@ -155,8 +155,8 @@ fn a_rounded_lawnmower_passes_or_fails_its_corners_by_radius() {
     ] {
         let path = OwnedPath::new(PathSpec::Rounded { points_m: &points, turn_radius_m: radius }).unwrap();
         let report = turns(&path, &check);
-        assert_eq!(report.len(), 3 * path.piece_count());
-        for t in report.iter().filter(|t| t.condition.name != "turn_thrust") {
+        assert_eq!(report.len(), 4 * path.piece_count());
+        for t in report.iter().filter(|t| t.condition.name == "turn_yaw_rate" || t.condition.name == "turn_hand_distance") {
             assert!(t.condition.name.contains("turn"), "{}", t.condition.name);
             let corner = matches!(t.piece.kind, PieceKind::Corner { .. });
             let expected = !corner || if t.condition.name == "turn_yaw_rate" { yaw_ok } else { hand_ok };
@@ -321,4 +321,58 @@ fn the_thrust_limits_the_lauv_s_tight_turns_as_turn_thrust_says() {
     let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: 1.2, start_angle_rad: 0.0, clockwise: true }).unwrap();
     check.thrust_n = None;
     assert!(turns(&path, &check).iter().find(|t| t.condition.name == "turn_thrust").unwrap().condition.holds);
+}
+
+#[test]
+fn the_heading_left_free_on_a_turn_moves_as_turn_zero_dynamics_predicts() {
+    // h held exactly on a 1.2 m circle at 1 m/s (still water, no input limits) with the heading
+    // turned by delta from its steady value, the velocities chosen so that h's velocity is the
+    // reference's: e = e' = 0, so the outer loop stays at rest (eq. 9 is exact) and only the
+    // heading moves, as l beta'' = A beta' + g' beta with the eigenvalues sigma +- i omega:
+    // delta (cos wt - sigma/omega sin wt) e^(sigma t).
+    let vessel = Vessel::lauv().unwrap();
+    let k = vessel.coefficients();
+    let (radius, speed, l, delta) = (1.2_f64, 1.0_f64, HAND_DISTANCE_M, 1e-4_f64);
+    let circle = Circle::new(Vector2::zeros(), radius, 0.0, true).unwrap();
+    let reference = PathReference::new(circle, speed, 0.0, 0.0).unwrap();
+    let line = Line::new(Vector2::zeros(), 0.0, speed).unwrap();
+    let controller = Controller::new(&vessel, line, l, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking).unwrap();
+    let mut tracker = CurveTracker::new(controller).unwrap();
+    let mut u = speed;
+    let mut x_c = 0.0;
+    for _ in 0..50 {
+        x_c = k.x_of(u) / k.y_of(u);
+        u = speed * (1.0 - ((l - x_c) / radius).powi(2)).sqrt();
+    }
+    let beta = ((l - x_c) / radius).asin() + delta;
+    let psi = std::f64::consts::FRAC_PI_2 - beta;
+    let r = speed / radius;
+    let pivot = Vector2::new(radius, 0.0) - Vector2::new(psi.cos(), psi.sin()) * l;
+    let mut y = Vector6::new(pivot.x, pivot.y, psi, speed * beta.cos(), speed * beta.sin() - l * r, r);
+    // The condition's eigenvalues (sigma from its value; omega from the same A and g', derived
+    // here again from the simulated steady turn's x_c).
+    let a = l * k.y_of(u) - k.x_of(u) - u;
+    let g = speed * (speed / radius.powi(2) * (l - x_c) * (k.x1 - k.y1 * x_c) + k.y_of(u) * (u / speed));
+    let disc = a * a + 4.0 * l * g;
+    assert!(disc < 0.0, "oscillatory: {disc}");
+    let (sigma, omega) = (a / (2.0 * l), (-disc).sqrt() / (2.0 * l));
+    let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: radius, start_angle_rad: 0.0, clockwise: true }).unwrap();
+    let report = turns(&path, &lauv_check(None, Mode::Tracking, None));
+    let zero = report.iter().find(|t| t.condition.name == "turn_zero_dynamics").unwrap();
+    assert!(zero.condition.holds && (zero.condition.value - sigma).abs() < 1e-9, "{zero:?} vs sigma {sigma}");
+    let dt = 0.001;
+    let steady_beta = beta - delta;
+    let mut worst = 0.0_f64;
+    for step in 0..=5000 {
+        let t = step as f64 * dt;
+        let out = tracker.update(t, &VesselState::from_vector(&y), &reference.reference_at(t)).unwrap();
+        if step % 500 == 0 {
+            let moved = reference.reference_at(t).point.course_rad - y[2] - steady_beta;
+            let predicted = delta * (sigma * t).exp() * ((omega * t).cos() - sigma / omega * (omega * t).sin());
+            worst = worst.max((moved - predicted).abs());
+        }
+        y = rk4_step(|_, s| vessel.derivative(s, &out.f, &Vector2::zeros()), t, &y, dt);
+    }
+    // Linear in delta: the rest is of order delta^2 (1e-8).
+    assert!(worst < 2e-3 * delta, "largest difference from the prediction {worst} rad (delta {delta})");
 }

@@ -32,6 +32,8 @@ fn piece_kind(kind: PieceKind) -> &'static str {
 ///   held back; ``None``: it holds;
 /// - ``"turn_hand_distance"``: the radius against ``|l - x_c|``, ``x_c`` the point abeam of
 ///   the turn's centre: a steady turn going forward exists only beyond it;
+/// - ``"turn_zero_dynamics"``: the largest real part of the eigenvalues of the heading left
+///   free when ``h`` is held on the turn (still water), which must be negative;
 /// - ``"curvature_tube"`` (``mode="path_following"`` with ``start_position_m``, the hand
 ///   position at the start): the start's distance from the path against the radius of the
 ///   piece it projects on (the projection is unique only inside that tube).
