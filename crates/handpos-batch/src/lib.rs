@@ -324,6 +324,9 @@ struct Plan {
     /// How long the errors must stay inside the band for a settling time: the verdict's
     /// window, `window_fraction` times the planned run (s).
     settle_window_s: f64,
+    /// Whether the run flies a curved path: each sample is then judged against its own
+    /// quasi-steady state ([`handpos_core::curve`]).
+    on_path: bool,
 }
 
 fn plan(sim: &Simulator<f64>, duration_s: f64, criterion: ConvergenceCriterion<f64>) -> Result<Plan, Error> {
@@ -349,9 +352,10 @@ fn plan(sim: &Simulator<f64>, duration_s: f64, criterion: ConvergenceCriterion<f
         }
     }
     let window_start_s = monitors.first().map_or(f64::NEG_INFINITY, ConvergenceMonitor::window_start_s);
+    let on_path = sim.curve().is_some();
     // As `simulate()` computes it in Python (python/handpos/_running.py), operation for operation.
     let settle_window_s = criterion.window_fraction * (t_end - t_start);
-    Ok(Plan { steps, monitors, headings, drifting, first_leg, window_start_s, settle_window_s })
+    Ok(Plan { steps, monitors, headings, drifting, first_leg, window_start_s, settle_window_s, on_path })
 }
 
 /// The streaming reduction of one run to its row.
@@ -389,12 +393,16 @@ impl Reducer {
         // The true error (the vehicle, not its measurement): a run is judged on what it did.
         let (e, f, tau) = (s.error_m, s.applied_f, s.output.tau);
         let (psi, r) = (s.state.heading_rad, s.state.velocity.z);
-        self.observe_parts(s.t_s, s.leg, [e.x, e.y], psi, r, [f.x, f.y], [tau.x, tau.y], s.saturation.any(), s.current_m_s);
+        // On a curved path, the quasi-steady state at the sample's point of the path
+        // (handpos_core::curve), whatever the current.
+        let on_path = self.plan.on_path.then(|| s.path_steady.map(|q| (q.heading_rad, q.yaw_rate_rad_s)));
+        self.observe_parts(s.t_s, s.leg, [e.x, e.y], psi, r, [f.x, f.y], [tau.x, tau.y], s.saturation.any(), s.current_m_s, on_path);
     }
 
     /// [`Reducer::observe`] from the numbers it reads in a sample: time, leg, `[along, cross]`
     /// error, heading, yaw rate, applied inputs, `tau`, whether an input is saturated, the true
-    /// current (NED, m/s; read only in a drifting current).
+    /// current (NED, m/s; read only in a drifting current), and on a curved path the sample's
+    /// quasi-steady `(heading, yaw rate)` (`Some(None)` where there is none).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn observe_parts(
@@ -408,6 +416,7 @@ impl Reducer {
         tau: [f64; 2],
         saturated: bool,
         current_m_s: Vector2<f64>,
+        on_path: Option<Option<(f64, f64)>>,
     ) {
         // Legs only move forward: a leg before the active one cannot be the last.
         let live = leg.saturating_sub(self.plan.first_leg).min(self.plan.monitors.len().saturating_sub(1));
@@ -419,7 +428,11 @@ impl Reducer {
         let quiet = t_s < self.plan.window_start_s && e[0].is_finite() && e[1].is_finite() && psi.is_finite() && r.is_finite();
         if !quiet {
             let error = Vector2::new(e[0], e[1]);
-            if self.plan.drifting.is_empty() {
+            if let Some(reference) = on_path {
+                for m in &mut self.plan.monitors[self.live..] {
+                    m.observe_on_path(t_s, error, psi, r, reference);
+                }
+            } else if self.plan.drifting.is_empty() {
                 for m in &mut self.plan.monitors[self.live..] {
                     m.observe(t_s, error, psi, r);
                 }
@@ -462,9 +475,11 @@ impl Reducer {
         let verdict = self.plan.monitors[index].verdict();
         // In a drifting current the final error is against the steady heading of the last
         // sample's current, as the verdict judges it.
-        let heading = match self.plan.drifting.get(index) {
-            Some(on_leg) => on_leg.predicted_heading_rad(s.current_m_s).unwrap_or(f64::NAN),
-            None => self.plan.headings[index],
+        // On a curved path, against the quasi-steady heading at the last sample's point.
+        let heading = match (self.plan.on_path, self.plan.drifting.get(index)) {
+            (true, _) => s.path_steady.map_or(f64::NAN, |q| q.heading_rad),
+            (false, Some(on_leg)) => on_leg.predicted_heading_rad(s.current_m_s).unwrap_or(f64::NAN),
+            (false, None) => self.plan.headings[index],
         };
         let diverged = matches!(stop, Some(Error::Diverged { .. }));
         let failed = match (&stop, verdict.failed) {
@@ -586,7 +601,7 @@ fn run_lanes(sims: [&Simulator<f64>; lanes::N], plans: [Plan; lanes::N], cancel:
                 for (lane, reducer) in reducers.iter_mut().enumerate() {
                     let (t, e, psi, r, f, tau) = lanes.observed(lane);
                     // A lane's world is the paper's, its current constant (and not read).
-                    reducer.observe_parts(t, 0, e, psi, r, f, tau, false, sims[lane].current_m_s());
+                    reducer.observe_parts(t, 0, e, psi, r, f, tau, false, sims[lane].current_m_s(), None);
                 }
             }
         }

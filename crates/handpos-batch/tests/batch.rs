@@ -455,3 +455,31 @@ fn by_mean_heading(sim: &Simulator<f64>, samples: &[Sample<f64>], duration_s: f6
     }
     monitor.verdict()
 }
+
+/// A circle of radius 30 m at 1 m/s in the paper's current, from 5 m outside it.
+fn on_circle(autopilot: impl Into<handpos_core::Autopilot<f64>>) -> Simulator<f64> {
+    use handpos_core::{CurvePath, OwnedPath, PathSpec, Plant, Sampling, World};
+    let spec = PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: 30.0, start_angle_rad: 0.0, clockwise: true };
+    let curve = CurvePath::new(OwnedPath::new(spec).unwrap(), 1.0, 0.0, 0.0).unwrap();
+    let start = VesselState { position_m: Vector2::new(35.0, -1.0), heading_rad: std::f64::consts::FRAC_PI_2, velocity: Default::default() };
+    let world = World::paper(Vector2::new(-0.05, 0.16)).unwrap();
+    Simulator::on_path(Plant::linear(Vessel::lauv().unwrap()), autopilot, world, curve, start, 0.01, Sampling::Hold, 0.0).unwrap()
+}
+
+#[test]
+fn a_curved_run_is_judged_against_the_quasi_steady_state_along_the_path() {
+    // Six laps: the verdict's window is the last 113 s, 0.6 of a lap, where the heading turns
+    // by 3.8 rad and the yaw rate is near 1/30 rad/s (1.9 deg/s): judged against the line's
+    // r = 0 and one heading it would fail; against the quasi-steady state at each sample's
+    // point of the circle it converges.
+    let duration = 6.0 * 2.0 * std::f64::consts::PI * 30.0;
+    let rows = run(&[on_circle(controller(Mode::Tracking))], duration, &options(1), &Control::default()).unwrap();
+    let row = rows[0].as_ref().unwrap();
+    assert!(row.converged, "{row:?}");
+    assert!(row.final_heading_error_deg.abs() < 1.0, "{row:?}");
+    assert!((row.final_yaw_rate_deg_s - (1.0f64 / 30.0).to_degrees()).abs() < 0.5, "{row:?}");
+    // Too short a run is still turning in: not converged, by its position.
+    let rows = run(&[on_circle(controller(Mode::Tracking))], 60.0, &options(1), &Control::default()).unwrap();
+    let row = rows[0].as_ref().unwrap();
+    assert!(!row.converged && row.failed == Failed::Position, "{row:?}");
+}

@@ -8,6 +8,7 @@ use nalgebra::Vector2;
 use crate::actuators::Saturation;
 use crate::conditions::{check_conditions, check_ilos_conditions, ConditionReport};
 use crate::controller::{ControlOutput, Controller, Mode};
+use crate::curve::{LocalFrame, Steering};
 use crate::error::Error;
 use crate::ilos::IlosController;
 use crate::line::Line;
@@ -171,6 +172,45 @@ impl<T: Real> Autopilot<T> {
         match self {
             Autopilot::HandPosition(c) => c.set_integral_m_s(c.integral_m_s()),
             Autopilot::Ilos(c) => c.set_integral_s(c.integral_s()),
+        }
+    }
+
+    /// How the controller steers, for the steady state on a curved path
+    /// ([`crate::curve::steady_on_path`]).
+    pub fn steering(&self) -> Steering<T> {
+        match self {
+            Autopilot::HandPosition(c) => Steering::HandPosition { mode: c.mode(), hand_distance_m: c.hand_distance_m() },
+            Autopilot::Ilos(_) => Steering::Ilos,
+        }
+    }
+
+    /// Moves the controller onto a curved path's local frame ([`crate::curve`]): its tangent
+    /// line, with the outer loop's feed-forward (hand position) or the course rate (ILOS),
+    /// keeping the integral states (the same vector in NED, or ILOS's `y_int`) and the
+    /// previous update.
+    #[inline]
+    pub(crate) fn set_frame(&mut self, frame: &LocalFrame<T>) {
+        match self {
+            Autopilot::HandPosition(c) => c.set_frame(frame.line, frame.acceleration_m_s2),
+            Autopilot::Ilos(c) => c.set_frame(frame.line, frame.course_rate_rad_s),
+        }
+    }
+
+    /// The current estimate in NED (m/s) the path-following feed-forward uses
+    /// ([`crate::curve`]): the integral states' (the cross-track gains' `k_Iy / k_vy` on the
+    /// whole NED vector in path following, whose along-track part the law does not use);
+    /// zero for ILOS, whose feed-forward is water-relative.
+    pub(crate) fn current_estimate_ned_m_s(&self) -> Vector2<T> {
+        match self {
+            Autopilot::HandPosition(c) => {
+                let g = c.gains();
+                let integral = c.line().vector_to_ned(&c.integral_m_s());
+                match c.mode() {
+                    Mode::Tracking => c.line().vector_to_ned(&c.integral_m_s().component_mul(&g.ki.component_div(&g.kv))),
+                    Mode::PathFollowing => integral * (g.ki.y / g.kv.y),
+                }
+            }
+            Autopilot::Ilos(_) => Vector2::zeros(),
         }
     }
 

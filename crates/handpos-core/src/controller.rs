@@ -153,6 +153,11 @@ pub struct Controller<T: Real> {
     schedule_delay_s: f64,
     /// Whether the last update's demand was shaped (the integral states are then held).
     approach_active: bool,
+    /// The reference's acceleration in the line frame (m/s^2), added to the outer loop's
+    /// demand: set by the simulator on a curved path ([`crate::curve`]), `None` on a line
+    /// (the paper's law, which then does exactly the arithmetic it did).
+    #[cfg_attr(feature = "serde", serde(default = "crate::real::none"))]
+    feed_forward_m_s2: Option<Vector2<T>>,
 }
 
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -228,6 +233,7 @@ impl<T: Real> Controller<T> {
             approach: None,
             schedule_delay_s: 0.0,
             approach_active: false,
+            feed_forward_m_s2: None,
         })
     }
 
@@ -455,6 +461,21 @@ impl<T: Real> Controller<T> {
         self.integral_m_s = self.integral_for_current(&current_ned);
         self.last = None;
         Ok(())
+    }
+
+    /// Moves the controller onto the local frame `line` of a curved path ([`crate::curve`]),
+    /// with the reference's acceleration `feed_forward_m_s2` in that frame: the integral
+    /// states and the previous update's integral rate are the same vectors in NED, rotated
+    /// into the new frame, so that the trapezoid goes on across the change of frame (unlike
+    /// [`Controller::set_line`], a new leg, which starts it again). Both components are kept
+    /// in path following too: there the integral is that of the cross-track error along the
+    /// normal of the moment, a vector in NED whose part across the path is eq. (34b)'s state.
+    pub(crate) fn set_frame(&mut self, line: Line<T>, feed_forward_m_s2: Vector2<T>) {
+        let into_new = |v: &Vector2<T>| line.vector_to_line(&self.line.vector_to_ned(v));
+        self.integral_m_s = into_new(&self.integral_m_s);
+        self.last = self.last.map(|(t_s, rate)| (t_s, into_new(&rate)));
+        self.line = line;
+        self.feed_forward_m_s2 = Some(feed_forward_m_s2);
     }
 
     /// Sets the integral states `int (h - p_d) dt` (line frame, m s); in path following the
@@ -733,6 +754,11 @@ impl<T: Real> Controller<T> {
                 (Vector2::new(mu_along, mu_cross), false)
             }
             Some(approach) => self.shaped_outer_loop(approach, q, integral_m_s),
+        };
+        // A curved path's reference accelerates (eq. 9 takes any twice-differentiable p_d).
+        let mu = match &self.feed_forward_m_s2 {
+            None => mu,
+            Some(ff) => mu + ff,
         };
 
         // eq. (5)/(8) in body axes (with `l r^2` in the surge row, docs/ERRATA.md item 2):

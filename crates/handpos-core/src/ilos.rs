@@ -128,6 +128,10 @@ pub struct IlosController<T: Real> {
     /// `rudder / tau_r` and `thrust / tau_u`.
     rudder_per_tau_r: T,
     thrust_per_tau_u: T,
+    /// The path's course rate `chi_p' = kappa s'` (rad/s), added to `r_d`: set by the
+    /// simulator on a curved path ([`crate::curve`]), `None` on a line (the law as it was).
+    #[cfg_attr(feature = "serde", serde(default = "crate::real::none"))]
+    course_rate_rad_s: Option<T>,
 }
 
 /// The guidance at one instant.
@@ -159,6 +163,7 @@ impl<T: Real> IlosController<T> {
             saturation: Saturation::NONE,
             rudder_per_tau_r,
             thrust_per_tau_u,
+            course_rate_rad_s: None,
         })
     }
 
@@ -252,6 +257,16 @@ impl<T: Real> IlosController<T> {
         self.integral_s = self.integral_for_cross_current(self.line.vector_to_line(&cross_ned).y);
         self.last = None;
         Ok(())
+    }
+
+    /// Moves the controller onto the local frame `line` of a curved path ([`crate::curve`]):
+    /// the tangent at the pivot's projection, whose course turns at `course_rate_rad_s`
+    /// (`chi_p'`, added to `r_d`, as curved-path ILOS does: Caharija et al. 2016, Sec. V).
+    /// `y_int` and the previous update are kept: the integral state is of the cross-track
+    /// error to the path, whatever its frame.
+    pub(crate) fn set_frame(&mut self, line: Line<T>, course_rate_rad_s: T) {
+        self.line = line;
+        self.course_rate_rad_s = Some(course_rate_rad_s);
     }
 
     /// Anti-windup: which applied input was held at a limit over the interval since the last
@@ -446,6 +461,10 @@ impl<T: Real> IlosController<T> {
         let cross_current = self.cross_current_of(integral_s);
         let cross_rate = u * q.sin + v * q.cos + cross_current;
         let r_d = -delta * (cross_rate + g.sigma_m_s * integral_rate) / denominator;
+        let r_d = match self.course_rate_rad_s {
+            None => r_d,
+            Some(course_rate) => r_d + course_rate,
+        };
         let surge_accel = -g.surge_gain_1_s * (u - u_d);
         let yaw_accel = -g.heading_gain_1_s2 * heading_error - g.yaw_rate_gain_1_s * (r - r_d);
         // eq. (3): u_r' = F_ur + tau_u, r' = F_r + tau_r.

@@ -22,6 +22,8 @@
 //! - [`ilos`]: integral line-of-sight path following, the baseline the paper is compared with;
 //! - [`autopilot`]: either controller, for the simulator;
 //! - [`rk4`]: a classic fixed-step Runge-Kutta integrator, generic over the state dimension;
+//! - [`curve`]: the local frame either controller flies a curved path in, its feed-forward,
+//!   and the quasi-steady state there;
 //! - [`simulator`]: plant plus controller stepped at a fixed rate, `hold` or `continuous` sampling;
 //! - [`conditions`]: the conditions of Theorem 1 / Corollary 1, the predicted steady state, and
 //!   the stability of the sampled outer loop;
@@ -38,8 +40,9 @@
 //!    curved paths, the shaping of the outer loop for getting under way, the limits, the current;
 //! 4. `plant`, `sensors`, `navigation`, `controller`: the plant's extra forces, the navigation
 //!    (the sensors and the filter after them), the control law;
-//! 5. `ilos`, `verdict`, `integration`, `telemetry`, `curve_tracking`: the baseline controller,
-//!    the verdict, the hold step, the record of an update, the controller on a curved reference;
+//! 5. `ilos`, `verdict`, `integration`, `telemetry`, `curve_tracking`, `curve`: the baseline
+//!    controller, the verdict, the hold step, the record of an update, the controller on a
+//!    curved reference; the local frame of a curved path for either controller;
 //! 6. `conditions`: the conditions of the controllers (using the plant and the limits);
 //! 7. `autopilot`, `reference`: either controller; the waypoint path flown leg by leg;
 //! 8. `simulator`: the run;
@@ -69,6 +72,7 @@ pub mod approach;
 pub mod autopilot;
 pub mod conditions;
 pub mod controller;
+pub mod curve;
 pub mod curve_tracking;
 pub mod environment;
 pub mod error;
@@ -100,6 +104,7 @@ pub use actuators::{ActuatorDynamics, ActuatorLimits, ActuatorStep, Actuators, S
 pub use autopilot::Autopilot;
 pub use ilos::{IlosController, IlosGains};
 pub use controller::{ControlOutput, Controller, Gains, Mode};
+pub use curve::{steady_on_path, CurvePath, LocalFrame, Steering, SteadyOnPath};
 pub use curve_tracking::{CurveOutput, CurveTracker};
 pub use environment::{Current, GaussMarkovCurrent};
 pub use plant::{Plant, QuadraticDamping, RudderLift};

@@ -23,3 +23,16 @@ pub fn wrap_pi<T: Real>(x: T) -> T {
     let turn = T::two_pi();
     x - (x / turn).round() * turn
 }
+
+/// `None`, the serde default of a field added after a format was saved (an older save has
+/// not got it): `#[serde(default)]` would ask `T: Default` of the float type.
+#[cfg(feature = "serde")]
+pub(crate) fn none<X>() -> Option<X> {
+    None
+}
+
+/// Zero, the serde default of a number added after a format was saved.
+#[cfg(feature = "serde")]
+pub(crate) fn zero<T: Real>() -> T {
+    T::zero()
+}

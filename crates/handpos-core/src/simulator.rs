@@ -10,6 +10,7 @@ use nalgebra::{SVector, Vector2, Vector6};
 use crate::actuators::{ActuatorDynamics, ActuatorStep, Actuators, Saturation};
 use crate::autopilot::Autopilot;
 use crate::controller::{ControlOutput, Controller, Mode};
+use crate::curve::{steady_on_path, water_velocity, CurvePath, LocalFrame, SteadyOnPath};
 use crate::environment::Current;
 use crate::error::{finite, finite_time, positive, Error};
 use crate::integration::hold_step;
@@ -126,6 +127,16 @@ pub struct Sample<T: Real> {
     pub current_m_s: Vector2<T>,
     /// The active leg of a waypoint path (0 for a line).
     pub leg: usize,
+    /// On a curved path ([`Simulator::on_path`]): the arc length of the point the controller
+    /// was measured against (the reference in tracking, the projection in path following and
+    /// ILOS), m; 0 without one.
+    #[cfg_attr(feature = "serde", serde(default = "crate::real::zero"))]
+    pub path_s_m: T,
+    /// On a curved path: the quasi-steady state at that point in the true current
+    /// ([`crate::curve::steady_on_path`]), what the verdict judges the heading and yaw rate
+    /// against there; `None` without a curved path, or where it does not exist.
+    #[cfg_attr(feature = "serde", serde(default = "crate::real::none"))]
+    pub path_steady: Option<SteadyOnPath<T>>,
 }
 
 /// The world a [`Simulator`] runs in beyond its plant and controller. [`World::paper`] is the
@@ -251,6 +262,51 @@ impl<T: Real> Flight<T> {
     }
 }
 
+/// A curved path being flown: the path and the arc length the controller was last measured
+/// at (the projection's hint in path following).
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[derive(Debug, Clone, PartialEq)]
+struct CurveFlight<T: Real> {
+    path: CurvePath<T>,
+    s_m: T,
+}
+
+impl<T: Real> CurveFlight<T> {
+    /// The local frame of the controller at `t_s` for `measured` ([`crate::curve`]): the
+    /// reference's in tracking, the projection's of the steered point (`h`, or the pivot for
+    /// ILOS) otherwise, searched near the last one (over the whole path if `global`, or if
+    /// that fails). Remembers its arc length.
+    #[inline(never)]
+    fn frame(&mut self, controller: &Autopilot<T>, t_s: f64, measured: &VesselState<T>, trig: (T, T), dt_s: T, global: bool) -> Result<LocalFrame<T>, Error> {
+        let frame = if controller.mode() == Mode::Tracking {
+            self.path.tracking_frame(t_s)?
+        } else {
+            let l = controller.hand_distance_m();
+            let point = measured.position_m + Vector2::new(trig.1, trig.0) * l;
+            let velocity = water_velocity(measured, trig, l);
+            let projection = if global {
+                self.path.project_globally(&point, self.s_m)
+            } else {
+                // Far wider than a step's travel, narrow enough to stay on this part of the path.
+                let window = (velocity.norm() + self.path.speed_m_s()) * dt_s * c(4.0) + c(2.0);
+                self.path.project(&point, self.s_m, window)
+            };
+            self.path.following_frame(&projection, &velocity, &controller.current_estimate_ned_m_s())?
+        };
+        self.s_m = frame.point.s_m;
+        Ok(frame)
+    }
+}
+
+/// The quasi-steady state at the frame's point in `current_m_s`, for the sample.
+fn steady_at<T: Real>(controller: &Autopilot<T>, path: &CurvePath<T>, frame: &LocalFrame<T>, current_m_s: Vector2<T>) -> Option<SteadyOnPath<T>> {
+    let k = match controller {
+        Autopilot::HandPosition(c) => c.coefficients(),
+        Autopilot::Ilos(c) => c.coefficients(),
+    };
+    steady_on_path(k, controller.steering(), &frame.point, path.speed_m_s(), current_m_s)
+}
+
 /// A [`Plant`] (which may differ from the controller's model) and a [`Controller`], stepped at
 /// a fixed `dt_s` in a [`World`], following the controller's line or a waypoint path.
 ///
@@ -272,6 +328,8 @@ pub struct Simulator<T: Real> {
     /// The navigation filter running, when the world has one.
     filter: Option<KalmanFilter<T>>,
     flight: Option<Flight<T>>,
+    /// The curved path being flown ([`Simulator::on_path`]), if any.
+    curve: Option<CurveFlight<T>>,
     dt_s: T,
     /// `dt_s` as f64, for the time of each step.
     dt_f64: f64,
@@ -369,14 +427,83 @@ impl<T: Real> Simulator<T> {
     pub fn in_world(
         plant: Plant<T>,
         controller: impl Into<Autopilot<T>>,
-        mut world: World<T>,
+        world: World<T>,
         path: Option<WaypointPath<T>>,
         initial: VesselState<T>,
         dt_s: T,
         sampling: Sampling,
         t0_s: f64,
     ) -> Result<Self, Error> {
-        let mut controller = controller.into();
+        Self::build(plant, controller.into(), world, path, None, initial, dt_s, sampling, t0_s)
+    }
+
+    /// A simulator as [`Simulator::in_world`], flying the curved path `path` ([`crate::curve`])
+    /// instead of the controller's line: in tracking against the reference moving along it,
+    /// in path following and ILOS against the projection of the steered point, which starts
+    /// from the nearest point of the whole path. The controller's line is replaced at every
+    /// step by the path's tangent there, its integral states kept.
+    ///
+    /// Refused, by name: `continuous` sampling (the frame moves at the sampling instants);
+    /// tracking with different gains along and across (module doc of [`crate::curve`]);
+    /// the shaping for getting under way ([`crate::Approach`], written for a line).
+    #[allow(clippy::too_many_arguments)]
+    pub fn on_path(
+        plant: Plant<T>,
+        controller: impl Into<Autopilot<T>>,
+        world: World<T>,
+        path: CurvePath<T>,
+        initial: VesselState<T>,
+        dt_s: T,
+        sampling: Sampling,
+        t0_s: f64,
+    ) -> Result<Self, Error> {
+        let controller = controller.into();
+        if sampling == Sampling::Continuous {
+            return Err(Error::InvalidParameter {
+                name: "a curved path with continuous sampling",
+                value: to_f64(dt_s),
+                expected: "hold sampling (the path's frame moves at the controller's sampling instants)",
+            });
+        }
+        if let Autopilot::HandPosition(c) = &controller {
+            if c.approach().is_some() {
+                return Err(Error::InvalidParameter {
+                    name: "curved path: the shaping for getting under way (approach)",
+                    value: 1.0,
+                    expected: "none: the shaping is written for a straight line",
+                });
+            }
+            let g = c.gains();
+            if c.mode() == Mode::Tracking {
+                for (name, pair) in [("curved path tracking: k_py - k_px (1/s^2)", g.kp),
+                                     ("curved path tracking: k_vy - k_vx (1/s)", g.kv),
+                                     ("curved path tracking: k_Iy - k_Ix (1/s^3)", g.ki)] {
+                    if pair.x != pair.y {
+                        return Err(Error::InvalidParameter {
+                            name,
+                            value: to_f64(pair.y - pair.x),
+                            expected: "0: the same gain along and across (a curve turns the axes, and a constant current with them)",
+                        });
+                    }
+                }
+            }
+        }
+        let s_m = path.s0_m();
+        Self::build(plant, controller, world, None, Some(CurveFlight { path, s_m }), initial, dt_s, sampling, t0_s)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        plant: Plant<T>,
+        mut controller: Autopilot<T>,
+        mut world: World<T>,
+        path: Option<WaypointPath<T>>,
+        mut curve: Option<CurveFlight<T>>,
+        initial: VesselState<T>,
+        dt_s: T,
+        sampling: Sampling,
+        t0_s: f64,
+    ) -> Result<Self, Error> {
         let dt_f64 = check_times(dt_s, t0_s)?;
         world.check_sampling(sampling, dt_s)?;
         let actuator = world.actuator_dynamics.map(|d| d.discretized(dt_s)).transpose()?;
@@ -422,6 +549,14 @@ impl<T: Real> Simulator<T> {
             controller.set_line(waypoints.line(leg, leg_start_s)?, t0_s)?;
             flight = Some(Flight::new(path, leg, leg_start_s));
         }
+        let frame = match &mut curve {
+            None => None,
+            Some(curve) => {
+                let frame = curve.frame(&controller, t0_s, &measured, measured.heading_rad.sin_cos(), dt_s, true)?;
+                controller.set_frame(&frame);
+                Some(frame)
+            }
+        };
         let output = controller.update(t0_s, &measured)?;
         let (applied_f, saturation) = match (&actuator, world.actuator_dynamics.and_then(|d| d.initial_f())) {
             (None, _) => world.actuators.apply(&output.f),
@@ -447,8 +582,25 @@ impl<T: Real> Simulator<T> {
         let leg = flight.as_ref().map_or(0, |f| f.leg);
         let current_m_s = world.current.velocity_m_s();
         let (hand_position_m, error_m) = truth(&world.sensors, &filter, &controller, t0_s, &initial, &output);
-        let sample =
-            Sample { step: 0, t_s: t0_s, state: initial, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };
+        let (path_s_m, path_steady) = match (&curve, &frame) {
+            (Some(curve), Some(frame)) => (frame.point.s_m, steady_at(&controller, &curve.path, frame, current_m_s)),
+            _ => (T::zero(), None),
+        };
+        let sample = Sample {
+            step: 0,
+            t_s: t0_s,
+            state: initial,
+            measured,
+            hand_position_m,
+            error_m,
+            output,
+            applied_f,
+            saturation,
+            current_m_s,
+            leg,
+            path_s_m,
+            path_steady,
+        };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
         Ok(Self {
             plant,
@@ -456,6 +608,7 @@ impl<T: Real> Simulator<T> {
             world,
             filter,
             flight,
+            curve,
             dt_s,
             dt_f64,
             t0_s,
@@ -531,6 +684,8 @@ impl<T: Real> Simulator<T> {
             saturation: Saturation::NONE,
             current_m_s,
             leg: 0,
+            path_s_m: T::zero(),
+            path_steady: None,
         };
         let compensate = c::<T>(1.0 + 1e-10) == T::one();
         Ok(Self {
@@ -539,6 +694,7 @@ impl<T: Real> Simulator<T> {
             world,
             filter: None,
             flight: None,
+            curve: None,
             dt_s,
             dt_f64,
             t0_s,
@@ -564,6 +720,7 @@ impl<T: Real> Simulator<T> {
             && matches!(self.world.sensors, Sensors::Exact)
             && matches!(self.world.navigation, Navigation::None)
             && self.flight.is_none()
+            && self.curve.is_none()
     }
 
     /// `y + increment` for the six plant states, the position with compensated summation when
@@ -601,6 +758,11 @@ impl<T: Real> Simulator<T> {
     /// The controller flown (with its present integral states).
     pub fn autopilot(&self) -> &Autopilot<T> {
         &self.controller
+    }
+
+    /// The curved path flown ([`Simulator::on_path`]), if any.
+    pub fn curve(&self) -> Option<&CurvePath<T>> {
+        self.curve.as_ref().map(|f| &f.path)
     }
 
     /// The hand-position controller, if that is what is flown (with its present integral
@@ -732,6 +894,7 @@ impl<T: Real> Simulator<T> {
             what,
             value: to_f64(value),
         };
+        let mut frame_now: Option<LocalFrame<T>> = None;
         let (state, measured, output, carry) = match self.sampling {
             Sampling::Hold => {
                 let (increment, trig) = if self.plant.is_linear() {
@@ -760,6 +923,11 @@ impl<T: Real> Simulator<T> {
                     }
                 };
                 self.switch_leg(t_next, &measured)?;
+                if let Some(curve) = &mut self.curve {
+                    let frame = curve.frame(&self.controller, t_next, &measured, trig, self.dt_s, false).map_err(as_divergence(step, t_next))?;
+                    self.controller.set_frame(&frame);
+                    frame_now = Some(frame);
+                }
                 // The state is finite and time moves forward, so only a non-finite output
                 // can fail here; report it as the divergence it is.
                 let output = self.controller.update_trig(t_next, &measured, trig).map_err(as_divergence(step, t_next))?;
@@ -848,9 +1016,26 @@ impl<T: Real> Simulator<T> {
         let current_m_s = self.world.current.velocity_m_s();
         let leg = self.flight.as_ref().map_or(0, |f| f.leg);
         let (hand_position_m, error_m) = truth(&self.world.sensors, &self.filter, &self.controller, t_next, &state, &output);
+        let (path_s_m, path_steady) = match (&self.curve, &frame_now) {
+            (Some(curve), Some(frame)) => (frame.point.s_m, steady_at(&self.controller, &curve.path, frame, current_m_s)),
+            _ => (T::zero(), None),
+        };
         // Only now, with the step accepted: a failed step leaves the sample as it was.
-        self.sample =
-            Sample { step, t_s: t_next, state, measured, hand_position_m, error_m, output, applied_f, saturation, current_m_s, leg };
+        self.sample = Sample {
+            step,
+            t_s: t_next,
+            state,
+            measured,
+            hand_position_m,
+            error_m,
+            output,
+            applied_f,
+            saturation,
+            current_m_s,
+            leg,
+            path_s_m,
+            path_steady,
+        };
         self.position_carry = carry;
         Ok(&self.sample)
     }
@@ -908,6 +1093,8 @@ struct SavedSimulator<T: Real> {
     controller: Autopilot<T>,
     world: World<T>,
     flight: Option<Flight<T>>,
+    #[serde(default = "crate::real::none")]
+    curve: Option<CurveFlight<T>>,
     dt_s: T,
     #[serde(skip)]
     dt_f64: f64,
@@ -952,6 +1139,17 @@ impl<T: Real> Simulator<T> {
         Envelope::new(e.max_position_m, e.max_speed_m_s, e.max_yaw_rate_rad_s, e.max_heading_rad)?;
         self.plant.check_restored()?;
         self.controller.check_restored()?;
+        if let Some(curve) = &self.curve {
+            curve.path.check_restored()?;
+            finite("path arc length s (m)", curve.s_m)?;
+            if self.sampling == Sampling::Continuous {
+                return Err(Error::InvalidParameter {
+                    name: "a curved path with continuous sampling",
+                    value: to_f64(self.dt_s),
+                    expected: "hold sampling (the saved simulator was altered)",
+                });
+            }
+        }
         self.world.current.check_restored()?;
         self.world.actuators.check_restored()?;
         if let Some(dynamics) = &self.world.actuator_dynamics {

@@ -23,6 +23,15 @@
 //!   its heading spins (no sway damping, Assumption 6 broken), whose position error alone
 //!   would look converged;
 //!
+//! **On a curved path** ([`ConvergenceMonitor::observe_on_path`], [`crate::curve`]) the error
+//! is the same `[along, cross]` of the path's local frame at the reference (tracking) or the
+//! projection (path following), and the steady state is not one heading: each sample's
+//! heading and yaw rate are compared with the *quasi-steady* state at its point of the path
+//! ([`crate::curve::steady_on_path`]: the heading that moves the steered point along the path
+//! in the true current with the sway of a steady turn, and `r = kappa` times the point's
+//! ground speed along the path), with the same tolerances: `|psi - psi_qs|` and
+//! `|r - r_qs|`. A vessel that spins on a curve fails the yaw-rate test as on a line;
+//!
 //! and every value observed (in the window or not) is finite. A run that ended early (stopped,
 //! or diverged) has no sample in its window and is not converged.
 //!
@@ -92,7 +101,7 @@ pub struct Verdict<T: Real> {
     pub rms_position_error_m: T,
     /// The largest `|psi - psi_ss|` in the window, wrapped to `[-pi, pi]` (rad).
     pub worst_heading_error_rad: T,
-    /// The largest `|r|` in the window (rad/s).
+    /// The largest `|r|` in the window (rad/s); on a curved path `|r - r_qs|`.
     pub worst_yaw_rate_rad_s: T,
     /// The first test that failed (the earliest sample; at one sample in the order non-finite,
     /// position, heading, yaw rate), one of [`test_names`]; `None` if converged.
@@ -190,8 +199,28 @@ impl<T: Real> ConvergenceMonitor<T> {
         self.judge(t_s, error_m, heading_rad, yaw_rate_rad_s, reference_heading_rad);
     }
 
+    /// [`ConvergenceMonitor::observe`] on a curved path: the sample's heading and yaw rate
+    /// compared with the quasi-steady state at its point of the path, `reference` =
+    /// `(heading (rad, NED), yaw rate (rad/s))` (see the module documentation). `None` (no
+    /// quasi-steady state there: the current outruns the vessel) or a non-finite reference
+    /// fails the run as a non-finite value does.
+    #[inline]
+    pub fn observe_on_path(&mut self, t_s: f64, error_m: Vector2<T>, heading_rad: T, yaw_rate_rad_s: T, reference: Option<(T, T)>) {
+        match reference {
+            Some((heading, rate)) if heading.is_finite() && rate.is_finite() => {
+                self.judge_rate(t_s, error_m, heading_rad, yaw_rate_rad_s, heading, rate);
+            }
+            _ => self.fail(test_names::NON_FINITE),
+        }
+    }
+
     #[inline(always)]
     fn judge(&mut self, t_s: f64, error_m: Vector2<T>, heading_rad: T, yaw_rate_rad_s: T, reference_heading_rad: T) {
+        self.judge_rate(t_s, error_m, heading_rad, yaw_rate_rad_s, reference_heading_rad, T::zero());
+    }
+
+    #[inline(always)]
+    fn judge_rate(&mut self, t_s: f64, error_m: Vector2<T>, heading_rad: T, yaw_rate_rad_s: T, reference_heading_rad: T, reference_rate_rad_s: T) {
         let all_finite =
             t_s.is_finite() && error_m.x.is_finite() && error_m.y.is_finite() && heading_rad.is_finite() && yaw_rate_rad_s.is_finite();
         if !all_finite {
@@ -207,7 +236,7 @@ impl<T: Real> ConvergenceMonitor<T> {
             Mode::PathFollowing => error_m.y.abs(),
         };
         let heading = wrap_pi(heading_rad - reference_heading_rad).abs();
-        let yaw_rate = yaw_rate_rad_s.abs();
+        let yaw_rate = (yaw_rate_rad_s - reference_rate_rad_s).abs();
         self.worst_position = self.worst_position.max(position);
         self.sum_sq_position += position * position;
         self.worst_heading = self.worst_heading.max(heading);
