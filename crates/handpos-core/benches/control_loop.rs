@@ -14,6 +14,12 @@
 //!   difference is the filter's cost; `shaped_step` is the plain hold step with the shaping for
 //!   getting under way (`approach`), `flyable_step` the step with everything that makes the
 //!   controller flyable (limits, rates and lags, plant terms, noise, filter, shaping);
+//! - `curve_step`: the hold step of `closed_loop_step/hold` (the paper's world, controller and
+//!   gains) tracking a curved path instead of the line (issue 20): a circle of radius 30 m
+//!   (`circle`), a path of straight legs with 10 m arcs at its corners (`rounded`, the
+//!   lawnmower of lauv-survey), and a centripetal Catmull-Rom spline through eight points
+//!   (`spline`); `path_following` is the circle flown in path following (a projection per
+//!   step). Beside `closed_loop_step/hold` in the same run: what the curve costs per step;
 //! - `rollout`: the paper's case study, 600 s at dt = 0.01 s (60,000 steps), with and without
 //!   recording every sample.
 //!
@@ -24,6 +30,7 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use handpos_core::nalgebra::{Vector2, Vector3};
 use handpos_core::{
+    CatmullRom, CurvePath, OwnedPath, PathSpec,
     ActuatorDynamics, ActuatorLimits, Actuators, Controller, Gains, IlosController, IlosGains, KalmanSettings, LegSpeeds, Line, Mode,
     Navigation, NavigationNoise, Plant, QuadraticDamping, RandomStream, Real, RudderLift, Sample, Sampling, Sensors, Simulator, Vessel,
     VesselState, WaypointPath, World,
@@ -130,6 +137,26 @@ fn ilos_simulator<T: Real>() -> Simulator<T> {
     Simulator::in_world(Plant::linear(vessel), ilos, world, None, initial(), c(0.01), Sampling::Hold, 0.0).unwrap()
 }
 
+/// The paper's world, controller and gains on a curved path of kind `kind` (module doc), from
+/// 5 m off its start.
+fn curve_simulator<T: Real>(kind: &str, mode: Mode) -> Simulator<T> {
+    let p = |x: f64, y: f64| Vector2::new(c::<T>(x), c::<T>(y));
+    let lawnmower = [p(0.0, 0.0), p(200.0, 0.0), p(200.0, 40.0), p(0.0, 40.0), p(0.0, 80.0), p(200.0, 80.0), p(200.0, 120.0)];
+    let spline = [p(0.0, 0.0), p(60.0, 20.0), p(120.0, -10.0), p(180.0, 30.0), p(240.0, 0.0), p(300.0, 40.0), p(360.0, 10.0), p(420.0, 50.0)];
+    let spec = match kind {
+        "circle" => PathSpec::Circle { centre_m: p(0.0, 30.0), radius_m: c(30.0), start_angle_rad: c(std::f64::consts::PI), clockwise: true },
+        "rounded" => PathSpec::Rounded { points_m: &lawnmower, turn_radius_m: c(10.0) },
+        _ => PathSpec::Spline { points_m: &spline, kind: CatmullRom::Centripetal },
+    };
+    let curve = CurvePath::new(OwnedPath::new(spec).unwrap(), c(1.0), c(0.0), 0.0).unwrap();
+    let vessel = Vessel::<T>::lauv().unwrap();
+    let controller =
+        Controller::new(&vessel, Line::along_x(c(1.0)).unwrap(), c(1.0), Gains::uniform(c(0.5), c(10.0), c(0.007)), mode).unwrap();
+    let start = VesselState { position_m: p(-5.0, -5.0), heading_rad: c(0.0), velocity: Vector3::zeros() };
+    let world = World::paper(Vector2::new(c(-0.05), c(0.16))).unwrap();
+    Simulator::on_path(Plant::linear(vessel), controller, world, curve, start, c(0.01), Sampling::Hold, 0.0).unwrap()
+}
+
 fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
     let mut group = cr.benchmark_group(name);
     // A state from the middle of the case study, so that nothing is trivially zero.
@@ -170,6 +197,25 @@ fn bench_precision<T: Real>(cr: &mut Criterion, name: &str) {
                 if n == 50_000 {
                     n = 0;
                     sim = actuator_simulator::<T>(dynamics);
+                }
+                black_box(sim.step().unwrap());
+            })
+        });
+    }
+    for (label, kind, mode) in [
+        ("curve_step/circle", "circle", Mode::Tracking),
+        ("curve_step/rounded", "rounded", Mode::Tracking),
+        ("curve_step/spline", "spline", Mode::Tracking),
+        ("curve_step/path_following", "circle", Mode::PathFollowing),
+    ] {
+        let mut sim = curve_simulator::<T>(kind, mode);
+        let mut n = 0u32;
+        group.bench_function(label, |b| {
+            b.iter(|| {
+                n += 1;
+                if n == 50_000 {
+                    n = 0;
+                    sim = curve_simulator::<T>(kind, mode);
                 }
                 black_box(sim.step().unwrap());
             })

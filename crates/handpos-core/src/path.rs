@@ -231,6 +231,16 @@ pub trait Path<T: Real> {
     /// Piece `index` (in order along the path); `None` past the last.
     fn piece(&self, index: usize) -> Option<Piece<T>>;
 
+    /// The leg of the path at arc length `s_m`, for a record of a run leg by leg: on
+    /// [`RoundedWaypoints`] the leg of the polyline, the arc that turns onto it counted with it
+    /// (as a sharp corner's overshoot falls on the leg after the corner); on a [`Spline`] the
+    /// piece from point `i` to point `i + 1`; 0 on the other kinds. Before the start the first,
+    /// beyond the end the last.
+    fn leg_at(&self, s_m: T) -> usize {
+        let _ = s_m;
+        0
+    }
+
     /// The smallest radius of curvature over all pieces (m; infinite for a straight path).
     fn min_radius_m(&self) -> T {
         let mut kappa = T::zero();
@@ -272,6 +282,9 @@ impl<T: Real, P: Path<T> + ?Sized> Path<T> for &P {
     }
     fn min_radius_m(&self) -> T {
         (**self).min_radius_m()
+    }
+    fn leg_at(&self, s_m: T) -> usize {
+        (**self).leg_at(s_m)
     }
     fn nearest(&self, position_m: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
         (**self).nearest(position_m, hint_s_m, window_m)
@@ -774,6 +787,12 @@ impl<T: Real> Path<T> for RoundedWaypoints<'_, T> {
         2 * self.legs.len() - 1
     }
 
+    /// Leg `i` from the start of the arc onto it (the end of straight `i - 1`).
+    fn leg_at(&self, s_m: T) -> usize {
+        let inner = &self.legs[..self.legs.len() - 1];
+        inner.partition_point(|l| l.s_start_m + l.straight_m <= s_m)
+    }
+
     fn piece(&self, index: usize) -> Option<Piece<T>> {
         let leg = self.legs.get(index / 2)?;
         if index.is_multiple_of(2) {
@@ -1123,6 +1142,10 @@ impl<T: Real> Path<T> for Spline<'_, T> {
         self.pieces.len()
     }
 
+    fn leg_at(&self, s_m: T) -> usize {
+        self.pieces.partition_point(|p| p.s_start_m <= s_m).clamp(1, self.pieces.len()) - 1
+    }
+
     fn piece(&self, index: usize) -> Option<Piece<T>> {
         self.pieces.get(index).map(|p| Piece {
             kind: PieceKind::Spline { index },
@@ -1182,6 +1205,9 @@ impl<T: Real> Path<T> for AnyPath<'_, T> {
     }
     fn nearest(&self, position_m: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
         dispatch!(self, p => p.nearest(position_m, hint_s_m, window_m))
+    }
+    fn leg_at(&self, s_m: T) -> usize {
+        dispatch!(self, p => p.leg_at(s_m))
     }
 }
 
@@ -1440,6 +1466,9 @@ impl<T: Real> Path<T> for OwnedPath<T> {
     }
     fn nearest(&self, position_m: &Vector2<T>, hint_s_m: T, window_m: T) -> Projection<T> {
         self.path().nearest(position_m, hint_s_m, window_m)
+    }
+    fn leg_at(&self, s_m: T) -> usize {
+        self.path().leg_at(s_m)
     }
 }
 

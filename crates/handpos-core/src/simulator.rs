@@ -15,6 +15,7 @@ use crate::environment::Current;
 use crate::error::{finite, finite_time, positive, Error};
 use crate::integration::hold_step;
 use crate::navigation::{KalmanFilter, Navigation};
+use crate::path::Path;
 use crate::plant::Plant;
 use crate::reference::WaypointPath;
 use crate::rk4::rk4_increment_from;
@@ -125,7 +126,8 @@ pub struct Sample<T: Real> {
     pub saturation: Saturation,
     /// The true current over the following step (NED, m/s).
     pub current_m_s: Vector2<T>,
-    /// The active leg of a waypoint path (0 for a line).
+    /// The active leg of a waypoint path (0 for a line); on a curved path its leg at
+    /// `path_s_m` ([`crate::path::Path::leg_at`]: a rounded path's leg, a spline's piece).
     pub leg: usize,
     /// On a curved path ([`Simulator::on_path`]): the arc length of the point the controller
     /// was measured against (the reference in tracking, the projection in path following and
@@ -582,9 +584,9 @@ impl<T: Real> Simulator<T> {
         let leg = flight.as_ref().map_or(0, |f| f.leg);
         let current_m_s = world.current.velocity_m_s();
         let (hand_position_m, error_m) = truth(&world.sensors, &filter, &controller, t0_s, &initial, &output);
-        let (path_s_m, path_steady) = match (&curve, &frame) {
-            (Some(curve), Some(frame)) => (frame.point.s_m, steady_at(&controller, &curve.path, frame, current_m_s)),
-            _ => (T::zero(), None),
+        let (path_s_m, path_steady, leg) = match (&curve, &frame) {
+            (Some(curve), Some(frame)) => (frame.point.s_m, steady_at(&controller, &curve.path, frame, current_m_s), curve.path.path().leg_at(frame.point.s_m)),
+            _ => (T::zero(), None, leg),
         };
         let sample = Sample {
             step: 0,
@@ -1014,11 +1016,12 @@ impl<T: Real> Simulator<T> {
         // The current over the next step: a drifting one moves on once per step.
         self.world.current.advance(self.dt_s);
         let current_m_s = self.world.current.velocity_m_s();
-        let leg = self.flight.as_ref().map_or(0, |f| f.leg);
         let (hand_position_m, error_m) = truth(&self.world.sensors, &self.filter, &self.controller, t_next, &state, &output);
-        let (path_s_m, path_steady) = match (&self.curve, &frame_now) {
-            (Some(curve), Some(frame)) => (frame.point.s_m, steady_at(&self.controller, &curve.path, frame, current_m_s)),
-            _ => (T::zero(), None),
+        let (path_s_m, path_steady, leg) = match (&self.curve, &frame_now) {
+            (Some(curve), Some(frame)) => {
+                (frame.point.s_m, steady_at(&self.controller, &curve.path, frame, current_m_s), curve.path.path().leg_at(frame.point.s_m))
+            }
+            _ => (T::zero(), None, self.flight.as_ref().map_or(0, |f| f.leg)),
         };
         // Only now, with the step accepted: a failed step leaves the sample as it was.
         self.sample = Sample {
@@ -1219,8 +1222,8 @@ impl<T: Real> Simulator<T> {
             }
             finite_time("leg start t (s)", flight.leg_start_s)?;
             flight.leg_end_s = Flight::end_of(&flight.path, flight.leg, flight.leg_start_s);
-        } else if s.leg != 0 {
-            return Err(Error::InvalidParameter { name: "sample leg", value: s.leg as f64, expected: "0 without a waypoint path" });
+        } else if self.curve.is_none() && s.leg != 0 {
+            return Err(Error::InvalidParameter { name: "sample leg", value: s.leg as f64, expected: "0 without a waypoint or curved path" });
         }
         Ok(self)
     }

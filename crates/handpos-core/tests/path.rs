@@ -687,3 +687,32 @@ fn an_owned_path_is_saved_as_its_spec_and_restored_checked() {
     let err = serde_json::from_str::<OwnedPath<f64>>(&text).unwrap_err().to_string();
     assert!(err.contains("turn radius") && err.contains("index 3"), "{err}");
 }
+
+#[test]
+fn leg_at_counts_the_turn_onto_a_leg_with_that_leg() {
+    // A lawnmower of 90 deg corners, radius 10 m: each arc starts R tan(45 deg) = R before its
+    // waypoint, so leg i (i >= 1) begins at the sum of the legs before it, less R at each
+    // corner passed (R + R of the tangent lengths, plus the arc R pi / 2 for each earlier
+    // corner), and a spline's piece i spans point i to point i + 1.
+    let points = [Vector2::new(0.0, 0.0), Vector2::new(200.0, 0.0), Vector2::new(200.0, 40.0), Vector2::new(0.0, 40.0)];
+    let radius = 10.0;
+    let mut table = [RoundedLeg::default(); 4];
+    let path = RoundedWaypoints::new(&points, radius, &mut table).unwrap();
+    let corner = radius * std::f64::consts::FRAC_PI_2; // one arc's length
+    let starts = [f64::NEG_INFINITY, 200.0 - radius, 200.0 - radius + corner + (40.0 - 2.0 * radius)];
+    for (leg, &start) in starts.iter().enumerate().skip(1) {
+        assert_eq!(path.leg_at(start - 1e-6), leg - 1, "just before the turn onto leg {leg}");
+        assert_eq!(path.leg_at(start + 1e-6), leg, "just after the start of the turn onto leg {leg}");
+    }
+    assert_eq!(path.leg_at(-50.0), 0);
+    assert_eq!(path.leg_at(1e6), 2);
+    let mut pieces = [SplinePiece::default(); 3];
+    let spline = Spline::new(&points, CatmullRom::Centripetal, &mut pieces).unwrap();
+    // Each point is on the spline at its piece's boundary: the projection of point 2 is where
+    // piece 1 ends and piece 2 begins.
+    let at = spline.nearest(&points[2], spline.length_m() * 0.6, spline.length_m()).point.s_m;
+    assert_eq!(spline.leg_at(at - 1e-6), 1);
+    assert_eq!(spline.leg_at(at + 1e-6), 2);
+    assert_eq!(spline.leg_at(-1.0), 0);
+    assert_eq!(spline.leg_at(1e6), 2);
+}
