@@ -137,7 +137,47 @@ fn worlds() -> Vec<(&'static str, Simulator<f64>)> {
             )
             .unwrap(),
         ),
+        (
+            "path following of a rounded lawnmower with limits",
+            Simulator::on_path(
+                Plant::linear(Vessel::lauv().unwrap()),
+                paper_controller(1.0, Mode::PathFollowing),
+                paper().with_actuators(lauv_limits(), true),
+                rounded(),
+                VesselState { position_m: Vector2::new(-5.0, -5.0), heading_rad: 0.0, velocity: Vector3::zeros() },
+                0.01,
+                hold,
+                0.0,
+            )
+            .unwrap(),
+        ),
+        (
+            "ILOS on a spline",
+            Simulator::on_path(
+                Plant::linear(Vessel::lauv().unwrap()),
+                IlosController::new(&Vessel::lauv().unwrap(), Line::along_x(1.0).unwrap(), IlosGains::lauv()).unwrap(),
+                paper(),
+                spline(),
+                VesselState { position_m: Vector2::new(-5.0, 8.0), heading_rad: 0.2, velocity: Vector3::zeros() },
+                0.01,
+                hold,
+                0.0,
+            )
+            .unwrap(),
+        ),
     ]
+}
+
+fn rounded() -> handpos_core::CurvePath<f64> {
+    let points = [Vector2::new(0.0, 0.0), Vector2::new(60.0, 0.0), Vector2::new(60.0, 30.0), Vector2::new(0.0, 30.0)];
+    let spec = handpos_core::PathSpec::Rounded { points_m: &points, turn_radius_m: 10.0 };
+    handpos_core::CurvePath::new(handpos_core::OwnedPath::new(spec).unwrap(), 1.0, 0.0, 0.0).unwrap()
+}
+
+fn spline() -> handpos_core::CurvePath<f64> {
+    let points = [Vector2::new(0.0, 0.0), Vector2::new(40.0, 10.0), Vector2::new(70.0, 45.0), Vector2::new(60.0, 90.0)];
+    let spec = handpos_core::PathSpec::Spline { points_m: &points, kind: handpos_core::CatmullRom::Centripetal };
+    handpos_core::CurvePath::new(handpos_core::OwnedPath::new(spec).unwrap(), 1.0, 0.0, 0.0).unwrap()
 }
 
 /// `a` and its restored copy `b`, stepped `steps` more times: every sample the same to the bit
