@@ -27,6 +27,7 @@ __all__ = [
     "check_conditions",
     "turn_conditions",
     "min_turn_radius_m",
+    "smallest_turn_radius_m",
     "judge_convergence",
     "pivot_state_from_point",
     "point_state_from_pivot",
@@ -456,6 +457,17 @@ def turn_conditions(
 def min_turn_radius_m(vessel: Vessel, speed_m_s: float, rudder_limit_rad: float) -> float:
     """The smallest turn radius "turn_yaw_rate" passes at `speed_m_s` with the rudder limited to
     `rudder_limit_rad`: the steady turn at full rudder, 20 % held back."""
+
+def smallest_turn_radius_m(
+    vessel: Vessel,
+    speed_m_s: float,
+    hand_distance_m: float,
+    *,
+    rudder_limits_rad: ArrayLike2 | None = None,
+    thrust_limits_n: ArrayLike2 | None = None,
+) -> float | None:
+    """The smallest turn radius for which every per-piece condition of turn_conditions holds
+    (yaw rate, thrust, hand distance, zero dynamics); None if none up to 1000 max(l, 1 m)."""
 
 class ConvergenceCriterion(TypedDict):
     window_fraction: float

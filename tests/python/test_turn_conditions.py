@@ -102,6 +102,17 @@ def test_the_thrust_on_a_tight_turn_is_the_surge_row_s_balance(lauv):
     assert "no thrust limit" in _handpos.turn_conditions(lauv, circle, 1.0, 1.0)[1]["description"]
 
 
+def test_the_smallest_turn_radius_passes_and_just_below_it_fails(lauv):
+    limits = {"rudder_limits_rad": LIMITS, "thrust_limits_n": [0.0, 10.0]}
+    radius = _handpos.smallest_turn_radius_m(lauv, 1.0, 1.0, **limits)
+    assert 1.5 < radius < 2.0  # the thrust binds (the Rust test balances it against Vessel.derivative)
+    for factor, holds in ((0.99, False), (1.01, True)):
+        circle = {"kind": "circle", "centre_m": [0.0, 0.0], "radius_m": factor * radius}
+        report = _handpos.turn_conditions(lauv, circle, 1.0, 1.0, **limits)
+        assert all(c["holds"] for c in report) is holds
+    assert _handpos.smallest_turn_radius_m(lauv, 1.0, 1.0) < radius
+
+
 def test_path_following_reports_the_start_s_tube(lauv):
     arc = {"kind": "arc", "centre_m": [0.0, 0.0], "radius_m": 10.0, "start_angle_rad": 0.0,
            "sweep_rad": math.pi, "clockwise": True}

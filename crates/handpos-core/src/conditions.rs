@@ -978,8 +978,8 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
     check: &TurnCheck<T>,
     out: &mut [TurnCondition<T>],
 ) -> Result<usize, Error> {
-    let u_d = positive("turn speed (m/s)", check.speed_m_s)?;
-    let l = positive("hand distance l (m)", check.hand_distance_m)?;
+    positive("turn speed (m/s)", check.speed_m_s)?;
+    positive("hand distance l (m)", check.hand_distance_m)?;
     if let Some([lo, hi]) = check.rudder_rad {
         finite("rudder limit min (rad)", lo)?;
         finite("rudder limit max (rad)", hi)?;
@@ -1011,84 +1011,19 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
         });
     }
     let zero = T::zero();
-    let keep = T::one() - c::<T>(TURN_RUDDER_MARGIN);
     let mut n = 0;
     for index in 0..path.piece_count() {
         let Some(piece) = path.piece(index) else { break };
         // A corner of zero length (collinear legs) does not turn.
         let kappa = if piece.length_m > zero { piece.max_curvature_1_m } else { zero };
-        let (u, x_c, turning) = turn_surge(k, u_d, kappa, l);
-        let needs = crate::path::yaw_rate_for_curvature_rad_s(u_d, kappa);
-        let (bound, description) = match check.rudder_rad {
-            None => (
-                T::one() / zero,
-                "u_d |kappa| < (1 - 0.2) r_max(u): ideal actuators (no rudder limit), so the model holds any steady turn and this holds",
-            ),
-            Some([lo, hi]) => {
-                let per_rudder = steady_turn(k, u, T::one()).yaw_rate_rad_s;
-                // The rudder's sign that turns the way the piece does; a spline may turn both.
-                let limit = match piece.kind {
-                    crate::path::PieceKind::Spline { .. } => hi.min(-lo),
-                    _ => {
-                        let mid = path.point_at(piece.s_start_m + piece.length_m * c(0.5)).curvature_1_m;
-                        if (mid >= zero) == (per_rudder >= zero) { hi } else { -lo }
-                    }
-                };
-                (
-                    keep * (per_rudder * limit.max(zero)).abs(),
-                    "u_d |kappa| < (1 - 0.2) r_max(u): the yaw rate the piece needs at its smallest radius against the steady turn of the model with the rudder at its limit (on the side the turn needs), at the pivot's surge u on the turn, with 20 % of the rudder held back for the loop",
-                )
-            }
+        // Which way it turns; a spline piece may turn both ways.
+        let starboard = match piece.kind {
+            crate::path::PieceKind::Spline { .. } => None,
+            _ => Some(path.point_at(piece.s_start_m + piece.length_m * c(0.5)).curvature_1_m >= zero),
         };
-        out[n] = TurnCondition {
-            piece_index: index,
-            piece,
-            condition: Condition::new("turn_yaw_rate", "issue 20, eq. (3) steady turn", description, needs, Relation::Less, bound)
-                .decided(kappa == zero || needs <= bound),
-        };
-        // The surge row at the steady turn (its sway v = -x_c r); its sign does not matter.
-        let r = needs;
-        let thrust = -k.f_ur(u, -x_c * r, r) / k.tau_u_per_thrust;
-        let thrust_condition = match check.thrust_n {
-            None => Condition::new(
-                "turn_thrust",
-                "issue 20, eq. (39) steady turn",
-                "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): no thrust limit, so this holds",
-                thrust,
-                Relation::Less,
-                T::one() / zero,
-            ),
-            Some([lo, hi]) if thrust >= (lo + hi) * c::<T>(0.5) => Condition::new(
-                "turn_thrust",
-                "issue 20, eq. (39) steady turn",
-                "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): the turn's sway and yaw load the surge row through C(nu), and the loop needs thrust left to correct with",
-                thrust,
-                Relation::Less,
-                hi - c::<T>(TURN_RUDDER_MARGIN) * (hi - lo),
-            ),
-            Some([lo, _]) => Condition::new(
-                "turn_thrust",
-                "issue 20, eq. (39) steady turn",
-                "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 > min: the turn's sway and yaw load the surge row through C(nu)",
-                thrust,
-                Relation::Greater,
-                lo,
-            ),
-        };
-        out[n + 1] = TurnCondition { piece_index: index, piece, condition: thrust_condition };
-        out[n + 2] = TurnCondition {
-            piece_index: index,
-            piece,
-            condition: Condition::new(
-                "turn_hand_distance",
-                "issue 20, eq. (3) steady turn",
-                "R = 1/|kappa| > |l - x_c|, x_c = X(u)/Y(u) the point abeam of the turn's centre: h, l ahead of the pivot, runs on R = sqrt((l - x_c)^2 + (u/r)^2), so a forward steady turn exists only then",
-                T::one() / kappa,
-                Relation::Greater,
-                (l - x_c).abs(),
-            ),
-        };
-        out[n + 3] = TurnCondition { piece_index: index, piece, condition: zero_dynamics_condition(k, u_d, kappa, l, turning.map(|u| (u, x_c))) };
+        for (slot, condition) in out[n..n + 4].iter_mut().zip(piece_conditions(k, check, kappa, starboard)) {
+            *slot = TurnCondition { piece_index: index, piece, condition };
+        }
         n += 4;
     }
     if let (Mode::PathFollowing, Some(start)) = (check.mode, check.start_m)
@@ -1110,6 +1045,128 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
         n += 1;
     }
     Ok(n)
+}
+
+/// The four per-piece conditions of [`check_turns`] for a piece of largest curvature `kappa`
+/// (>= 0) turning to starboard (`Some(true)`), to port, or either way (`None`: the smaller
+/// side of the rudder). `check`'s speed and hand distance are taken as checked.
+fn piece_conditions<T: Real>(k: &Coefficients<T>, check: &TurnCheck<T>, kappa: T, starboard: Option<bool>) -> [Condition<T>; 4] {
+    let zero = T::zero();
+    let (u_d, l) = (check.speed_m_s, check.hand_distance_m);
+    let keep = T::one() - c::<T>(TURN_RUDDER_MARGIN);
+    // (Where no forward steady turn exists, turn_hand_distance fails, and the yaw rate is
+    // judged at u = u_d: the pivot's own turning circle.)
+    let (u, x_c, turning) = turn_surge(k, u_d, kappa, l);
+    let needs = crate::path::yaw_rate_for_curvature_rad_s(u_d, kappa);
+    let (bound, description) = match check.rudder_rad {
+        None => (
+            T::one() / zero,
+            "u_d |kappa| < (1 - 0.2) r_max(u): ideal actuators (no rudder limit), so the model holds any steady turn and this holds",
+        ),
+        Some([lo, hi]) => {
+            let per_rudder = steady_turn(k, u, T::one()).yaw_rate_rad_s;
+            // The rudder's sign that turns the way the piece does.
+            let limit = match starboard {
+                None => hi.min(-lo),
+                Some(starboard) if starboard == (per_rudder >= zero) => hi,
+                Some(_) => -lo,
+            };
+            (
+                keep * (per_rudder * limit.max(zero)).abs(),
+                "u_d |kappa| < (1 - 0.2) r_max(u): the yaw rate the piece needs at its smallest radius against the steady turn of the model with the rudder at its limit (on the side the turn needs), at the pivot's surge u on the turn, with 20 % of the rudder held back for the loop",
+            )
+        }
+    };
+    let yaw = Condition::new("turn_yaw_rate", "issue 20, eq. (3) steady turn", description, needs, Relation::Less, bound)
+        .decided(kappa == zero || needs <= bound);
+    // The surge row at the steady turn (its sway v = -x_c r); its sign does not matter.
+    let r = needs;
+    let thrust = -k.f_ur(u, -x_c * r, r) / k.tau_u_per_thrust;
+    let thrust_condition = match check.thrust_n {
+        None => Condition::new(
+            "turn_thrust",
+            "issue 20, eq. (39) steady turn",
+            "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): no thrust limit, so this holds",
+            thrust,
+            Relation::Less,
+            T::one() / zero,
+        ),
+        Some([lo, hi]) if thrust >= (lo + hi) * c::<T>(0.5) => Condition::new(
+            "turn_thrust",
+            "issue 20, eq. (39) steady turn",
+            "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): the turn's sway and yaw load the surge row through C(nu), and the loop needs thrust left to correct with",
+            thrust,
+            Relation::Less,
+            hi - c::<T>(TURN_RUDDER_MARGIN) * (hi - lo),
+        ),
+        Some([lo, _]) => Condition::new(
+            "turn_thrust",
+            "issue 20, eq. (39) steady turn",
+            "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 > min: the turn's sway and yaw load the surge row through C(nu)",
+            thrust,
+            Relation::Greater,
+            lo,
+        ),
+    };
+    let hand = Condition::new(
+        "turn_hand_distance",
+        "issue 20, eq. (3) steady turn",
+        "R = 1/|kappa| > |l - x_c|, x_c = X(u)/Y(u) the point abeam of the turn's centre: h, l ahead of the pivot, runs on R = sqrt((l - x_c)^2 + (u/r)^2), so a forward steady turn exists only then",
+        T::one() / kappa,
+        Relation::Greater,
+        (l - x_c).abs(),
+    );
+    [yaw, thrust_condition, hand, zero_dynamics_condition(k, u_d, kappa, l, turning.map(|u| (u, x_c)))]
+}
+
+/// The smallest radius (m) of a turn, either way, for which every per-piece condition of
+/// [`check_turns`] holds with `check` (`"turn_yaw_rate"`, `"turn_thrust"`,
+/// `"turn_hand_distance"`, `"turn_zero_dynamics"`; the start is not used): what a rounded
+/// corner's `turn_radius` or a circle's radius must exceed. Unlike [`min_turn_radius_m`] it
+/// takes the hand distance, the thrust and the surge on the turn into account (for the LAUV
+/// at 1 m/s with l = 1 m and its limits: 1.64 m, the thrust binding, against 0.48 m from the
+/// rudder alone). Found by halving from `1000 max(l, 1 m)` until a condition fails, then
+/// bisecting to `1e-9` relative: it assumes the radii that pass are those above one bound,
+/// as they are when each condition's demand grows with the curvature. `None` if even the
+/// first radius fails. Fails as [`check_turns`] does for bad `check` values.
+pub fn smallest_turn_radius_m<T: Real>(k: &Coefficients<T>, check: &TurnCheck<T>) -> Result<Option<T>, Error> {
+    let path = crate::path::Circle::new(Vector2::zeros(), T::one(), T::zero(), true)?;
+    let mut scratch = [TurnCondition::default(); 5];
+    // Validates check as check_turns does.
+    check_turns(k, &path, &TurnCheck { mode: Mode::Tracking, start_m: None, ..*check }, &mut scratch)?;
+    let passes = |radius: T| {
+        let kappa = T::one() / radius;
+        piece_conditions(k, check, kappa, None).iter().all(|c| c.holds)
+    };
+    let mut pass = check.hand_distance_m.max(T::one()) * c(1000.0);
+    if !passes(pass) {
+        return Ok(None);
+    }
+    let mut fail = pass;
+    let mut found = false;
+    for _ in 0..200 {
+        fail *= c(0.5);
+        if !passes(fail) {
+            found = true;
+            break;
+        }
+        pass = fail;
+    }
+    if !found {
+        return Ok(Some(fail));
+    }
+    for _ in 0..200 {
+        if pass - fail <= c::<T>(1e-9) * pass {
+            break;
+        }
+        let mid = (pass + fail) * c(0.5);
+        if passes(mid) {
+            pass = mid;
+        } else {
+            fail = mid;
+        }
+    }
+    Ok(Some(pass))
 }
 
 /// `"turn_zero_dynamics"` ([`check_turns`]) at the steady turn of surge `u` and `x_c`.

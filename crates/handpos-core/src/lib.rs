@@ -99,7 +99,7 @@ pub use conditions::{
     ConditionReport, Relation, SteadyState, SAMPLED_STEP_MARGIN,
 };
 pub use conditions::steady_input_conditions;
-pub use conditions::{check_turns, min_turn_radius_m, steady_turn, turn_condition_count, SteadyTurn, TurnCheck, TurnCondition, TURN_RUDDER_MARGIN};
+pub use conditions::{check_turns, min_turn_radius_m, smallest_turn_radius_m, steady_turn, turn_condition_count, SteadyTurn, TurnCheck, TurnCondition, TURN_RUDDER_MARGIN};
 pub use approach::Approach;
 pub use actuators::{ActuatorDynamics, ActuatorLimits, ActuatorStep, Actuators, Saturation, Side};
 pub use autopilot::Autopilot;

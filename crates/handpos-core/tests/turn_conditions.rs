@@ -376,3 +376,46 @@ fn the_heading_left_free_on_a_turn_moves_as_turn_zero_dynamics_predicts() {
     // Linear in delta: the rest is of order delta^2 (1e-8).
     assert!(worst < 2e-3 * delta, "largest difference from the prediction {worst} rad (delta {delta})");
 }
+
+#[test]
+fn the_smallest_turn_radius_is_where_the_binding_limit_is_reached() {
+    // The LAUV at 1 m/s, l = 1 m, with its limits: the thrust binds (the rudder alone would
+    // allow 0.48 m). At the radius returned, the thrust that balances the surge row of
+    // Vessel::derivative on the steady turn is the 8 N the margin leaves of 10 N; it lies
+    // between the circles the clamped closed loop leaves (1.5 m in the paper's current) and
+    // keeps (2 m).
+    let vessel = Vessel::lauv().unwrap();
+    let k = vessel.coefficients();
+    let mut check = lauv_check(LIMITS, Mode::Tracking, None);
+    check.thrust_n = THRUST;
+    let radius = handpos_core::smallest_turn_radius_m(k, &check).unwrap().unwrap();
+    assert!(radius > 1.5 && radius < 2.0, "{radius} m");
+    let (speed, l) = (1.0_f64, HAND_DISTANCE_M);
+    let mut u = speed;
+    let mut x_c = 0.0;
+    for _ in 0..50 {
+        x_c = k.x_of(u) / k.y_of(u);
+        u = speed * (1.0 - ((l - x_c) / radius).powi(2)).sqrt();
+    }
+    let r = speed / radius;
+    let y = Vector6::new(0.0, 0.0, 0.0, u, -x_c * r, r);
+    let coast = vessel.derivative(&y, &Vector2::new(0.0, 0.0), &Vector2::zeros())[3];
+    let per_newton = vessel.derivative(&y, &Vector2::new(1.0, 0.0), &Vector2::zeros())[3] - coast;
+    let thrust = -coast / per_newton;
+    assert!((thrust - 8.0).abs() < 1e-6, "thrust at the smallest radius {thrust} N");
+    // Ideal actuators: the geometry binds (no forward steady turn of h below about
+    // |l - x_c| = 0.69-0.74 m, x_c between its values at u = u_d and u -> 0); check_turns on
+    // circles just either side agrees.
+    check.rudder_rad = None;
+    check.thrust_n = None;
+    let ideal = handpos_core::smallest_turn_radius_m(k, &check).unwrap().unwrap();
+    assert!(ideal > 0.68 && ideal < 0.75, "{ideal} m");
+    for (factor, all_hold) in [(0.99, false), (1.01, true)] {
+        let path = OwnedPath::new(PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: factor * ideal, start_angle_rad: 0.0, clockwise: false }).unwrap();
+        let report = turns(&path, &check);
+        assert_eq!(report.iter().all(|t| t.condition.holds), all_hold, "{factor} x {ideal} m: {report:?}");
+        assert!(all_hold || !report.iter().find(|t| t.condition.name == "turn_hand_distance").unwrap().condition.holds || !report[3].condition.holds);
+    }
+    // Bad values are refused as check_turns refuses them.
+    assert!(handpos_core::smallest_turn_radius_m(k, &TurnCheck { speed_m_s: -1.0, ..check }).is_err());
+}

@@ -1428,6 +1428,7 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
     m.add_function(wrap_pyfunction!(turns::turn_conditions, m)?)?;
     m.add_function(wrap_pyfunction!(turns::min_turn_radius_m_py, m)?)?;
+    m.add_function(wrap_pyfunction!(turns::smallest_turn_radius_m_py, m)?)?;
     m.add_function(wrap_pyfunction!(judge_convergence, m)?)?;
     m.add_function(wrap_pyfunction!(csv::write_csv, m)?)?;
     m.add("BATCH_COLUMNS", batch::columns())?;

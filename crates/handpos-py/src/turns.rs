@@ -3,7 +3,7 @@
 //! piece's.
 
 use handpos_core::nalgebra::Vector2;
-use handpos_core::{check_turns, min_turn_radius_m, turn_condition_count, Mode, OwnedPath, PieceKind, TurnCheck, TurnCondition};
+use handpos_core::{check_turns, min_turn_radius_m, smallest_turn_radius_m, turn_condition_count, Mode, OwnedPath, PieceKind, TurnCheck, TurnCondition};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -91,4 +91,23 @@ pub(crate) fn min_turn_radius_m_py(
 ) -> PyResult<f64> {
     let limit = number(rudder_limit_rad, "rudder_limit_rad")?;
     min_turn_radius_m(vessel.coefficients(), speed_m_s, limit).map_err(to_pyerr)
+}
+
+/// The smallest radius (m) of a turn, either way, for which every per-piece condition of
+/// ``turn_conditions`` holds (the yaw rate, the thrust, the hand distance and the zero
+/// dynamics), with the same arguments: what a rounded corner's ``turn_radius_m`` or a circle's
+/// radius must exceed. ``None`` if no radius up to ``1000 max(l, 1 m)`` passes.
+#[pyfunction(name = "smallest_turn_radius_m")]
+#[pyo3(signature = (vessel, speed_m_s, hand_distance_m, *, rudder_limits_rad = None, thrust_limits_n = None))]
+pub(crate) fn smallest_turn_radius_m_py(
+    #[pyo3(from_py_with = crate::vessel_arg)] vessel: handpos_core::Vessel<f64>,
+    #[pyo3(from_py_with = convert::speed_m_s)] speed_m_s: f64,
+    #[pyo3(from_py_with = convert::hand_distance_m)] hand_distance_m: f64,
+    rudder_limits_rad: Option<&Bound<'_, PyAny>>,
+    thrust_limits_n: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Option<f64>> {
+    let rudder_rad = rudder_limits_rad.filter(|r| !r.is_none()).map(|r| finite_floats::<2>(r, "rudder_limits_rad")).transpose()?;
+    let thrust_n = thrust_limits_n.filter(|t| !t.is_none()).map(|t| finite_floats::<2>(t, "thrust_limits_n")).transpose()?;
+    let check = TurnCheck { speed_m_s, hand_distance_m, rudder_rad, thrust_n, mode: Mode::Tracking, start_m: None };
+    smallest_turn_radius_m(vessel.coefficients(), &check).map_err(to_pyerr)
 }
