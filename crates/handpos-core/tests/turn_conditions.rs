@@ -419,3 +419,29 @@ fn the_smallest_turn_radius_is_where_the_binding_limit_is_reached() {
     // Bad values are refused as check_turns refuses them.
     assert!(handpos_core::smallest_turn_radius_m(k, &TurnCheck { speed_m_s: -1.0, ..check }).is_err());
 }
+
+#[test]
+fn in_f32_the_conditions_are_those_of_f64() {
+    let path64 = OwnedPath::new(PathSpec::Rounded { points_m: &survey_points(), turn_radius_m: 1.2 }).unwrap();
+    let points32: Vec<Vector2<f32>> = survey_points().iter().map(|p| p.cast::<f32>()).collect();
+    let path32 = OwnedPath::new(PathSpec::Rounded { points_m: &points32, turn_radius_m: 1.2_f32 }).unwrap();
+    let check64 = TurnCheck { thrust_n: THRUST, ..lauv_check(LIMITS, Mode::Tracking, None) };
+    let check32 = TurnCheck::<f32> {
+        speed_m_s: 1.0,
+        hand_distance_m: 1.0,
+        rudder_rad: Some([-RUDDER_LIMIT_RAD as f32, RUDDER_LIMIT_RAD as f32]),
+        thrust_n: Some([0.0, 10.0]),
+        mode: Mode::Tracking,
+        start_m: None,
+    };
+    let k32 = Vessel::<f32>::lauv().unwrap();
+    let mut out32 = vec![TurnCondition::<f32>::default(); turn_condition_count(&path32, &check32)];
+    let n = check_turns(k32.coefficients(), &path32, &check32, &mut out32).unwrap();
+    let report64 = turns(&path64, &check64);
+    assert_eq!(n, report64.len());
+    for (a, b) in out32.iter().zip(&report64) {
+        assert_eq!((a.condition.name, a.condition.holds), (b.condition.name, b.condition.holds));
+        let scale = 1.0 + b.condition.value.abs();
+        assert!(((a.condition.value as f64) - b.condition.value).abs() < 1e-4 * scale || b.condition.value.is_infinite());
+    }
+}
