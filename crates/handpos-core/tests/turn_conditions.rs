@@ -445,3 +445,50 @@ fn in_f32_the_conditions_are_those_of_f64() {
         assert!(((a.condition.value as f64) - b.condition.value).abs() < 1e-4 * scale || b.condition.value.is_infinite());
     }
 }
+
+#[test]
+fn the_simulator_on_a_circle_with_the_lauv_s_limits_agrees_with_turn_thrust() {
+    // The product's own loop (Simulator::on_path, the LAUV's limits with anti-windup, hold
+    // sampling) in the paper's current, from the still-water steady turn: a 1.2 m circle,
+    // whose thrust check fails, is left; a 2 m one, which passes every condition, is kept.
+    use handpos_core::{ActuatorLimits, Actuators, CurvePath, Plant, Sampling, Simulator, World};
+    let vessel = Vessel::lauv().unwrap();
+    let k = *vessel.coefficients();
+    let mut check = lauv_check(LIMITS, Mode::Tracking, None);
+    check.thrust_n = THRUST;
+    for (radius, flies) in [(1.2_f64, false), (2.0, true)] {
+        let spec = PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: radius, start_angle_rad: 0.0, clockwise: true };
+        let report = turns(&OwnedPath::new(spec).unwrap(), &check);
+        assert_eq!(report.iter().all(|t| t.condition.holds), flies, "{report:?}");
+        let curve = CurvePath::new(OwnedPath::new(spec).unwrap(), 1.0, 0.0, 0.0).unwrap();
+        let mut world = World::paper(Vector2::new(-0.05, 0.16)).unwrap();
+        world.actuators = Actuators::Limited(ActuatorLimits::new([0.0, 10.0], [-RUDDER_LIMIT_RAD, RUDDER_LIMIT_RAD]).unwrap());
+        world.anti_windup = true;
+        let (speed, l) = (1.0_f64, HAND_DISTANCE_M);
+        let mut u = speed;
+        let mut x_c = 0.0;
+        for _ in 0..50 {
+            x_c = k.x_of(u) / k.y_of(u);
+            u = speed * (1.0 - ((l - x_c) / radius).powi(2)).sqrt();
+        }
+        let beta = ((l - x_c) / radius).asin();
+        let psi = std::f64::consts::FRAC_PI_2 - beta;
+        let r = speed / radius;
+        let initial = VesselState {
+            position_m: Vector2::new(radius, 0.0) - Vector2::new(psi.cos(), psi.sin()) * l,
+            heading_rad: psi,
+            velocity: handpos_core::nalgebra::Vector3::new(u, -x_c * r, r),
+        };
+        let controller = Controller::new(&vessel, Line::along_x(1.0).unwrap(), l, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking).unwrap();
+        let mut sim = Simulator::on_path(Plant::linear(vessel.clone()), controller, world, curve, initial, 0.01, Sampling::Hold, 0.0).unwrap();
+        let mut worst = 0.0_f64;
+        sim.run(60_000, |s| {
+            if s.step >= 50_000 {
+                worst = worst.max(s.error_m.norm());
+            }
+        })
+        .unwrap();
+        assert_eq!(worst < 1e-3, flies, "radius {radius} m: worst error {worst} m over the last 100 s");
+        assert!(flies || worst > 0.5, "radius {radius} m: {worst} m");
+    }
+}
