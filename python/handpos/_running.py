@@ -137,6 +137,7 @@ def run_fields(
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
     check: Callable[[Simulator, Mapping[str, Any]], Mapping[str, Any]] | None = None,
+    path: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``simulator`` on for ``duration_s`` and return the keyword arguments of
     :meth:`handpos.Result.from_run` for it, all but ``name`` (the body ``simulate`` in
@@ -208,5 +209,6 @@ def run_fields(
         "thrust_limits_n": thrust_limits_n,
         "rudder_limits_rad": rudder_limits_rad,
         "waypoints_m": waypoints_m,
+        "path": path,
         "copy": False,  # the native run's arrays belong to nobody else
     }

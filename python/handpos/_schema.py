@@ -332,6 +332,11 @@ class WaypointsModel(_Table):
         default=0.0, description="[m], >= 0: in path following a leg ends when h's along-track "
         "coordinate reaches the leg's length minus this.")
     t0: Number = Field(default=0.0, description="[s]: the time the reference is at the first point.")
+    turn_radius: Positive | SkipJsonSchema[None] = Field(
+        default=None, description="[m], > 0: round every corner by an arc of this radius tangent "
+        "to both legs, flown as one curved path at speed (not with speeds or switch_distance); "
+        "its tangent length R tan(|turn|/2) must fit in half of each adjacent leg. Default: "
+        "sharp corners, the legs switched one after the other.")
 
     @model_validator(mode="after")
     def _legs(self) -> WaypointsModel:
@@ -347,6 +352,69 @@ class WaypointsModel(_Table):
         if self.speeds is not None and len(self.speeds) != legs:
             raise _problem("speeds", f"expected {legs} speeds (one per leg of the "
                                      f"{len(self.points)} points), got {len(self.speeds)}")
+        if self.turn_radius is not None:
+            # A rounded path is one curve with one reference speed, and no legs to switch.
+            if self.speeds is not None:
+                raise _problem("speeds", "cannot be combined with turn_radius (a path with "
+                                         "rounded corners has one speed: give speed)")
+            if "switch_distance" in self.model_fields_set:
+                raise _problem("switch_distance", "cannot be combined with turn_radius (a path "
+                                                  "with rounded corners has no legs to switch)")
+            _turn_fits(self.points, self.turn_radius)
+        return self
+
+
+def _turn_fits(points: Sequence[tuple[float, float]], radius_m: float) -> None:
+    """Each inner corner of ``points`` rounded by an arc of ``radius_m`` tangent to both legs
+    must fit: its tangent length ``R tan(|a|/2)`` (``a`` the turn, wrapped to (-pi, pi)) at
+    most half of either adjacent leg, so that the arcs of two corners do not overlap (the
+    core's ``RoundedWaypoints`` refuses the same; checked here so that the file's key and the
+    corner are named when the file is read)."""
+    for i in range(1, len(points) - 1):
+        (x0, y0), (x1, y1), (x2, y2) = points[i - 1], points[i], points[i + 1]
+        turn = math.remainder(math.atan2(y2 - y1, x2 - x1) - math.atan2(y1 - y0, x1 - x0),
+                              math.tau)
+        tangent = radius_m * math.tan(abs(turn) / 2.0)  # a reversal: about 1e16 R, never fits
+        half = min(math.hypot(x1 - x0, y1 - y0), math.hypot(x2 - x1, y2 - y1)) / 2.0
+        if not tangent <= half:
+            raise _problem("turn_radius", (
+                f"{radius_m!r} m does not fit at the corner points[{i}] (a turn of "
+                f"{math.degrees(turn):.4g} deg): its arc's tangent length R tan(|turn|/2) = "
+                f"{tangent:.4g} m exceeds half the shorter adjacent leg ({half:.4g} m)"))
+
+
+class CircleModel(_Table):
+    """A circle flown at constant speed: the reference starts at the position angle
+    start_angle_deg about the centre (from north, clockwise seen from above) and goes round."""
+
+    kind: Literal["circle"] = Field(description='"circle": a circle, lap after lap.')
+    centre: Vec2 = Field(description="[x, y] [m, NED]: the centre.")
+    radius: Positive = Field(description="[m], > 0: the radius.")
+    speed: Positive = Field(description="u_d [m/s], > 0: the reference speed along the circle.")
+    clockwise: Bool = Field(default=False, description="Clockwise seen from above with north "
+                            "up (a starboard turn); default false (counter-clockwise, to port).")
+    start_angle_deg: Number = Field(default=0.0, description="[deg]: where the reference "
+                                    "starts on the circle, the position angle about the centre "
+                                    "from north (x) towards east (y).")
+
+
+class SplineModel(_Table):
+    """A smooth Catmull-Rom spline through points, flown at constant speed along its arc."""
+
+    kind: Literal["spline"] = Field(description='"spline": a smooth curve through points.')
+    points: Points = Field(
+        description="[[x, y], ...] [m, NED]: at least 2 points, consecutive ones distinct.")
+    speed: Positive = Field(description="u_d [m/s], > 0: the reference speed along the spline.")
+    catmull_rom: Literal["uniform", "centripetal", "chordal"] = Field(
+        default="centripetal", description='The knot spacing: "centripetal" (the default: no '
+        'cusps or self-intersections within a piece), "uniform" or "chordal".')
+
+    @model_validator(mode="after")
+    def _distinct(self) -> SplineModel:
+        for i in range(1, len(self.points)):
+            if self.points[i] == self.points[i - 1]:
+                raise _problem(f"points[{i}]", f"equals points[{i - 1}] "
+                                               "(consecutive points must be distinct)")
         return self
 
 
@@ -527,7 +595,8 @@ def _kind(default: str | None) -> Any:
 
 
 Trajectory = Annotated[
-    Union[Annotated[LineModel, Tag("line")], Annotated[WaypointsModel, Tag("waypoints")]],
+    Union[Annotated[LineModel, Tag("line")], Annotated[WaypointsModel, Tag("waypoints")],
+          Annotated[CircleModel, Tag("circle")], Annotated[SplineModel, Tag("spline")]],
     _kind(None),
 ]
 Current = Annotated[
@@ -550,7 +619,8 @@ class ScenarioModel(_Table):
                               "scenarios lists it).")
     vessel: VesselModel = Field(description=VesselModel.__doc__)
     controller: ControllerModel = Field(description=ControllerModel.__doc__)
-    trajectory: Trajectory = Field(description='The reference: kind = "line" or "waypoints".')
+    trajectory: Trajectory = Field(description='The reference: kind = "line", "waypoints", '
+                                   '"circle" or "spline".')
     current: Current = Field(default=ConstantCurrentModel(), description='The ocean current: kind = '
                              '"constant" (the default) or "gauss_markov". Optional.')
     initial: InitialModel = Field(description=InitialModel.__doc__)
@@ -567,7 +637,8 @@ class ScenarioModel(_Table):
 TABLES: dict[str, dict[str, type[BaseModel]]] = {
     "vessel": {"": VesselModel},
     "controller": {"": ControllerModel},
-    "trajectory": {"line": LineModel, "waypoints": WaypointsModel},
+    "trajectory": {"line": LineModel, "waypoints": WaypointsModel, "circle": CircleModel,
+                   "spline": SplineModel},
     "current": {"constant": ConstantCurrentModel, "gauss_markov": GaussMarkovCurrentModel},
     "initial": {"": InitialModel},
     "simulation": {"": SimulationModel},

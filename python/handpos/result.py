@@ -147,6 +147,7 @@ def mission_summary(
     waypoints_m: Sequence[Sequence[float]] | None = None,
     settling_window_s: float | None = None,
     dt_s: float | None = None,
+    path: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The summary's mission keys, computed from the recorded columns only (any Result):
 
@@ -174,7 +175,9 @@ def mission_summary(
       ``schedule_delay``: the time a tracking reference with a ``wait_distance`` waited for
       the vehicle); ``None`` when not recorded;
     * ``actuators``: ``{"thrust_n": [min, max] or None, "rudder_rad": ...}``, or ``None``
-      without limits; ``waypoints_m``: the path's points ``[x, y]``, or ``None`` for a line.
+      without limits; ``waypoints_m``: the path's points ``[x, y]``, or ``None`` for a line;
+      ``path``: a curved reference's path dict (``{"kind": "circle", ...}``, as
+      ``handpos.World``'s ``path`` takes it), or ``None`` for a line or legs.
     """
     t = data["t"]
     n = len(t)
@@ -193,6 +196,7 @@ def mission_summary(
         "current_estimate_error_m_s": [None, None],
         "actuators": None,
         "waypoints_m": None,
+        "path": None if path is None else dict(path),
         "legs": [],
     }
     if thrust_limits_n is not None or rudder_limits_rad is not None:
@@ -297,6 +301,7 @@ class Result:
         waypoints_m: Sequence[Sequence[float]] | None = None,
         settling_window_s: float | None = None,
         copy: bool = True,
+        path: Mapping[str, Any] | None = None,
     ) -> Result:
         """Build a Result and its summary from recorded data and the condition report.
 
@@ -311,7 +316,7 @@ class Result:
         ``converged`` is its verdict (``False`` for a diverged or interrupted run, ``None``
         when no verdict was given). ``steps`` is the steps simulated (default: the samples
         less one, right only when every step was recorded). ``thrust_limits_n`` and
-        ``rudder_limits_rad`` (``[min, max]``) and ``waypoints_m`` go into the summary as
+        ``rudder_limits_rad`` (``[min, max]``), ``waypoints_m`` and ``path`` go into the summary as
         they are; the mission keys computed from the columns are :func:`mission_summary`'s,
         the settling time's window ``settling_window_s`` that of the verdict (its
         ``window_fraction`` of ``duration_s``; :data:`SETTLING_WINDOW_FRACTION` without one).
@@ -385,7 +390,7 @@ class Result:
         summary.update(mission_summary(
             result._data, mode=mode, thrust_limits_n=thrust_limits_n,
             rudder_limits_rad=rudder_limits_rad, waypoints_m=waypoints_m,
-            settling_window_s=settling_window_s, dt_s=float(dt_s)))
+            settling_window_s=settling_window_s, dt_s=float(dt_s), path=path))
         result._summary = to_json_safe(summary)
         return result
 

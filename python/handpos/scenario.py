@@ -25,6 +25,7 @@ import json
 import math
 import numbers
 import os
+import re
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -55,6 +56,7 @@ __all__ = [
     "CompareHandConfig",
     "CompareIlosConfig",
     "ControllerConfig",
+    "CircleConfig",
     "CurrentConfig",
     "GaussMarkovCurrentConfig",
     "IlosConfig",
@@ -67,6 +69,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "SimulationConfig",
+    "SplineConfig",
     "TrajectoryConfig",
     "VesselConfig",
     "WaypointsConfig",
@@ -208,13 +211,88 @@ LineConfig = TrajectoryConfig
 @dataclass(frozen=True)
 class WaypointsConfig:
     """``[trajectory] kind = "waypoints"``: straight legs between ``points_m``, leg ``i`` at
-    ``speeds_m_s[i]`` (one speed per leg, also when the file gives one ``speed``)."""
+    ``speeds_m_s[i]`` (one speed per leg, also when the file gives one ``speed``). With
+    ``turn_radius_m`` every corner is rounded by an arc of that radius tangent to both legs,
+    and the path is flown as one curve at the one speed (``speeds_m_s`` then all equal)."""
 
     points_m: tuple[Vec2, ...]
     speeds_m_s: tuple[float, ...]
     switch_distance_m: float = 0.0
     t0_s: float = 0.0
+    turn_radius_m: float | None = None
     kind: Literal["waypoints"] = "waypoints"
+
+    def path(self) -> dict[str, Any] | None:
+        """The native path dict of the rounded path, None for sharp corners (legs)."""
+        if self.turn_radius_m is None:
+            return None
+        return {"kind": "rounded", "points_m": [list(p) for p in self.points_m],
+                "turn_radius_m": self.turn_radius_m}
+
+
+@dataclass(frozen=True)
+class CircleConfig:
+    """``[trajectory] kind = "circle"``: the reference goes round the circle of ``radius_m``
+    about ``centre_m`` at ``speed_m_s``, from the point at the position angle
+    ``start_angle_deg`` (from north, clockwise seen from above: the point
+    ``centre + R (cos theta, sin theta)``), clockwise (a starboard turn) or not."""
+
+    centre_m: Vec2
+    radius_m: float
+    speed_m_s: float
+    clockwise: bool = False
+    start_angle_deg: float = 0.0
+    kind: Literal["circle"] = "circle"
+
+    @property
+    def start_angle_rad(self) -> float:
+        return math.radians(self.start_angle_deg)
+
+    @property
+    def start_m(self) -> Vec2:
+        """Where the reference starts: ``centre + R (cos theta0, sin theta0)``."""
+        theta = self.start_angle_rad
+        return (self.centre_m[0] + self.radius_m * math.cos(theta),
+                self.centre_m[1] + self.radius_m * math.sin(theta))
+
+    @property
+    def course_rad(self) -> float:
+        """The tangent's course at the start: ``theta0 + pi/2`` clockwise, ``theta0 - pi/2``
+        counter-clockwise (the core's ``Arc``, path.rs)."""
+        return self.start_angle_rad + (math.pi / 2 if self.clockwise else -math.pi / 2)
+
+    def path(self) -> dict[str, Any]:
+        """The native path dict."""
+        return {"kind": "circle", "centre_m": list(self.centre_m), "radius_m": self.radius_m,
+                "start_angle_rad": self.start_angle_rad, "clockwise": self.clockwise}
+
+
+@dataclass(frozen=True)
+class SplineConfig:
+    """``[trajectory] kind = "spline"``: a Catmull-Rom spline through ``points_m``
+    (``catmull_rom``: "centripetal", "uniform" or "chordal"), flown at ``speed_m_s`` along its
+    arc length from the first point."""
+
+    points_m: tuple[Vec2, ...]
+    speed_m_s: float
+    catmull_rom: Literal["uniform", "centripetal", "chordal"] = "centripetal"
+    kind: Literal["spline"] = "spline"
+
+    @property
+    def start_m(self) -> Vec2:
+        return self.points_m[0]
+
+    @property
+    def course_rad(self) -> float:
+        """The tangent's course at the first point: with the end reflected (path.rs,
+        ``m_0 = (P_1 - P_0) / d_0``) that of the first chord."""
+        (x0, y0), (x1, y1) = self.points_m[0], self.points_m[1]
+        return math.atan2(y1 - y0, x1 - x0)
+
+    def path(self) -> dict[str, Any]:
+        """The native path dict."""
+        return {"kind": "spline", "points_m": [list(p) for p in self.points_m],
+                "catmull_rom": self.catmull_rom}
 
 
 @dataclass(frozen=True)
@@ -392,7 +470,7 @@ class NavigationConfig:
     initial_current_sigma_m_s: float = 0.3
 
 
-Trajectory = TrajectoryConfig | WaypointsConfig
+Trajectory = TrajectoryConfig | WaypointsConfig | CircleConfig | SplineConfig
 AnyController = ControllerConfig | IlosConfig
 Current = CurrentConfig | GaussMarkovCurrentConfig
 
@@ -428,14 +506,38 @@ def _validate(data: object, source: str) -> _schema.ScenarioModel:
         raise ScenarioError(message, source=source, table=table, key=key) from None
 
 
-def _trajectory(model: _schema.LineModel | _schema.WaypointsModel) -> Trajectory:
+def _trajectory(model: _schema.LineModel | _schema.WaypointsModel | _schema.CircleModel
+                | _schema.SplineModel) -> Trajectory:
     if isinstance(model, _schema.LineModel):
         return TrajectoryConfig(start_m=model.start, course_deg=model.course_deg,
                                 speed_m_s=model.speed)
+    if isinstance(model, _schema.CircleModel):
+        return CircleConfig(centre_m=model.centre, radius_m=model.radius, speed_m_s=model.speed,
+                            clockwise=model.clockwise, start_angle_deg=model.start_angle_deg)
+    if isinstance(model, _schema.SplineModel):
+        return SplineConfig(points_m=model.points, speed_m_s=model.speed,
+                            catmull_rom=model.catmull_rom)
     legs = len(model.points) - 1
     speeds = model.speeds if model.speeds is not None else (cast(float, model.speed),) * legs
     return WaypointsConfig(points_m=model.points, speeds_m_s=speeds,
-                           switch_distance_m=model.switch_distance, t0_s=model.t0)
+                           switch_distance_m=model.switch_distance, t0_s=model.t0,
+                           turn_radius_m=model.turn_radius)
+
+
+def curve_of(trajectory: Trajectory) -> dict[str, Any] | None:
+    """The native World's ``path`` of a curved reference, ``{"path": <path dict>,
+    "speed_m_s": u_d, "s0_m": 0, "t0_s": t0}`` (the reference at the path's start at t0), or
+    None for a line or sharp-cornered waypoints (the controller's line, the legs)."""
+    if isinstance(trajectory, WaypointsConfig):
+        path = trajectory.path()
+        if path is None:
+            return None
+        return {"path": path, "speed_m_s": trajectory.speeds_m_s[0], "s0_m": 0.0,
+                "t0_s": trajectory.t0_s}
+    if isinstance(trajectory, (CircleConfig, SplineConfig)):
+        return {"path": trajectory.path(), "speed_m_s": trajectory.speed_m_s, "s0_m": 0.0,
+                "t0_s": 0.0}
+    return None
 
 
 def _current(model: _schema.ConstantCurrentModel | _schema.GaussMarkovCurrentModel) -> Current:
@@ -512,6 +614,18 @@ def _configs(model: _schema.ScenarioModel) -> dict[str, Any]:
     }
 
 
+# The words of a native message about a curved path, and for each kind of [trajectory] the key
+# a message with these words is about (the first that matches).
+_PATH_WORDS = ("path", "corner", "spline", "circle", "arc ", "radius", "catmull", "Catmull")
+_PATH_KEYS: dict[str, tuple[tuple[tuple[str, ...], str], ...]] = {
+    "circle": ((("radius",), "radius"), (("centre",), "centre"),
+               (("start_angle", "angle"), "start_angle_deg"), (("speed",), "speed")),
+    "spline": ((("catmull", "Catmull"), "catmull_rom"), (("speed",), "speed"),
+               (("point", "spline", "index"), "points")),
+    "waypoints": ((("turn radius", "turn_radius", "corner"), "turn_radius"),
+                  (("speed",), "speed"), (("t0",), "t0"), (("point", "index"), "points")),
+}
+
 _UNLIMITED = 1e300
 """The bound of an input an ``[actuators]`` table leaves unlimited (the native limits are
 finite pairs)."""
@@ -587,6 +701,7 @@ def simulate(
     rudder_limits_rad: Sequence[float] | None = None,
     waypoints_m: Sequence[Sequence[float]] | None = None,
     check: Callable[[Simulator, Mapping[str, Any]], Mapping[str, Any]] | None = None,
+    path: Mapping[str, Any] | None = None,
 ) -> Result:
     """Run ``simulator`` on for ``duration_s`` and return the Result ``Scenario.run`` gives
     (:func:`handpos._running.run_fields`, as :meth:`handpos.Result.from_simulator` gives it);
@@ -598,7 +713,7 @@ def simulate(
     return Result.from_run(
         **run_fields(simulator, duration_s, record_every=record_every, progress=progress,
                      thrust_limits_n=thrust_limits_n, rudder_limits_rad=rudder_limits_rad,
-                     waypoints_m=waypoints_m, check=check), name=name)
+                     waypoints_m=waypoints_m, check=check, path=path), name=name)
 
 
 # ------------------------------------------------------------------------------ Scenario
@@ -707,8 +822,18 @@ class Scenario:
             speeds: dict[str, Any] = (
                 {"speed": t.speeds_m_s[0]} if len(set(t.speeds_m_s)) == 1
                 else {"speeds": list(t.speeds_m_s)})
+            if t.turn_radius_m is not None:  # no legs to switch: no switch_distance
+                return {"kind": t.kind, "points": [list(p) for p in t.points_m], **speeds,
+                        "turn_radius": t.turn_radius_m, "t0": t.t0_s}
             return {"kind": t.kind, "points": [list(p) for p in t.points_m], **speeds,
                     "switch_distance": t.switch_distance_m, "t0": t.t0_s}
+        if isinstance(t, CircleConfig):
+            return {"kind": t.kind, "centre": list(t.centre_m), "radius": t.radius_m,
+                    "speed": t.speed_m_s, "clockwise": t.clockwise,
+                    "start_angle_deg": t.start_angle_deg}
+        if isinstance(t, SplineConfig):
+            return {"kind": t.kind, "points": [list(p) for p in t.points_m],
+                    "speed": t.speed_m_s, "catmull_rom": t.catmull_rom}
         return {"kind": t.kind, "start": list(t.start_m), "course_deg": t.course_deg,
                 "speed": t.speed_m_s}
 
@@ -863,8 +988,14 @@ class Scenario:
             self._fail("vessel", err)
         trajectory = self.trajectory
         try:
-            if isinstance(trajectory, WaypointsConfig):
-                # The controller starts on the first leg; the simulator switches legs.
+            if isinstance(trajectory, (CircleConfig, SplineConfig)):
+                # The simulator flies the curve of the World's path; the controller's own line
+                # is then only where it starts: the tangent at the path's start.
+                line = native.Line(trajectory.start_m, trajectory.course_rad,
+                                   trajectory.speed_m_s)
+            elif isinstance(trajectory, WaypointsConfig):
+                # The controller starts on the first leg; the simulator switches legs (or, with
+                # turn_radius, flies the rounded path from the first leg's tangent).
                 (x0, y0), (x1, y1) = trajectory.points_m[0], trajectory.points_m[1]
                 line = native.Line(trajectory.points_m[0], math.atan2(y1 - y0, x1 - x0),
                                    trajectory.speeds_m_s[0], t0_s=trajectory.t0_s)
@@ -924,7 +1055,10 @@ class Scenario:
         (equal arguments, equal worlds: a sweep keys the worlds it built by them)."""
         world: dict[str, Any] = {"rudder_lift": self.plant.rudder_lift}
         trajectory = self.trajectory
-        if isinstance(trajectory, WaypointsConfig):
+        curve = curve_of(trajectory)
+        if curve is not None:
+            world["path"] = curve
+        elif isinstance(trajectory, WaypointsConfig):
             world["waypoints"] = {"points_m": [list(p) for p in trajectory.points_m],
                                   "speeds_m_s": list(trajectory.speeds_m_s),
                                   "t0_s": trajectory.t0_s,
@@ -1027,6 +1161,9 @@ class Scenario:
         if message.startswith("current "):
             raise ScenarioError(f"{self.source}: [current] velocity: {message}",
                                 source=self.source, table="current", key="velocity") from err
+        if curve_of(self.trajectory) is not None and "sampling" not in message and any(
+                w in message for w in _PATH_WORDS):
+            self._fail_path(err)
         # The world's parts, by the words the native messages name them with.
         for words, table in (
             (("waypoint", "switch distance", "leg "), "trajectory"),
@@ -1041,6 +1178,22 @@ class Scenario:
             if any(w in message for w in words):
                 self._fail(table, err)
         self._fail("simulation", err)
+
+    def _fail_path(self, err: Exception) -> NoReturn:
+        """A native error of the curved path of ``[trajectory]`` under the key it concerns
+        (by the words of the message: the core's "corner turn radius (m) ... at index 2", the
+        binding's ``path["radius_m"] ...``); a point by its index where the message gives one."""
+        message = str(err)
+        kind = self.trajectory.kind
+        for words, key in _PATH_KEYS[kind]:
+            if any(w in message for w in words):
+                index = ""
+                found = re.search(r"at index (\d+)", message)
+                if key == "points" and found:
+                    index = f"[{found.group(1)}]"
+                raise ScenarioError(f"{self.source}: [trajectory] {key}{index}: {message}",
+                                    source=self.source, table="trajectory", key=key) from err
+        self._fail("trajectory", err)
 
     def check(self, *, preflight_s: float | None = None) -> ConditionReport:
         """Conditions of Theorem 1 / Corollary 1 (of the ILOS theorem for ``mode = "ilos"``)
@@ -1068,7 +1221,8 @@ class Scenario:
         flown = cast("ConditionReport", dict(simulator.check(preflight_s=preflight_s)))
         plant = simulator.vessel
         trajectory = self.trajectory
-        if not isinstance(trajectory, WaypointsConfig):
+        if not isinstance(trajectory, WaypointsConfig) or curve_of(trajectory) is not None:
+            # A line, or a curved path (rounded corners too): the simulator's own check.
             return cast("ConditionReport", with_line_entry(flown, controller.line))
         legs: list[ConditionReport] = []
         points = trajectory.points_m
@@ -1128,7 +1282,11 @@ class Scenario:
         ``result.error``). Other errors, and exceptions of ``progress``, propagate."""
         _, _, simulator = self.build()
         trajectory = self.trajectory
-        waypoints = trajectory.points_m if isinstance(trajectory, WaypointsConfig) else None
+        curve = curve_of(trajectory)
+        # A curved path (rounded corners too) is one reference, without legs: its path dict
+        # goes into the summary, and the simulator's check is its report.
+        waypoints = (trajectory.points_m if isinstance(trajectory, WaypointsConfig)
+                     and curve is None else None)
         plant = simulator.vessel
         return simulate(simulator, self.simulation.duration_s, name=self.name,
                         record_every=self.simulation.record_every, progress=progress,
@@ -1138,4 +1296,5 @@ class Scenario:
                             with_preflight(self._check(sim.controller, plant), preflight)
                             if waypoints is not None else
                             with_line_entry(with_preflight(sim.check(), preflight),
-                                            sim.controller.line)))
+                                            sim.controller.line)),
+                        path=None if curve is None else curve["path"])

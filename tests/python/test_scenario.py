@@ -255,8 +255,8 @@ BAD_CASES: list[tuple[str, Callable[[], Any], str]] = [
     ("bad frame", lambda: changed(("vessel", "frame"), "center", matrix_dict()),
      "paper.toml: [vessel] frame: expected one of 'centre', 'pivot', got 'center' "
      "(did you mean 'centre'?)"),
-    ("bad kind", lambda: changed(("trajectory", "kind"), "circle"),
-     "paper.toml: [trajectory] kind: expected one of 'line', 'waypoints', got 'circle'"),
+    ("bad kind", lambda: changed(("trajectory", "kind"), "ellipse"),
+     "paper.toml: [trajectory] kind: expected one of 'line', 'waypoints', 'circle', 'spline', got 'ellipse'"),
     # not a dict at all, odd keys
     ("top level list", lambda: [1, 2], "paper.toml: expected a table at the top level"),
     ("non-string key", lambda: changed(("controller", 3), 1),  # type: ignore[arg-type]
@@ -628,10 +628,10 @@ NEW_BAD_CASES: list[tuple[str, Callable[[], Any], str, tuple[str | None, str | N
      "s.toml: actuator: unknown top-level key (did you mean 'actuators'?)", (None, "actuator")),
     # [trajectory] kind = "waypoints"
     ("misspelt kind", lambda: waypoints(kind="waypoint"),
-     "s.toml: [trajectory] kind: expected one of 'line', 'waypoints', got 'waypoint' (did you "
+     "s.toml: [trajectory] kind: expected one of 'line', 'waypoints', 'circle', 'spline', got 'waypoint' (did you "
      "mean 'waypoints'?)", ("trajectory", "kind")),
     ("kind not a string", lambda: waypoints(kind=[1]),
-     "s.toml: [trajectory] kind: expected one of 'line', 'waypoints', got array of 1",
+     "s.toml: [trajectory] kind: expected one of 'line', 'waypoints', 'circle', 'spline', got array of 1",
      ("trajectory", "kind")),
     ("misspelt points", lambda: waypoints(points=DELETE, pionts=[[0, 0], [1, 0]]),
      "s.toml: [trajectory] pionts: unknown key (did you mean 'points'?)",
@@ -773,7 +773,11 @@ def test_new_keys_are_refused_by_name(data: Callable[[], Any], expected: str,
 def test_every_key_of_the_schema_is_refused_when_misspelt() -> None:
     """Every key of every table (and of every kind), with a letter dropped, is an unknown key
     that names the key meant."""
-    bases = {"trajectory": {"line": paper_dict(), "waypoints": waypoints()},
+    bases = {"trajectory": {"line": paper_dict(), "waypoints": waypoints(),
+                            "circle": with_table("trajectory", {
+                                "kind": "circle", "centre": [0, 0], "radius": 30, "speed": 1}),
+                            "spline": with_table("trajectory", {
+                                "kind": "spline", "points": [[0, 0], [10, 0]], "speed": 1})},
              "current": {"constant": paper_dict(), "gauss_markov": gauss_markov()}}
     for table, kinds in scenario_module._schema.TABLES.items():
         for kind, model in kinds.items():
@@ -955,7 +959,7 @@ def test_schema_validates_the_shipped_scenarios() -> None:
     lambda: changed(("controller", "kpp"), [1, 1]),
     lambda: changed(("simulation", "record_every"), 0),
     lambda: changed(("trajectory", "speed"), -1),
-    lambda: changed(("trajectory", "kind"), "circle"),
+    lambda: changed(("trajectory", "kind"), "ellipse"),
     lambda: changed(("vessel", "frame"), "pivot"),
     lambda: changed(("initial", "position"), [0, 0]),
     lambda: waypoints(speeds=[1, 1]),
