@@ -42,6 +42,9 @@ __all__ = ["HAND_POSITION_KEYS", "ILOS_DEFAULTS", "ILOS_KEYS", "MAX_STEPS", "Sce
 MAX_STEPS = 5_000_000
 """Refuse runs that record more than this many samples (about 0.2 kB each)."""
 MAX_SEED = 2**64 - 1
+MAX_PATH_POINTS = 64
+"""The most points of a curved path (a spline, waypoints with rounded corners): the core's
+``handpos_core::path::MAX_PATH_POINTS``, which keeps the path without allocation."""
 
 
 # ------------------------------------------------------------------------------ leaf types
@@ -360,8 +363,16 @@ class WaypointsModel(_Table):
             if "switch_distance" in self.model_fields_set:
                 raise _problem("switch_distance", "cannot be combined with turn_radius (a path "
                                                   "with rounded corners has no legs to switch)")
+            _path_points(self.points)
             _turn_fits(self.points, self.turn_radius)
         return self
+
+
+def _path_points(points: Sequence[tuple[float, float]]) -> None:
+    """A curved path's points: at most :data:`MAX_PATH_POINTS`."""
+    if len(points) > MAX_PATH_POINTS:
+        raise _problem("points", f"at most {MAX_PATH_POINTS} points on a curved path, got "
+                                 f"{len(points)}")
 
 
 def _turn_fits(points: Sequence[tuple[float, float]], radius_m: float) -> None:
@@ -415,6 +426,7 @@ class SplineModel(_Table):
             if self.points[i] == self.points[i - 1]:
                 raise _problem(f"points[{i}]", f"equals points[{i - 1}] "
                                                "(consecutive points must be distinct)")
+        _path_points(self.points)
         return self
 
 

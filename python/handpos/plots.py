@@ -205,15 +205,71 @@ def _draw_waypoints(ax: Axes, summary: Mapping[str, Any]) -> None:
                     fontsize="small", color="tab:green")
 
 
+#: Points per full turn where a circle or an arc is drawn from its equation.
+CURVE_POINTS_PER_TURN = 360
+
+
+def curve_points(path: Mapping[str, Any]) -> tuple[FloatArray, FloatArray] | None:
+    """``(north, east)`` of a circle, an arc or a segment drawn from its own equation (the
+    point at position angle ``theta`` about the centre is ``c + R (cos theta, sin theta)``,
+    ``theta`` from north clockwise; clockwise ``theta`` grows from ``start_angle_rad``, else it
+    falls: the core's path.rs), or None for a path given by points (rounded, spline), which
+    the recorded reference draws."""
+    kind = path.get("kind")
+    if kind == "segment":
+        (x0, y0), (x1, y1) = path["start_m"], path["end_m"]
+        return np.array([x0, x1], dtype=np.float64), np.array([y0, y1], dtype=np.float64)
+    if kind not in ("circle", "arc"):
+        return None
+    sweep = math.tau if kind == "circle" else abs(float(path["sweep_rad"]))
+    count = max(int(math.ceil(CURVE_POINTS_PER_TURN * sweep / math.tau)), 2) + 1
+    sign = 1.0 if path.get("clockwise") else -1.0
+    theta = float(path.get("start_angle_rad", 0.0)) + sign * np.linspace(0.0, sweep, count)
+    (cx, cy), radius = path["centre_m"], float(path["radius_m"])
+    return cx + radius * np.cos(theta), cy + radius * np.sin(theta)
+
+
+def _draw_curve(ax: Axes, summary: Mapping[str, Any]) -> bool:
+    """The curved path of ``summary["path"]``: a circle, arc or segment from its equation,
+    with the centre of a circle or arc marked; the points of a rounded path or a spline as
+    markers (the recorded reference draws the curve through them). False without a path."""
+    path = summary.get("path")
+    if not isinstance(path, Mapping):
+        return False
+    drawn = curve_points(path)
+    kind = path.get("kind")
+    if drawn is not None:
+        north, east = drawn
+        label = (f"{kind} (R = {float(path['radius_m']):.4g} m)" if kind != "segment"
+                 else "segment")
+        ax.plot(east, north, color="tab:green", linewidth=0.8, zorder=1, label=label)
+        if kind != "segment":
+            cx, cy = path["centre_m"]
+            ax.plot([cy], [cx], linestyle="none", marker="+", markersize=9, color="tab:green",
+                    label="centre")
+    points = path.get("points_m")
+    if isinstance(points, list) and points:
+        north = np.array([_float_or_nan(p[0]) for p in points])
+        east = np.array([_float_or_nan(p[1]) for p in points])
+        if kind == "rounded":  # the legs whose corners the arcs round
+            ax.plot(east, north, color="tab:green", linewidth=0.6, linestyle=":", zorder=1,
+                    label=f"legs (corners rounded, R = {float(path['turn_radius_m']):.4g} m)")
+        ax.plot(east, north, linestyle="none", marker="D", markersize=6, color="tab:green",
+                markeredgecolor="black", zorder=4,
+                label="waypoints" if kind == "rounded" else "spline points")
+    return True
+
+
 def _draw_path(ax: Axes, result: Result, stop: int, title: str) -> None:
     """Paths up to sample ``stop`` (exclusive) on east/north axes with hull outlines."""
     _draw_waypoints(ax, result.summary)
+    curved = _draw_curve(ax, result.summary)
     x, y, psi = result["x"][:stop], result["y"][:stop], result["psi"][:stop]
     hx, hy = result["hx"][:stop], result["hy"][:stop]
     ref_x, ref_y = result["ref_x"][:stop], result["ref_y"][:stop]
     keep = envelope_indices(ref_x, ref_y)
     ax.plot(ref_y[keep], ref_x[keep], color="0.45", linestyle="--", linewidth=1.2,
-            label="reference line")
+            label="reference path" if curved else "reference line")
     ilos = result.summary.get("mode") == "ilos"
     if ilos:  # ILOS steers the pivot point itself (h = p, l = 0): one path
         keep = envelope_indices(x, y)
