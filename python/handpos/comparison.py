@@ -72,7 +72,7 @@ from handpos._format import number, table
 from handpos.result import (SETTLING_TOLERANCE_M, Result, clean_time, settling_time,
                             to_json_safe)
 from handpos.scenario import (ControllerConfig, IlosConfig, InitialConfig, Scenario,
-                              WaypointsConfig)
+                              ScenarioError, WaypointsConfig, curve_of)
 
 __all__ = ["COLUMNS", "CONTROLLERS", "Comparison", "FILES", "PAPER_GAINS",
            "SETTLING_TOLERANCE_M", "compare", "controllers", "pivot_cross_track_error"]
@@ -404,6 +404,16 @@ def compare(
     (its ``partial``: the Results flown so far, the interrupted one last), writing nothing."""
     scenario = (scenario_or_path if isinstance(scenario_or_path, Scenario)
                 else Scenario.from_name(scenario_or_path))
+    if curve_of(scenario.trajectory) is not None:
+        # Its metrics measure the pivot against straight legs (_legs): on a curve they would
+        # measure it against the start's tangent, numbers that look right and are not.
+        key = "kind" if scenario.trajectory.kind != "waypoints" else "turn_radius"
+        raise ScenarioError(
+            f"{scenario.source}: [trajectory] {key}: handpos compare flies a line or sharp-"
+            f"cornered waypoints only, not yet a curved path (kind = "
+            f"{scenario.trajectory.kind!r}{', turn_radius' if key == 'turn_radius' else ''}): "
+            "its pivot cross-track error is measured against straight legs",
+            source=scenario.source, table="trajectory", key=key)
     start = _start(scenario)
     flown: dict[str, Scenario] = {}
     results: dict[str, Result] = {}

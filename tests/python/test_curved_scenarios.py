@@ -353,3 +353,15 @@ def test_the_path_figure_draws_the_circle(circle_run: handpos.Result) -> None:
     east, north = (np.asarray(v, dtype=np.float64) for v in drawn.get_data())
     np.testing.assert_allclose(np.hypot(north, east), R_M, rtol=1e-12)
     assert ax.get_aspect() == 1.0
+
+
+def test_compare_refuses_a_curved_path_by_name() -> None:
+    """handpos compare measures the pivot against straight legs: on a curve it refuses,
+    naming the key, rather than measure against the start's tangent."""
+    from handpos.comparison import compare
+
+    for data, key in ((with_trajectory(CIRCLE), "kind"), (with_trajectory(ROUNDED), "turn_radius")):
+        with pytest.raises(ScenarioError) as info:
+            compare(Scenario.from_dict(data, source="s.toml"))
+        assert str(info.value).startswith(f"s.toml: [trajectory] {key}: handpos compare")
+        assert info.value.key == key
