@@ -125,6 +125,32 @@ def _leg_text(summary: Mapping[str, Any]) -> str:
     return " of " + leg_name(int(leg), len(points) - 1 if points else None)
 
 
+def path_text(path: Mapping[str, Any]) -> str:
+    """A curved path dict (``summary["path"]``, ``World.path["path"]``) in words: ``"circle
+    of radius 30 m about (0, 0) m, counter-clockwise"``, ``"12 waypoints, corners rounded
+    with radius 10 m"``, ``"centripetal Catmull-Rom spline through 4 points"``."""
+    kind = path.get("kind")
+    points = path.get("points_m") or []
+
+    def at(p: Sequence[float]) -> str:
+        return f"({number(p[0])}, {number(p[1])}) m"
+
+    turn = "clockwise" if path.get("clockwise") else "counter-clockwise"
+    if kind == "circle":
+        return f"circle of radius {number(path['radius_m'])} m about {at(path['centre_m'])}, {turn}"
+    if kind == "arc":
+        return (f"arc of radius {number(path['radius_m'])} m about {at(path['centre_m'])}, "
+                f"{number(math.degrees(abs(float(path['sweep_rad']))))} deg {turn}")
+    if kind == "rounded":
+        return (f"{len(points)} waypoints, corners rounded with radius "
+                f"{number(path['turn_radius_m'])} m")
+    if kind == "spline":
+        return f"{path.get('catmull_rom', 'centripetal')} Catmull-Rom spline through {len(points)} points"
+    if kind == "segment":
+        return f"segment {at(path['start_m'])} -> {at(path['end_m'])}"
+    return str(kind)
+
+
 def run_table(summary: Mapping[str, Any]) -> list[str]:
     """The lines ``handpos run`` prints for a run with this summary (summary.json's content):
     what it was, the predicted steady state next to the reached one, and the verdict."""
@@ -137,6 +163,9 @@ def run_table(summary: Mapping[str, Any]) -> list[str]:
         f"(t = {time_text(summary['final_time_s'])} s), sampling {summary['sampling']}, "
         f"{summary.get('mode', '')}"
     ]
+    path = summary.get("path")
+    if isinstance(path, Mapping):
+        lines.append(f"reference: {path_text(path)}")
     rows = [
         ["", "predicted", "reached"],
         [f"heading{_leg_text(summary)} (course + crab angle {number(summary['crab_angle_deg'])}) "

@@ -1161,9 +1161,17 @@ class Scenario:
         if message.startswith("current "):
             raise ScenarioError(f"{self.source}: [current] velocity: {message}",
                                 source=self.source, table="current", key="velocity") from err
-        if curve_of(self.trajectory) is not None and "sampling" not in message and any(
-                w in message for w in _PATH_WORDS):
-            self._fail_path(err)
+        if curve_of(self.trajectory) is not None and "sampling" not in message:
+            # What the core refuses of the controller on a curve: gains that differ along and
+            # across in tracking ("curved path tracking: k_py - k_px"), the getting under way.
+            gains = [k for k, w in (("kp", "k_p"), ("kv", "k_v"), ("ki", "k_I")) if w in message]
+            if "curved path" in message and (gains or "approach" in message):
+                gain = gains[0] if gains else None
+                raise ScenarioError(
+                    f"{self.source}: [controller]{'' if gain is None else ' ' + gain}: {message}",
+                    source=self.source, table="controller", key=gain) from err
+            if any(w in message for w in _PATH_WORDS):
+                self._fail_path(err)
         # The world's parts, by the words the native messages name them with.
         for words, table in (
             (("waypoint", "switch distance", "leg "), "trajectory"),

@@ -365,3 +365,26 @@ def test_compare_refuses_a_curved_path_by_name() -> None:
             compare(Scenario.from_dict(data, source="s.toml"))
         assert str(info.value).startswith(f"s.toml: [trajectory] {key}: handpos compare")
         assert info.value.key == key
+
+
+def test_what_the_core_refuses_of_the_controller_on_a_curve_names_controller() -> None:
+    """Tracking a curve with different gains along and across (the curve turns the axes):
+    refused under [controller] and the gain's key."""
+    data = with_trajectory(CIRCLE)
+    data["controller"]["kp"] = [0.5, 0.6]
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_dict(data, source="s.toml").build()
+    assert str(info.value).startswith("s.toml: [controller] kp: "), str(info.value)
+    assert (info.value.table, info.value.key) == ("controller", "kp")
+
+
+def test_the_run_table_names_the_path() -> None:
+    from handpos._format import path_text
+
+    assert path_text({"kind": "circle", "centre_m": [0.0, 5.0], "radius_m": 30.0,
+                      "clockwise": False}) == \
+        "circle of radius 30 m about (0, 5) m, counter-clockwise"
+    assert path_text({"kind": "rounded", "points_m": [[0, 0], [1, 0], [1, 1]],
+                      "turn_radius_m": 0.25}) == "3 waypoints, corners rounded with radius 0.25 m"
+    assert path_text({"kind": "spline", "points_m": [[0, 0], [1, 0]],
+                      "catmull_rom": "chordal"}) == "chordal Catmull-Rom spline through 2 points"
