@@ -520,7 +520,10 @@ class World:
     "yaw_rate_walk_rad_s_per_sqrt_s", "current_walk_m_s_per_sqrt_s", "position_sigma_m",
     "heading_sigma_rad", "speed_sigma_m_s", "yaw_rate_sigma_rad_s",
     "initial_current_sigma_m_s"}`` (SI units; the sigmas default to the noise's), a Kalman
-    filter between the sensors and the controller. A bad part is refused by name (ConfigError). Immutable; compares
+    filter between the sensors and the controller; ``path`` ``{"path": <path dict>,
+    "speed_m_s" m/s, "s0_m" m, "t0_s" s}``, a curved path flown instead of the controller's
+    line (the path dict ``{"kind": "segment" | "arc" | "circle" | "rounded" | "spline", ...}``;
+    hold sampling only; not with ``waypoints``). A bad part is refused by name (ConfigError). Immutable; compares
     by its parts, pickles and copies; a Simulator copies it, so one World flown by several
     simulators starts each the same."""
 
@@ -537,6 +540,7 @@ class World:
         waypoints: Mapping[str, object] | None = None,
         actuator_dynamics: Mapping[str, float | Sequence[float] | None] | None = None,
         navigation: Mapping[str, float | str] | None = None,
+        path: Mapping[str, Any] | None = None,
     ) -> World: ...
     def __reduce__(self) -> tuple[object, tuple[object, ...]]: ...
     def __eq__(self, value: object, /) -> bool: ...
@@ -561,6 +565,9 @@ class World:
     def rudder_lift(self) -> Literal["constant", "speed_squared"]: ...
     @property
     def waypoints(self) -> dict[str, Any] | None: ...
+    @property
+    def path(self) -> dict[str, Any] | None:
+        """The curved path ``{"path", "speed_m_s", "s0_m", "t0_s"}``, every key filled in."""
 
 @final
 class Simulator:

@@ -270,7 +270,7 @@ def test_continuous_sampling_on_a_curve_is_refused_under_simulation() -> None:
 # ------------------------------------------------------------------------------ flying a circle
 R_M, U_M_S = 30.0, 1.0
 THETA0 = math.radians(90.0)
-DURATION_S = 1500.0
+DURATION_S = 1000.0
 
 
 def circle_reference(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

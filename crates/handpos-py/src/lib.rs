@@ -974,7 +974,11 @@ impl PySimulator {
         let w = world.get();
         let plant = w.plant(vessel)?;
         let (core, path) = (w.core().clone(), w.path().cloned());
-        Simulator::in_world(plant, controller, core, path, initial, dt_s, sampling, t0_s)
+        let built = match w.curve() {
+            Some(curve) => Simulator::on_path(plant, controller, core, curve.clone(), initial, dt_s, sampling, t0_s),
+            None => Simulator::in_world(plant, controller, core, path, initial, dt_s, sampling, t0_s),
+        };
+        built
             .map(|s| Self(s, None, world))
             .map_err(|e| match e {
                 // The first controller output overflowed: name the inputs it came from.

@@ -10,14 +10,15 @@ use std::f64::consts::PI;
 
 use handpos_core::nalgebra::Vector2;
 use handpos_core::{
-    ActuatorDynamics, ActuatorLimits, Actuators, Current, GaussMarkovCurrent, KalmanSettings, LegSpeeds, Navigation, NavigationNoise,
-    Plant, QuadraticDamping, RandomStream, RudderLift, Sensors, Vessel, WaypointPath, World,
+    ActuatorDynamics, ActuatorLimits, Actuators, Current, CurvePath, GaussMarkovCurrent, KalmanSettings, LegSpeeds, Navigation,
+    NavigationNoise, Plant, QuadraticDamping, RandomStream, RudderLift, Sensors, Vessel, WaypointPath, World,
 };
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyString, PyTuple, PyType};
 
 use crate::convert::{self, describe, floats, number, vector2};
 use crate::errors::{config_error, to_pyerr};
+use crate::path::{owned_path, path_dict};
 
 /// The random stream of each random part, under one seed: a drifting current and navigation
 /// noise given the same seed still draw independent numbers.
@@ -352,6 +353,31 @@ pub(crate) fn waypoint_path(obj: &Bound<'_, PyAny>) -> PyResult<WaypointPath<f64
     }
 }
 
+/// The keys of a World's `path`.
+const CURVE_KEYS: [&str; 4] = ["path", "speed_m_s", "s0_m", "t0_s"];
+
+/// `{"path": <path dict> (crate::path), "speed_m_s": u (m/s, > 0), "s0_m": m, "t0_s": s}`:
+/// the curved path flown and the reference's schedule on it, at arc length `s0_m` at `t0_s`
+/// (both 0 if not given), None for none. Each value is refused naming its key.
+fn curve(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<CurvePath<f64>>> {
+    let Some(c) = obj.filter(|c| !c.is_none()) else { return Ok(None) };
+    let name = "path";
+    let map = fields(c, name, &CURVE_KEYS)?;
+    let path = owned_path(required(&map, name, "path")?, "path[\"path\"]")?;
+    let speed_m_s = number(required(&map, name, "speed_m_s")?, "path[\"speed_m_s\"]")?;
+    if !(speed_m_s > 0.0 && speed_m_s.is_finite()) {
+        return Err(config_error(format!("path[\"speed_m_s\"] must be finite and > 0, got {speed_m_s:?}")));
+    }
+    let mut schedule = [0.0; 2];
+    for (i, key) in ["s0_m", "t0_s"].into_iter().enumerate() {
+        schedule[i] = number_or(&map, name, key, 0.0)?;
+        if !schedule[i].is_finite() {
+            return Err(config_error(format!("path[{key:?}] must be finite, got {:?}", schedule[i])));
+        }
+    }
+    CurvePath::new(path, speed_m_s, schedule[0], schedule[1]).map(Some).map_err(to_pyerr)
+}
+
 /// `True` or `False`, or None for the default.
 fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
     let Some(v) = obj.filter(|v| !v.is_none()) else { return Ok(None) };
@@ -365,7 +391,7 @@ fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
 ///
 /// ``World(current_m_s, *, current_drift=None, limits=None, anti_windup=None, noise=None,
 /// quadratic_damping=None, rudder_lift="constant", waypoints=None, actuator_dynamics=None,
-/// navigation=None)``; every part but the
+/// navigation=None, path=None)``; every part but the
 /// current is optional, and ``World(current_m_s)`` alone is the paper's world:
 ///
 /// - ``current_m_s``: ``[V_x, V_y]`` (NED, m/s), the constant current (Assumption 4), or the
@@ -390,6 +416,11 @@ fn flag(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<bool>> {
 ///   model of eq. (1);
 /// - ``waypoints``: ``{"points_m": [[x, y], ...] (m), "speeds_m_s": u or [u per leg] (m/s),
 ///   "t0_s": s, "switch_distance_m": m}``, a path of legs the simulator switches along;
+/// - ``path``: ``{"path": {"kind": "circle", ...}, "speed_m_s": m/s, "s0_m": m, "t0_s": s}``,
+///   a curved path (a segment, arc, circle, waypoints with rounded corners or a spline: the
+///   dicts of ``handpos_py::path``) the simulator flies instead of the controller's line, the
+///   reference at arc length ``s0_m`` at ``t0_s`` (both default 0) moving at ``speed_m_s``
+///   (hold sampling only); not with ``waypoints``;
 /// - ``navigation``: ``{"filter": "kalman", "speed_walk_m_s_per_sqrt_s": m/s/sqrt(s),
 ///   "yaw_rate_walk_rad_s_per_sqrt_s": rad/s/sqrt(s), "current_walk_m_s_per_sqrt_s":
 ///   m/s/sqrt(s), "acceleration_walk_m_s2_per_sqrt_s": m/s^2/sqrt(s),
@@ -418,6 +449,8 @@ pub struct PyWorld {
     /// Built from the parts above (and the anti-windup flag, which only it holds).
     core: World<f64>,
     path: Option<WaypointPath<f64>>,
+    /// The curved path, as given (its own description: it compares, and is rebuilt, by it).
+    curve: Option<CurvePath<f64>>,
 }
 
 /// Equal parts: the core's values are built from them (a path of one speed and one of that
@@ -434,6 +467,7 @@ impl PartialEq for PyWorld {
             && self.lift == other.lift
             && self.waypoints == other.waypoints
             && self.navigation == other.navigation
+            && self.curve == other.curve
     }
 }
 
@@ -452,6 +486,7 @@ impl PyWorld {
             navigation: None,
             core: World::paper(current_m_s).map_err(to_pyerr)?,
             path: None,
+            curve: None,
         })
     }
 
@@ -463,6 +498,11 @@ impl PyWorld {
     /// The waypoint path, if any.
     pub fn path(&self) -> Option<&WaypointPath<f64>> {
         self.path.as_ref()
+    }
+
+    /// The curved path and its schedule, if any (a simulator flies it by `Simulator::on_path`).
+    pub fn curve(&self) -> Option<&CurvePath<f64>> {
+        self.curve.as_ref()
     }
 
     /// The plant: `vessel` with this world's quadratic damping and rudder lift.
@@ -500,6 +540,9 @@ impl PyWorld {
         if let Some(v) = self.navigation(py)? {
             d.set_item("navigation", v)?;
         }
+        if let Some(v) = self.path_parts(py)? {
+            d.set_item("path", v)?;
+        }
         Ok(d)
     }
 }
@@ -509,7 +552,8 @@ impl PyWorld {
     #[new]
     #[pyo3(signature = (
         current_m_s, *, current_drift = None, limits = None, anti_windup = None, noise = None,
-        quadratic_damping = None, rudder_lift = "constant", waypoints = None, actuator_dynamics = None, navigation = None
+        quadratic_damping = None, rudder_lift = "constant", waypoints = None, actuator_dynamics = None, navigation = None,
+        path = None
     ))]
     // One argument per part of the world, each named and keyword-only.
     #[allow(clippy::too_many_arguments)]
@@ -524,6 +568,7 @@ impl PyWorld {
         waypoints: Option<&Bound<'_, PyAny>>,
         actuator_dynamics: Option<&Bound<'_, PyAny>>,
         navigation: Option<&Bound<'_, PyAny>>,
+        path: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let mean = vector2(current_m_s, "current_m_s")?;
         let drift = drift(current_drift)?;
@@ -540,6 +585,14 @@ impl PyWorld {
         let quadratic = quadratic(quadratic_damping)?;
         let lift = lift(rudder_lift)?;
         let mut waypoints = self::waypoints(waypoints)?;
+        let curve = self::curve(path)?;
+        if curve.is_some() && waypoints.is_some() {
+            return Err(config_error(
+                "path and waypoints cannot be combined: give waypoints (legs switched one after the other) or path (one curve, \
+                 e.g. {\"kind\": \"rounded\", ...} for waypoints with rounded corners)"
+                    .to_owned(),
+            ));
+        }
         let path = waypoints.as_ref().map(Waypoints::path).transpose()?;
         // One speed for all legs is that speed on each: the same path, an equal World.
         if let Some(w) = waypoints.as_mut()
@@ -555,7 +608,7 @@ impl PyWorld {
             .with_actuator_dynamics(dynamics)
             .with_sensors(sensors)
             .with_navigation(core_navigation);
-        Ok(Self { current_m_s: mean, drift, limits, dynamics, noise, quadratic, lift, waypoints, navigation, core, path })
+        Ok(Self { current_m_s: mean, drift, limits, dynamics, noise, quadratic, lift, waypoints, navigation, core, path, curve })
     }
 
     /// The current ``(V_x, V_y)`` (NED, m/s): constant, or the mean of a drifting one.
@@ -649,6 +702,19 @@ impl PyWorld {
         }
         out.set_item("t0_s", w.t0_s)?;
         out.set_item("switch_distance_m", w.switch_distance_m)?;
+        Ok(Some(out))
+    }
+
+    /// The curved path ``{"path": <path dict, every key filled in>, "speed_m_s", "s0_m",
+    /// "t0_s"}`` (m/s, m, s), or None for the controller's own line (or waypoints).
+    #[getter(path)]
+    fn path_parts<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(c) = &self.curve else { return Ok(None) };
+        let out = PyDict::new(py);
+        out.set_item("path", path_dict(py, c.path())?)?;
+        out.set_item("speed_m_s", c.speed_m_s())?;
+        out.set_item("s0_m", c.s0_m())?;
+        out.set_item("t0_s", c.t0_s())?;
         Ok(Some(out))
     }
 
