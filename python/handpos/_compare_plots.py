@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from handpos.plots import (RecordedRun, _finish, _new_figure, _plot, envelope_indices,
                            hull_outline, write_drawn)
 from handpos.result import SETTLING_TOLERANCE_M
-from handpos.scenario import Scenario, WaypointsConfig
+from handpos.scenario import Scenario, WaypointsConfig, curve_of
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -63,6 +63,12 @@ def _legs_ne(comparison: Compared) -> tuple[FloatArray, FloatArray, bool]:
     """(north, east) of the path to draw and whether it is waypoints. For a line: from its
     start to the farthest the runs went along it."""
     trajectory = comparison.scenario.trajectory
+    curve = curve_of(trajectory)
+    if curve is not None:  # a curved path (rounded corners too): drawn from its own equation
+        from handpos import _handpos as native
+
+        drawn = native.path_points(curve["path"])
+        return drawn["x_m"], drawn["y_m"], False
     if isinstance(trajectory, WaypointsConfig):
         points = np.asarray(trajectory.points_m, dtype=np.float64)
         return points[:, 0], points[:, 1], True
@@ -82,7 +88,7 @@ def _legs_ne(comparison: Compared) -> tuple[FloatArray, FloatArray, bool]:
 def _draw_legs(ax: Axes, comparison: Compared, label: bool = True) -> None:
     north, east, waypoints = _legs_ne(comparison)
     ax.plot(east, north, color="0.45", linestyle="--", linewidth=1.0, zorder=1,
-            label=("legs" if waypoints else "reference line") if label else None)
+            label=("legs" if waypoints else "reference path") if label else None)
     if waypoints:
         ax.plot(east, north, linestyle="none", marker="D", markersize=4, color="0.45",
                 zorder=1, label="waypoints" if label else None)

@@ -80,9 +80,14 @@ def verdict_line(summary: Mapping[str, Any]) -> str:
     crit = verdict["criterion"]
     # In a drifting current each sample is judged against the steady heading of its own current.
     prediction = "prediction for each sample's current" if summary.get("true_current_varied") else "prediction"
+    # On a curved path each sample is judged against the quasi-steady state at its point.
+    on_path = summary.get("path") is not None
+    if on_path:
+        prediction = "quasi-steady state at each sample's point of the path"
+    rate = "|r - r_qs|" if on_path else "|r|"
     tolerances = (f"|e| <= {number(crit['position_tolerance_m'], 'g')} m, heading within "
                   f"{number(math.degrees(crit['heading_tolerance_rad']), 'g')} deg of the "
-                  f"{prediction}, |r| <= {number(math.degrees(crit['yaw_rate_tolerance_rad_s']), 'g')} deg/s")
+                  f"{prediction}, {rate} <= {number(math.degrees(crit['yaw_rate_tolerance_rad_s']), 'g')} deg/s")
     window = f"over the last {number(float(summary['duration']) - float(verdict['window_start_s']), 'g')} s"
     if summary.get("converged"):
         return f"verdict: converged ({tolerances} {window})"
@@ -90,7 +95,7 @@ def verdict_line(summary: Mapping[str, Any]) -> str:
     worst = {
         "position": f"worst |e| {number(verdict['worst_position_error_m'], '.3g')} m",
         "heading": f"worst heading error {number(math.degrees(verdict['worst_heading_error_rad']), '.3g')} deg",
-        "yaw_rate": f"worst |r| {number(math.degrees(verdict['worst_yaw_rate_rad_s']), '.3g')} deg/s",
+        "yaw_rate": f"worst {rate} {number(math.degrees(verdict['worst_yaw_rate_rad_s']), '.3g')} deg/s",
         "no_samples_in_window": "the run ended before the window",
         "non_finite": "a value became non-finite",
     }.get(str(failed), str(failed))

@@ -454,6 +454,32 @@ def turn_conditions(
     (R > |l - x_c|), "turn_zero_dynamics" (the heading left free with h on the turn is
     stable) and, in path following with a start, "curvature_tube"."""
 
+class OnPath(TypedDict):
+    s_m: float
+    leg: int
+    heading_rad: float | None
+    yaw_rate_rad_s: float | None
+
+class PathProjection(TypedDict):
+    s_m: FloatArray
+    cross_track_m: FloatArray
+
+def path_projection(path: Mapping[str, Any], x_m: FloatArray, y_m: FloatArray, *,
+                    window_m: float = 20.0) -> PathProjection:
+    """The projection of each point of a run, in order, on the curved `path` (a path dict):
+    the arc length and the signed cross-track distance (m, > 0 to starboard), each point
+    searched near the previous projection (within `window_m`) and over the whole path where
+    that does not converge."""
+
+class PathPoints(TypedDict):
+    s_m: FloatArray
+    x_m: FloatArray
+    y_m: FloatArray
+
+def path_points(path: Mapping[str, Any], count: int = 512) -> PathPoints:
+    """`count` (>= 2) points of the curved `path` (a path dict) equally spaced in arc length
+    from its start to its end (one lap of a circle): arc length and NED position (m)."""
+
 def min_turn_radius_m(vessel: Vessel, speed_m_s: float, rudder_limit_rad: float) -> float:
     """The smallest turn radius "turn_yaw_rate" passes at `speed_m_s` with the rudder limited to
     `rudder_limit_rad`: the steady turn at full rudder, 20 % held back."""
@@ -669,6 +695,10 @@ class Simulator:
     def world(self) -> World:
         """The World this simulator was built in (its description, not where a drifting
         current has drifted to)."""
+    @property
+    def on_path(self) -> OnPath | None:
+        """On a curved path: the arc length and leg the controller is measured at now and the
+        quasi-steady heading and yaw rate there (None where none exists); None without one."""
     @property
     def current_m_s(self) -> FloatArray:
         """The true current now (NED, m/s); a new array."""

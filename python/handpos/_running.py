@@ -8,6 +8,8 @@ builds it from :func:`run_fields`, for :meth:`Result.from_simulator` and for
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, cast
@@ -173,6 +175,17 @@ def run_fields(
         report = with_line_entry(with_preflight(simulator.check(), preflight), controller.line)
     else:
         report = with_preflight(simulator.check(), preflight)
+    on_path = simulator.on_path
+    if on_path is not None and on_path["heading_rad"] is not None:
+        # A curved path: the steady state is the quasi-steady one at the last sample's point
+        # of the path (handpos_core::curve), what the verdict judged that sample against; the
+        # crab angle is to the path's tangent there (the controller's line at the end).
+        heading = float(on_path["heading_rad"])
+        course = math.radians(simulator.controller.line.course_deg)
+        crab = math.remainder(heading - course, math.tau)
+        report["steady_state"] = {**report["steady_state"], "heading_rad": heading,
+                                  "crab_angle_rad": crab, "on_path_s_m": float(on_path["s_m"]),
+                                  "yaw_rate_rad_s": float(on_path["yaw_rate_rad_s"] or 0.0)}
     data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
     if waypoints_m is not None:
         # Which leg the report (and the verdict's heading) is of: the one active at the end.

@@ -392,6 +392,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     rows = [["condition", "paper", "value", "bound", "holds", "requirement"]]
     for c in report["conditions"]:
         on_leg = f" (leg {c['leg']})" if "leg" in c and not c["holds"] else ""
+        if "piece" in c:  # a turn condition of a curved path: the piece it is shown for
+            on_leg = f" ({c['piece_kind']} {c['piece']}, s = {_number(c['s_start_m'])} m)"
         rows.append([
             str(c["name"]) + on_leg, str(c["equation"]), _number(c["value"]), _number(c["bound"]),
             "yes" if c["holds"] else "NO", str(c["description"]),
@@ -414,6 +416,15 @@ def _cmd_check(args: argparse.Namespace) -> int:
                   f"{verdict}")
             print("    predicted steady state: "
                   f"{_steady_text(entry['steady_state'], entry['conditions'])}")
+    elif "turns" in report:
+        # A curved path: the theorem's conditions and this state are of its tangent at the
+        # start; each turn condition is shown on the first piece it fails on, else the
+        # tightest, and a run is judged against the quasi-steady state along the path.
+        print("predicted steady state on the path's tangent at the start: "
+              f"{_steady_text(report['steady_state'], report['conditions'])}")
+        print(f"turn conditions: {len(report['turns'])} over the path's pieces, each shown above "
+              "on the first piece it fails on, else the tightest; on the curve the heading turns "
+              "with the path (the verdict compares it with the quasi-steady state there)")
     else:
         print("predicted steady state: "
               f"{_steady_text(report['steady_state'], report['conditions'])}")

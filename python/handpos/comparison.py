@@ -20,7 +20,11 @@ controller starts from the same state.
 
 Every error of the table is the cross-track error of the pivot point (the vessel's own
 position, the same point for every controller), computed from the recorded x, y against the
-geometry of the leg each run had active (for a line, the line). The rows, one per controller
+geometry of the leg each run had active (for a line, the line; on a curved path, a circle, a
+spline or rounded corners, the path itself, onto which the track is projected sample by sample).
+On a curved path the hand position's pivot runs inside the turn, off the path by a few
+decimetres on a tight one (the pivot of a steady turn is not on h's circle): the table measures
+the vessel, not the point each controller steers. The rows, one per controller
 (:data:`COLUMNS`):
 
 * ``final_cross_track_error_m``: at the end of the run (m, to starboard of the leg);
@@ -72,7 +76,7 @@ from handpos._format import number, table
 from handpos.result import (SETTLING_TOLERANCE_M, Result, clean_time, settling_time,
                             to_json_safe)
 from handpos.scenario import (ControllerConfig, IlosConfig, InitialConfig, Scenario,
-                              ScenarioError, WaypointsConfig, curve_of)
+                              WaypointsConfig, curve_of)
 
 __all__ = ["COLUMNS", "CONTROLLERS", "Comparison", "FILES", "PAPER_GAINS",
            "SETTLING_TOLERANCE_M", "compare", "controllers", "pivot_cross_track_error"]
@@ -186,7 +190,19 @@ def _active_leg(result: Result, count: int) -> npt.NDArray[np.intp]:
 
 def pivot_cross_track_error(result: Result, scenario: Scenario) -> FloatArray:
     """The cross-track error (m, to starboard) of the pivot point (the recorded x, y) to the
-    leg each sample had active (the recorded ``leg``; for a line, the line)."""
+    leg each sample had active (the recorded ``leg``; for a line, the line); on a curved path
+    to the path itself, the pivot's track projected on it sample by sample
+    (``handpos._handpos.path_projection``, the projection path following makes)."""
+    curve = curve_of(scenario.trajectory)
+    if curve is not None:
+        from handpos import _handpos as native
+
+        x, y = np.asarray(result["x"], dtype=np.float64), np.asarray(result["y"], dtype=np.float64)
+        finite = np.isfinite(x) & np.isfinite(y)
+        cross = np.full(len(x), np.nan)
+        if finite.any():
+            cross[finite] = native.path_projection(curve["path"], x[finite], y[finite])["cross_track_m"]
+        return cross
     starts, courses, _ = _legs(scenario)
     leg = _active_leg(result, len(courses))
     dx = result["x"] - starts[leg, 0]
@@ -230,10 +246,14 @@ def _row(name: str, result: Result, scenario: Scenario, coefficients: Mapping[st
         row["settling_time_s"] = clean_time(settled, float(summary.get("dt") or 0.0), float(t[0]))
         row["rms_cross_track_error_after_settling_m"] = float(np.sqrt(np.mean(cross[first:] ** 2)))
     if name == "tracking":
-        _, _, speeds = _legs(scenario)
         along = float(result["along_track_error"][-1])
         row["final_along_track_error_m"] = along
-        speed = float(speeds[_active_leg(result, len(speeds))[-1]])
+        curve = curve_of(scenario.trajectory)
+        if curve is not None:
+            speed = float(curve["speed_m_s"])
+        else:
+            _, _, speeds = _legs(scenario)
+            speed = float(speeds[_active_leg(result, len(speeds))[-1]])
         row["along_track_timing_error_s"] = -along / speed
     final = summary.get("final_heading_deg")
     predicted = summary.get("predicted_heading_deg")
@@ -382,7 +402,7 @@ def compare_table(data: Mapping[str, Any]) -> list[str]:
 
     rows.append(["verdict", *(verdict(rows_by_name[n]) for n in names)])
     lines.extend("  " + line for line in table(rows, [False, *([True] * len(names))]))
-    lines.append("  (errors of the pivot point against the active leg; n/a: never settled)")
+    lines.append("  (errors of the pivot point against the active leg, or the curved path itself; n/a: never settled)")
     return lines
 
 
@@ -404,16 +424,6 @@ def compare(
     (its ``partial``: the Results flown so far, the interrupted one last), writing nothing."""
     scenario = (scenario_or_path if isinstance(scenario_or_path, Scenario)
                 else Scenario.from_name(scenario_or_path))
-    if curve_of(scenario.trajectory) is not None:
-        # Its metrics measure the pivot against straight legs (_legs): on a curve they would
-        # measure it against the start's tangent, numbers that look right and are not.
-        key = "kind" if scenario.trajectory.kind != "waypoints" else "turn_radius"
-        raise ScenarioError(
-            f"{scenario.source}: [trajectory] {key}: handpos compare flies a line or sharp-"
-            f"cornered waypoints only, not yet a curved path (kind = "
-            f"{scenario.trajectory.kind!r}{', turn_radius' if key == 'turn_radius' else ''}): "
-            "its pivot cross-track error is measured against straight legs",
-            source=scenario.source, table="trajectory", key=key)
     start = _start(scenario)
     flown: dict[str, Scenario] = {}
     results: dict[str, Result] = {}

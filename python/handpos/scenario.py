@@ -524,6 +524,16 @@ def _trajectory(model: _schema.LineModel | _schema.WaypointsModel | _schema.Circ
                            turn_radius_m=model.turn_radius)
 
 
+def _margin(value: float, bound: float, relation: str) -> float:
+    """How far ``value`` holds inside ``bound`` (``<`` or ``>``), relative to the bound: the
+    smaller, the tighter; infinite where the bound is infinite or the value is (a straight
+    piece's radius)."""
+    if not (math.isfinite(value) and math.isfinite(bound)):
+        return math.inf
+    gap = bound - value if relation == "<" else value - bound
+    return gap / max(abs(bound), 1e-12)
+
+
 def curve_of(trajectory: Trajectory) -> dict[str, Any] | None:
     """The native World's ``path`` of a curved reference, ``{"path": <path dict>,
     "speed_m_s": u_d, "s0_m": 0, "t0_s": t0}`` (the reference at the path's start at t0), or
@@ -1223,14 +1233,17 @@ class Scenario:
         vessel's model), and ``steady_state`` is leg 0's (its ``leg`` says so)."""
         from handpos import _handpos as native
 
-        _, controller, simulator = self.build()
+        model, controller, simulator = self.build()
         if preflight_s is None:
             preflight_s = preflight_duration_s(self.simulation.duration_s, self.simulation.dt_s)
         flown = cast("ConditionReport", dict(simulator.check(preflight_s=preflight_s)))
         plant = simulator.vessel
         trajectory = self.trajectory
-        if not isinstance(trajectory, WaypointsConfig) or curve_of(trajectory) is not None:
-            # A line, or a curved path (rounded corners too): the simulator's own check.
+        curve = curve_of(trajectory)
+        if curve is not None:
+            return self._check_curve(flown, model, controller, curve)
+        if not isinstance(trajectory, WaypointsConfig):
+            # A line: the simulator's own check.
             return cast("ConditionReport", with_line_entry(flown, controller.line))
         legs: list[ConditionReport] = []
         points = trajectory.points_m
@@ -1258,6 +1271,45 @@ class Scenario:
                 points[i + 1][1] - points[i][1], points[i + 1][0] - points[i][0])),
                 trajectory.speeds_m_s[i], r) for i, r in enumerate(legs)]
         return report
+
+    def _check_curve(self, flown: Mapping[str, Any], model: Vessel,
+                     controller: Controller | IlosController,
+                     curve: Mapping[str, Any]) -> ConditionReport:
+        """The check of a curved path: the simulator's own (the theorem's conditions on the
+        path's tangent at the start, the sampled loop, the steady inputs there, the pre-flight)
+        and the turn conditions of every piece (``handpos._handpos.turn_conditions``: the yaw
+        rate and the thrust a turn needs against the limits, the hand distance against the
+        radius, the heading's zero dynamics on the turn, and in path following the start's tube).
+        ``conditions`` holds each turn condition once, on the first piece it fails on, else on
+        the tightest piece (its ``piece``, ``piece_kind``, ``s_start_m``, ``length_m`` say which);
+        ``turns`` holds them all, piece by piece."""
+        from handpos import _handpos as native
+
+        report = with_line_entry(flown, controller.line)
+        mode = self.controller.mode
+        start_m = None
+        if mode != "tracking":
+            # The point path following projects: h, or the pivot for ILOS (l = 0).
+            start = self.initial.state(controller.hand_distance_m)
+            l_m = controller.hand_distance_m
+            start_m = [start[0] + l_m * math.cos(start[2]), start[1] + l_m * math.sin(start[2])]
+        a = self.actuators
+        turns = native.turn_conditions(
+            model, curve["path"], curve["speed_m_s"], controller.hand_distance_m,
+            rudder_limits_rad=a.rudder_rad, thrust_limits_n=a.thrust_n, start_position_m=start_m,
+            mode="tracking" if mode == "tracking" else "path_following")
+        merged: list[dict[str, Any]] = []
+        for name in dict.fromkeys(t["name"] for t in turns):
+            of_name = [t for t in turns if t["name"] == name]
+            failing = [t for t in of_name if not t["holds"]]
+            # The tightest piece: the one whose value is nearest its bound, relative to it.
+            chosen = failing[0] if failing else min(
+                of_name, key=lambda t: _margin(t["value"], t["bound"], t["relation"]))
+            merged.append(dict(chosen))
+        report["conditions"] = list(report["conditions"]) + merged
+        report["ok"] = bool(report["ok"]) and all(t["holds"] for t in turns)
+        report["turns"] = [dict(t) for t in turns]
+        return cast("ConditionReport", report)
 
     def _check(self, controller: Controller | IlosController, plant: Vessel | None = None
                ) -> ConditionReport:

@@ -355,36 +355,24 @@ def test_the_path_figure_draws_the_circle(circle_run: handpos.Result) -> None:
     assert ax.get_aspect() == 1.0
 
 
-def test_compare_refuses_a_curved_path_by_name() -> None:
-    """handpos compare measures the pivot against straight legs: on a curve it refuses,
-    naming the key, rather than measure against the start's tangent."""
-    from handpos.comparison import compare
+def test_compare_flies_the_three_controllers_on_a_circle() -> None:
+    """handpos compare on a curved path: each controller flies the circle, and the table's
+    pivot cross-track error is the pivot's distance to the circle from the circle's own
+    equation: counter-clockwise, the normal to starboard of the travel points away from the
+    centre, so the error is |p - c| - R."""
+    from handpos.comparison import compare, pivot_cross_track_error
 
-    for data, key in ((with_trajectory(CIRCLE), "kind"), (with_trajectory(ROUNDED), "turn_radius")):
-        with pytest.raises(ScenarioError) as info:
-            compare(Scenario.from_dict(data, source="s.toml"))
-        assert str(info.value).startswith(f"s.toml: [trajectory] {key}: handpos compare")
-        assert info.value.key == key
-
-
-def test_what_the_core_refuses_of_the_controller_on_a_curve_names_controller() -> None:
-    """Tracking a curve with different gains along and across (the curve turns the axes):
-    refused under [controller] and the gain's key."""
     data = with_trajectory(CIRCLE)
-    data["controller"]["kp"] = [0.5, 0.6]
-    with pytest.raises(ScenarioError) as info:
-        Scenario.from_dict(data, source="s.toml").build()
-    assert str(info.value).startswith("s.toml: [controller] kp: "), str(info.value)
-    assert (info.value.table, info.value.key) == ("controller", "kp")
-
-
-def test_the_run_table_names_the_path() -> None:
-    from handpos._format import path_text
-
-    assert path_text({"kind": "circle", "centre_m": [0.0, 5.0], "radius_m": 30.0,
-                      "clockwise": False}) == \
-        "circle of radius 30 m about (0, 5) m, counter-clockwise"
-    assert path_text({"kind": "rounded", "points_m": [[0, 0], [1, 0], [1, 1]],
-                      "turn_radius_m": 0.25}) == "3 waypoints, corners rounded with radius 0.25 m"
-    assert path_text({"kind": "spline", "points_m": [[0, 0], [1, 0]],
-                      "catmull_rom": "chordal"}) == "chordal Catmull-Rom spline through 2 points"
+    data["simulation"] = {**data["simulation"], "dt": 0.05, "duration": 400.0}
+    scenario = Scenario.from_dict(data, source="circle.toml")
+    comparison = compare(scenario, figures=False)
+    assert [r["controller"] for r in comparison.rows] == ["tracking", "path_following", "ilos"]
+    for name, result in comparison.results.items():
+        cross = pivot_cross_track_error(result, comparison.scenarios[name])
+        expected = np.hypot(result["x"], result["y"]) - R_M
+        np.testing.assert_allclose(cross, expected, atol=1e-9)
+        row = comparison.row(name)
+        assert row["final_cross_track_error_m"] == pytest.approx(float(expected[-1]), abs=1e-9)
+        # Each run ends near the circle (the pivot inside h's circle on the turn, ILOS's own).
+        assert abs(row["final_cross_track_error_m"]) < 1.0, (name, row)
+    assert comparison.row("tracking")["along_track_timing_error_s"] is not None

@@ -1035,7 +1035,7 @@ pub fn check_turns<T: Real, P: crate::path::Path<T> + ?Sized>(
             piece,
             condition: Condition::new(
                 "curvature_tube",
-                "issue 20, path following projection",
+                "path following, projection (path.rs)",
                 "|e_0| < 1/|kappa|: the start's cross-track distance against the smallest radius of the piece it projects on; the projection is unique only inside that tube",
                 e0.abs(),
                 Relation::Less,
@@ -1077,7 +1077,7 @@ fn piece_conditions<T: Real>(k: &Coefficients<T>, check: &TurnCheck<T>, kappa: T
             )
         }
     };
-    let yaw = Condition::new("turn_yaw_rate", "issue 20, eq. (3) steady turn", description, needs, Relation::Less, bound)
+    let yaw = Condition::new("turn_yaw_rate", "eq. (3), steady turn", description, needs, Relation::Less, bound)
         .decided(kappa == zero || needs <= bound);
     // The surge row at the steady turn (its sway v = -x_c r); its sign does not matter.
     let r = needs;
@@ -1085,7 +1085,7 @@ fn piece_conditions<T: Real>(k: &Coefficients<T>, check: &TurnCheck<T>, kappa: T
     let thrust_condition = match check.thrust_n {
         None => Condition::new(
             "turn_thrust",
-            "issue 20, eq. (39) steady turn",
+            "eq. (39), steady turn",
             "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): no thrust limit, so this holds",
             thrust,
             Relation::Less,
@@ -1093,7 +1093,7 @@ fn piece_conditions<T: Real>(k: &Coefficients<T>, check: &TurnCheck<T>, kappa: T
         ),
         Some([lo, hi]) if thrust >= (lo + hi) * c::<T>(0.5) => Condition::new(
             "turn_thrust",
-            "issue 20, eq. (39) steady turn",
+            "eq. (39), steady turn",
             "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 < max - 0.2 (max - min): the turn's sway and yaw load the surge row through C(nu), and the loop needs thrust left to correct with",
             thrust,
             Relation::Less,
@@ -1101,7 +1101,7 @@ fn piece_conditions<T: Real>(k: &Coefficients<T>, check: &TurnCheck<T>, kappa: T
         ),
         Some([lo, _]) => Condition::new(
             "turn_thrust",
-            "issue 20, eq. (39) steady turn",
+            "eq. (39), steady turn",
             "thrust on the turn (d11 u - (m22 v + m23 r) r) / b11 > min: the turn's sway and yaw load the surge row through C(nu)",
             thrust,
             Relation::Greater,
@@ -1110,7 +1110,7 @@ fn piece_conditions<T: Real>(k: &Coefficients<T>, check: &TurnCheck<T>, kappa: T
     };
     let hand = Condition::new(
         "turn_hand_distance",
-        "issue 20, eq. (3) steady turn",
+        "eq. (3), steady turn",
         "R = 1/|kappa| > |l - x_c|, x_c = X(u)/Y(u) the point abeam of the turn's centre: h, l ahead of the pivot, runs on R = sqrt((l - x_c)^2 + (u/r)^2), so a forward steady turn exists only then",
         T::one() / kappa,
         Relation::Greater,
@@ -1182,7 +1182,7 @@ fn zero_dynamics_condition<T: Real>(k: &Coefficients<T>, u_d: T, kappa: T, l: T,
     let largest = if disc >= T::zero() { (a + disc.sqrt()) / two_l } else if disc < T::zero() { a / two_l } else { nan };
     Condition::new(
         "turn_zero_dynamics",
-        "issue 20, eq. (3) with h held on the turn",
+        "eq. (3), h held on the turn",
         "largest real part of the eigenvalues of l beta'' = A beta' + g'(beta*) beta (the heading left free with h on the turn, beta = course - heading), A = l Y - X - u, g' = u_d (u_d kappa^2 (l - x_c)(X1 - Y1 x_c) + Y cos beta*), < 0",
         largest,
         Relation::Less,

@@ -1063,6 +1063,26 @@ impl PySimulator {
         Ok(not_running(slf)?.2.clone_ref(slf.py()))
     }
 
+    /// On a curved path (``World(path=...)``): where the controller is measured on it now and
+    /// the quasi-steady state there, ``{"s_m", "leg", "heading_rad", "yaw_rate_rad_s"}``
+    /// (handpos_core::curve: the heading and yaw rate that hold the steered point on the path
+    /// at this point in the true current; None where no such state exists); None without a
+    /// curved path.
+    #[getter]
+    fn on_path<'py>(slf: &Bound<'py, Self>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let this = not_running(slf)?;
+        if this.0.curve().is_none() {
+            return Ok(None);
+        }
+        let s = this.0.sample();
+        let d = PyDict::new(slf.py());
+        d.set_item("s_m", s.path_s_m)?;
+        d.set_item("leg", s.leg)?;
+        d.set_item("heading_rad", s.path_steady.map(|q| q.heading_rad))?;
+        d.set_item("yaw_rate_rad_s", s.path_steady.map(|q| q.yaw_rate_rad_s))?;
+        Ok(Some(d))
+    }
+
     /// The true current now (NED, m/s); a new array.
     #[getter]
     fn current_m_s<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyArray1<f64>>> {
@@ -1431,6 +1451,8 @@ fn _handpos(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mission::point_state_from_pivot, m)?)?;
     m.add_function(wrap_pyfunction!(check_conditions_py, m)?)?;
     m.add_function(wrap_pyfunction!(turns::turn_conditions, m)?)?;
+    m.add_function(wrap_pyfunction!(path::path_projection, m)?)?;
+    m.add_function(wrap_pyfunction!(path::path_points, m)?)?;
     m.add_function(wrap_pyfunction!(turns::min_turn_radius_m_py, m)?)?;
     m.add_function(wrap_pyfunction!(turns::smallest_turn_radius_m_py, m)?)?;
     m.add_function(wrap_pyfunction!(judge_convergence, m)?)?;

@@ -139,7 +139,6 @@ fn point_list(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Vector2<f64>>>
 
 /// The dict of a path, as [`owned_path`] takes it (every key filled in): what a `World` gives
 /// back and pickles.
-#[allow(dead_code)] // until World's "path" gives its dict back (helper pyc's part)
 pub(crate) fn path_dict<'py>(py: Python<'py>, path: &OwnedPath<f64>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let xy = |p: &Vector2<f64>| vec![p.x, p.y];
@@ -181,5 +180,80 @@ pub(crate) fn path_dict<'py>(py: Python<'py>, path: &OwnedPath<f64>) -> PyResult
             d.set_item("catmull_rom", name)?;
         }
     }
+    Ok(d)
+}
+
+/// The projection of each point `(x_m[i], y_m[i])` (NED, m) of a run on the curved `path` (a
+/// path dict): ``{"s_m": arc length, "cross_track_m": signed distance to starboard}``, new
+/// arrays. The points are taken in order, each searched near the previous projection (within
+/// `window_m` of it, m) and over the whole path where that does not converge (the first point,
+/// a jump): the projection a path-following controller makes (handpos_core::curve), for a
+/// vessel's track measured against a curve.
+#[pyfunction]
+#[pyo3(signature = (path, x_m, y_m, *, window_m = 20.0))]
+pub(crate) fn path_projection<'py>(
+    py: Python<'py>,
+    path: &Bound<'py, PyAny>,
+    x_m: numpy::PyReadonlyArray1<'py, f64>,
+    y_m: numpy::PyReadonlyArray1<'py, f64>,
+    window_m: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    use handpos_core::CurvePath;
+    use numpy::IntoPyArray;
+    let curve = CurvePath::new(owned_path(path, "path")?, 1.0, 0.0, 0.0).map_err(to_pyerr)?;
+    let (x, y) = (x_m.as_slice()?, y_m.as_slice()?);
+    if x.len() != y.len() {
+        return Err(config_error(format!("x_m and y_m must have the same length, got {} and {}", x.len(), y.len())));
+    }
+    if !(window_m > 0.0 && window_m.is_finite()) {
+        return Err(config_error(format!("window_m must be a finite number > 0, got {window_m}")));
+    }
+    let mut s = Vec::with_capacity(x.len());
+    let mut cross = Vec::with_capacity(x.len());
+    let mut hint: Option<f64> = None;
+    for (i, (&xi, &yi)) in x.iter().zip(y).enumerate() {
+        let p = Vector2::new(xi, yi);
+        if !(xi.is_finite() && yi.is_finite()) {
+            return Err(config_error(format!("point {i} of the run is not finite: ({xi}, {yi})")));
+        }
+        let projection = match hint {
+            None => curve.project_globally(&p, 0.0),
+            Some(h) => curve.project(&p, h, window_m),
+        };
+        hint = Some(projection.point.s_m);
+        s.push(projection.point.s_m);
+        cross.push(projection.cross_track_m);
+    }
+    let d = PyDict::new(py);
+    d.set_item("s_m", s.into_pyarray(py))?;
+    d.set_item("cross_track_m", cross.into_pyarray(py))?;
+    Ok(d)
+}
+
+/// Points along the curved `path` (a path dict), for drawing it: `count` (>= 2) points equally
+/// spaced in arc length from its start to its end (one lap of a circle), ``{"s_m", "x_m",
+/// "y_m"}`` (NED, m), new arrays.
+#[pyfunction]
+#[pyo3(signature = (path, count = 512))]
+pub(crate) fn path_points<'py>(py: Python<'py>, path: &Bound<'py, PyAny>, count: usize) -> PyResult<Bound<'py, PyDict>> {
+    use handpos_core::Path;
+    use numpy::IntoPyArray;
+    if count < 2 {
+        return Err(config_error(format!("count must be at least 2, got {count}")));
+    }
+    let path = owned_path(path, "path")?;
+    let length = path.length_m();
+    let (mut s, mut x, mut y) = (Vec::with_capacity(count), Vec::with_capacity(count), Vec::with_capacity(count));
+    for i in 0..count {
+        let at = length * (i as f64) / ((count - 1) as f64);
+        let p = path.point_at(at);
+        s.push(at);
+        x.push(p.position_m.x);
+        y.push(p.position_m.y);
+    }
+    let d = PyDict::new(py);
+    d.set_item("s_m", s.into_pyarray(py))?;
+    d.set_item("x_m", x.into_pyarray(py))?;
+    d.set_item("y_m", y.into_pyarray(py))?;
     Ok(d)
 }
