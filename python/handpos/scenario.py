@@ -524,16 +524,6 @@ def _trajectory(model: _schema.LineModel | _schema.WaypointsModel | _schema.Circ
                            turn_radius_m=model.turn_radius)
 
 
-def _margin(value: float, bound: float, relation: str) -> float:
-    """How far ``value`` holds inside ``bound`` (``<`` or ``>``), relative to the bound: the
-    smaller, the tighter; infinite where the bound is infinite or the value is (a straight
-    piece's radius)."""
-    if not (math.isfinite(value) and math.isfinite(bound)):
-        return math.inf
-    gap = bound - value if relation == "<" else value - bound
-    return gap / max(abs(bound), 1e-12)
-
-
 def curve_of(trajectory: Trajectory) -> dict[str, Any] | None:
     """The native World's ``path`` of a curved reference, ``{"path": <path dict>,
     "speed_m_s": u_d, "s0_m": 0, "t0_s": t0}`` (the reference at the path's start at t0), or
@@ -1298,14 +1288,15 @@ class Scenario:
             model, curve["path"], curve["speed_m_s"], controller.hand_distance_m,
             rudder_limits_rad=a.rudder_rad, thrust_limits_n=a.thrust_n, start_position_m=start_m,
             mode="tracking" if mode == "tracking" else "path_following")
+        # The tightest piece: the smallest radius (turn_hand_distance's value is the piece's R).
+        radii = {t["piece"]: t["value"] for t in turns if t["name"] == "turn_hand_distance"}
+        tightest = min(radii, key=lambda piece: radii[piece]) if radii else None
         merged: list[dict[str, Any]] = []
         for name in dict.fromkeys(t["name"] for t in turns):
             of_name = [t for t in turns if t["name"] == name]
             failing = [t for t in of_name if not t["holds"]]
-            # The tightest piece: the one whose value is nearest its bound, relative to it.
-            chosen = failing[0] if failing else min(
-                of_name, key=lambda t: _margin(t["value"], t["bound"], t["relation"]))
-            merged.append(dict(chosen))
+            on_tightest = [t for t in of_name if t["piece"] == tightest] or of_name
+            merged.append(dict(failing[0] if failing else on_tightest[0]))
         report["conditions"] = list(report["conditions"]) + merged
         report["ok"] = bool(report["ok"]) and all(t["holds"] for t in turns)
         report["turns"] = [dict(t) for t in turns]

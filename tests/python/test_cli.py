@@ -524,7 +524,7 @@ def test_unknown_name_lists_the_shipped_scenarios(command: str, tmp_path: Path) 
     assert completed.code == 2
     assert completed.err == ("handpos: error: papr: neither a scenario file nor a shipped "
                              "scenario (shipped: lauv-realistic, lauv-realistic-tuned, lauv-survey, "
-                             "lauv-survey-tuned, paper, paper-tuned, usv, usv-tuned)\n")
+                             "lauv-survey-rounded, lauv-survey-tuned, paper, paper-tuned, usv, usv-tuned)\n")
     assert_no_traceback(completed)
 
 

@@ -376,3 +376,56 @@ def test_compare_flies_the_three_controllers_on_a_circle() -> None:
         # Each run ends near the circle (the pivot inside h's circle on the turn, ILOS's own).
         assert abs(row["final_cross_track_error_m"]) < 1.0, (name, row)
     assert comparison.row("tracking")["along_track_timing_error_s"] is not None
+
+
+def test_rounded_corners_cost_nothing_once_settled_where_sharp_ones_cost_a_metre() -> None:
+    """lauv-survey-rounded against lauv-survey (same vessel, gains, limits, current, start):
+    with the turn's acceleration fed forward and the limits not reached on a 10 m arc, h
+    follows every turn after the start's transient (legs 3 on) to a millimetre, where every
+    sharp corner overshoots by more than a metre."""
+    sharp = Scenario.from_name("lauv-survey").run()
+    rounded = Scenario.from_name("lauv-survey-rounded").run()
+    assert sharp.converged and rounded.converged
+    for leg in range(3, 11):
+        on_sharp, on_rounded = sharp["leg"] == leg, rounded["leg"] == leg
+        assert on_rounded.any() and on_sharp.any()
+        assert np.abs(sharp["cross_track_error"][on_sharp]).max() > 1.0
+        error = np.hypot(rounded["cross_track_error"][on_rounded], rounded["along_track_error"][on_rounded])
+        assert error.max() < 1e-3, (leg, error.max())
+    # The rounded run reaches a limit only at the start.
+    saturated = (rounded["thrust_sat"] != 0) | (rounded["rudder_sat"] != 0)
+    assert rounded["t"][saturated].max() < 10.0
+
+
+def test_check_gives_the_turn_conditions_and_fails_a_turn_too_tight_by_name() -> None:
+    """The shipped rounded survey passes every turn condition; a 1.2 m circle with the
+    LAUV's limits fails turn_thrust (the surge row on that turn needs more than 80 % of the
+    thrust range, helper cond's derivation) and the check fails."""
+    report = Scenario.from_name("lauv-survey-rounded").check()
+    turns = report["turns"]  # type: ignore[typeddict-item]
+    assert turns and all(t["holds"] for t in turns)
+    assert {t["name"] for t in turns} >= {"turn_yaw_rate", "turn_thrust", "turn_hand_distance", "turn_zero_dynamics"}
+    data = with_trajectory(CIRCLE, radius=1.2, centre=[0.0, 0.0])
+    data["actuators"] = {"thrust": [0.0, 10.0], "rudder_deg": [-25.0, 25.0], "anti_windup": True}
+    report = Scenario.from_dict(data, source="tight.toml").check()
+    failed = [c["name"] for c in report["conditions"] if not c["holds"]]
+    assert "turn_thrust" in failed and not report["ok"]
+
+
+def test_a_sweep_flies_the_rounded_survey_and_varies_its_turn_radius() -> None:
+    """Sweeps take every reference kind: the rounded survey's turn radius and start heading
+    varied, run on the batch engine, each row the batch engine's for that run's scenario."""
+    from handpos import sweeps
+
+    spec = sweeps.load_sweep({"base": "lauv-survey-rounded", "samples": 1, "duration_s": 400.0,
+                              "vary": {"trajectory.turn_radius": {"values": [5.0, 15.0]},
+                                       "initial.heading_deg": {"values": [0.0, 90.0]}}})
+    result = handpos.sweep(spec, workers=1)
+    assert result.complete and len(result) == 4
+    radii = [spec.scenario(r).trajectory.turn_radius_m for r in range(4)]  # type: ignore[union-attr]
+    assert sorted(radii) == [5.0, 5.0, 15.0, 15.0]
+    simulators = [spec.scenario(r).build()[2] for r in range(4)]
+    direct = handpos._handpos.run_batch(simulators, spec.duration_s, workers=1)
+    np.testing.assert_array_equal(direct["final_cross_m"], result.table["final_cross_m"])
+    # 400 s: past the start and two corners, every run back on the path.
+    assert np.all(np.abs(result.table["final_cross_m"]) < 0.1)

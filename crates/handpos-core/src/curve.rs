@@ -84,6 +84,10 @@ fn store<X>(x: X) -> Stored<X> {
 /// out of the tube the projection is not unique, and the division would blow up at its edge.
 const MIN_TUBE_FACTOR: f64 = 0.1;
 
+/// The fixed-point steps of [`steady_on_path`] (computed at every step of a curved run, for
+/// its verdict).
+const STEADY_ITERATIONS: usize = 4;
+
 /// A curved path to fly and the reference's schedule on it: at speed `speed_m_s` from arc
 /// length `s0_m` at time `t0_s`. In tracking the reference is at `s0 + u_d (t - t0)`; in path
 /// following and ILOS `u_d` is the speed along the path through the water (eq. 34a) and the
@@ -278,11 +282,12 @@ pub fn steady_on_path<T: Real>(
             let along_ground = xi.x + v_t;
             let r = kappa * along_ground;
             let speed = xi.norm();
-            // u_r with u_r^2 + (v_r + l r)^2 = |xi|^2 and v_r = -X(u_r) r / Y(u_r): a few
-            // fixed-point steps from |xi| (the turn's sway is a small part of the speed).
+            // u_r with u_r^2 + (v_r + l r)^2 = |xi|^2 and v_r = -X(u_r) r / Y(u_r): fixed-point
+            // steps from |xi|. Each step shrinks the error by about (side / |xi|)^2 (1e-3 on
+            // the LAUV's 10 m turn at 1 m/s), so four reach the rounding of u_r.
             let mut u = speed;
             let mut side = T::zero();
-            for _ in 0..8 {
+            for _ in 0..STEADY_ITERATIONS {
                 let v = -k.x_of(u) * r / k.y_of(u);
                 side = v + l * r;
                 let u2 = speed * speed - side * side;
@@ -302,7 +307,7 @@ pub fn steady_on_path<T: Real>(
             let mut r = kappa * (u + v_t);
             let mut relative = T::zero();
             let mut beta = T::zero();
-            for _ in 0..8 {
+            for _ in 0..STEADY_ITERATIONS {
                 let v = -k.x_of(u) * r / k.y_of(u);
                 let w = (u * u + v * v).sqrt();
                 let sine = -v_n / w;

@@ -29,8 +29,9 @@
 //!   frame along and across the path, which turns with the course on a curve, and there a
 //!   constant current turns too: the integral states would have to follow a sinusoid, and
 //!   the current estimate would be lost.
-//! - Tracking only (eq. 12); path following on a curve (a path variable with its own
-//!   dynamics, Maghenem et al.) is the next step.
+//! - Tracking only (eq. 12), for a caller that runs its own loop; the simulator flies curves
+//!   in either mode, and ILOS, through [`crate::curve`] (the same law in the path's moving
+//!   frame, tested against this one).
 //! - The integral is the trapezoid of [`crate::Controller::update`], with its gap policy
 //!   ([`crate::Controller::max_gap_s`]); there is no anti-windup and no shaping for getting
 //!   under way yet: this is the paper's law on a curve, for a vessel whose inputs are not

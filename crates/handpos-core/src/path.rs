@@ -82,8 +82,9 @@
 //! [`MAX_PATH_POINTS`]), with no lifetime, for a simulator or a binding (and with the `serde`
 //! feature it is saved as what it was built from, a [`PathSpec`], and rebuilt and checked
 //! from it).
-//! The paper's straight line is [`crate::Line`]; [`crate::curve_tracking`] flies a
-//! [`PathReference`] with the paper's controller (tracking; the simulator does not yet).
+//! The paper's straight line is [`crate::Line`]; the simulator flies a path with either
+//! controller through [`crate::curve`] ([`crate::Simulator::on_path`]), and
+//! [`crate::curve_tracking`] is the tracking law written in NED for a caller with its own loop.
 //!
 //! **For the controller that flies it** ([`crate::curve_tracking`]): with
 //! eq. (9), `xi_34' = mu` for the hand position's velocity relative to the water, and the
