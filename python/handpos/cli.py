@@ -53,7 +53,7 @@ import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, cast
 
 import handpos
 from handpos._format import leg_name as _leg_name
@@ -392,8 +392,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
     rows = [["condition", "paper", "value", "bound", "holds", "requirement"]]
     for c in report["conditions"]:
         on_leg = f" (leg {c['leg']})" if "leg" in c and not c["holds"] else ""
-        if "piece" in c:  # a turn condition of a curved path: the piece it is shown for
-            on_leg = f" ({c['piece_kind']} {c['piece']}, s = {_number(c['s_start_m'])} m)"
+        turn = cast(Mapping[str, Any], c)
+        if "piece" in turn:  # a turn condition of a curved path: the piece it is shown for
+            on_leg = f" ({turn['piece_kind']} {turn['piece']}, s = {_number(turn['s_start_m'])} m)"
         rows.append([
             str(c["name"]) + on_leg, str(c["equation"]), _number(c["value"]), _number(c["bound"]),
             "yes" if c["holds"] else "NO", str(c["description"]),
@@ -422,7 +423,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
         # tightest, and a run is judged against the quasi-steady state along the path.
         print("predicted steady state on the path's tangent at the start: "
               f"{_steady_text(report['steady_state'], report['conditions'])}")
-        print(f"turn conditions: {len(report['turns'])} over the path's pieces, each shown above "
+        print(f"turn conditions: {len(cast(Mapping[str, Any], report)['turns'])} over the path's "
+              "pieces, each shown above "
               "on the first piece it fails on, else the tightest; on the curve the heading turns "
               "with the path (the verdict compares it with the quasi-steady state there)")
     else:

@@ -97,7 +97,7 @@ from handpos import _tune_ilos
 from handpos._format import float_text
 from handpos._handpos import Vessel
 from handpos.scenario import (ControllerConfig, GaussMarkovCurrentConfig, IlosConfig,
-                              Scenario, ScenarioError, WaypointsConfig)
+                              Scenario, ScenarioError, WaypointsConfig, curve_of)
 
 __all__ = ["DAMPING", "FAST_POLE_CAP_1_S", "HAND_DISTANCE_MARGIN", "LIMIT_MARGIN",
            "NOISE_FRACTION", "PHASE_BUDGET_RAD", "SEPARATION", "AxisDesign", "TuneError",
@@ -878,6 +878,15 @@ def tune(scenario: Scenario | str | os.PathLike[str], *, settling_s: float | Non
     for label, count in (("headings", headings), ("positions", positions)):
         if not (isinstance(count, int) and count >= 1):
             raise _refuse(sc, f"{label} must be a whole number >= 1, got {count!r}")
+    if curve_of(sc.trajectory) is not None:
+        # The placement is per axis of a line's frame (fast poles along and across differ),
+        # and a curved path needs the same gains on both axes (handpos_core::curve): the
+        # tune would write gains the run refuses, or tune a circle as its start's tangent.
+        raise _refuse(sc, f"[trajectory] kind = {sc.trajectory.kind!r}"
+                          f"{' with turn_radius' if sc.trajectory.kind == 'waypoints' else ''}: "
+                          "a curved path is not tuned yet (its tracking needs one set of gains "
+                          "for both axes); tune the scenario on a line and use the slower axis' "
+                          "gains on both")
     world = _world(sc)
     feasibility = _feasible(world, settling_s)
     own = sc.controller

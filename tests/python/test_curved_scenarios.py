@@ -429,3 +429,14 @@ def test_a_sweep_flies_the_rounded_survey_and_varies_its_turn_radius() -> None:
     np.testing.assert_array_equal(direct["final_cross_m"], result.table["final_cross_m"])
     # 400 s: past the start and two corners, every run back on the path.
     assert np.all(np.abs(result.table["final_cross_m"]) < 0.1)
+
+
+def test_tune_refuses_a_curved_path_by_name() -> None:
+    """handpos tune places each axis of a line's frame on its own, and a curved path needs one
+    set of gains for both: refused with the key, exit 2, rather than tune the start's tangent."""
+    from handpos.tuning import TuneError, tune
+
+    with pytest.raises(TuneError) as info:
+        tune(Scenario.from_name("lauv-survey-rounded"), verify=False)
+    assert "[trajectory] kind = 'waypoints' with turn_radius" in str(info.value)
+    assert "not tuned yet" in str(info.value)
