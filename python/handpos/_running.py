@@ -185,7 +185,14 @@ def run_fields(
         crab = math.remainder(heading - course, math.tau)
         report["steady_state"] = {**report["steady_state"], "heading_rad": heading,
                                   "crab_angle_rad": crab, "on_path_s_m": float(on_path["s_m"]),
-                                  "yaw_rate_rad_s": float(on_path["yaw_rate_rad_s"] or 0.0)}
+                                  "yaw_rate_rad_s": float(on_path["yaw_rate_rad_s"] or 0.0),
+                                  "on_path": "the heading, crab angle and yaw rate are the "
+                                  "quasi-steady state at on_path_s_m; the speed and inputs "
+                                  "are of the straight tangent there"}
+    elif on_path is not None:
+        report["steady_state"] = {**report["steady_state"], "on_path": "no quasi-steady state "
+                                  "at the last sample's point of the path (the current outruns "
+                                  "the vessel there): this is the straight tangent's"}
     data: Mapping[str, npt.ArrayLike] = outcome.data or {k: [] for k in native.RUN_KEYS}
     if waypoints_m is not None:
         # Which leg the report (and the verdict's heading) is of: the one active at the end.

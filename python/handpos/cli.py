@@ -423,8 +423,10 @@ def _cmd_check(args: argparse.Namespace) -> int:
         # tightest, and a run is judged against the quasi-steady state along the path.
         print("predicted steady state on the path's tangent at the start: "
               f"{_steady_text(report['steady_state'], report['conditions'])}")
-        print(f"turn conditions: {len(cast(Mapping[str, Any], report)['turns'])} over the path's "
-              "pieces, each shown above "
+        turns = cast(Mapping[str, Any], report)["turns"]
+        pieces = len({t["piece"] for t in turns})
+        print(f"turn conditions: {len(turns)} ({len(turns) // max(pieces, 1)} on each of the path's "
+              f"{pieces} pieces), each shown above "
               "on the first piece it fails on, else the tightest; on the curve the heading turns "
               "with the path (the verdict compares it with the quasi-steady state there)")
     else:

@@ -456,12 +456,12 @@ fn by_mean_heading(sim: &Simulator<f64>, samples: &[Sample<f64>], duration_s: f6
     monitor.verdict()
 }
 
-/// A circle of radius 30 m at 1 m/s in the paper's current, from 5 m outside it.
-fn on_circle(autopilot: impl Into<handpos_core::Autopilot<f64>>) -> Simulator<f64> {
+/// A circle of radius `radius_m` at 1 m/s in the paper's current, from 5 m outside it.
+fn on_circle(autopilot: impl Into<handpos_core::Autopilot<f64>>, radius_m: f64) -> Simulator<f64> {
     use handpos_core::{CurvePath, OwnedPath, PathSpec, Plant, Sampling, World};
-    let spec = PathSpec::Circle { centre_m: Vector2::zeros(), radius_m: 30.0, start_angle_rad: 0.0, clockwise: true };
+    let spec = PathSpec::Circle { centre_m: Vector2::zeros(), radius_m, start_angle_rad: 0.0, clockwise: true };
     let curve = CurvePath::new(OwnedPath::new(spec).unwrap(), 1.0, 0.0, 0.0).unwrap();
-    let start = VesselState { position_m: Vector2::new(35.0, -1.0), heading_rad: std::f64::consts::FRAC_PI_2, velocity: Default::default() };
+    let start = VesselState { position_m: Vector2::new(radius_m + 5.0, -1.0), heading_rad: std::f64::consts::FRAC_PI_2, velocity: Default::default() };
     let world = World::paper(Vector2::new(-0.05, 0.16)).unwrap();
     Simulator::on_path(Plant::linear(Vessel::lauv().unwrap()), autopilot, world, curve, start, 0.01, Sampling::Hold, 0.0).unwrap()
 }
@@ -473,13 +473,21 @@ fn a_curved_run_is_judged_against_the_quasi_steady_state_along_the_path() {
     // r = 0 and one heading it would fail; against the quasi-steady state at each sample's
     // point of the circle it converges.
     let duration = 6.0 * 2.0 * std::f64::consts::PI * 30.0;
-    let rows = run(&[on_circle(controller(Mode::Tracking))], duration, &options(1), &Control::default()).unwrap();
+    let rows = run(&[on_circle(controller(Mode::Tracking), 30.0)], duration, &options(1), &Control::default()).unwrap();
     let row = rows[0].as_ref().unwrap();
     assert!(row.converged, "{row:?}");
     assert!(row.final_heading_error_deg.abs() < 1.0, "{row:?}");
     assert!((row.final_yaw_rate_deg_s - (1.0f64 / 30.0).to_degrees()).abs() < 0.5, "{row:?}");
+    // A 10 m circle in the same current: the crab angle turns against the current by up to
+    // 0.14 kappa rad/s beside the course rate kappa u_d (0.8 deg/s here), which the
+    // quasi-steady yaw rate includes: the converged run is judged converged, in both modes.
+    for mode in [Mode::Tracking, Mode::PathFollowing] {
+        let rows = run(&[on_circle(controller(mode), 10.0)], 2400.0, &options(1), &Control::default()).unwrap();
+        let row = rows[0].as_ref().unwrap();
+        assert!(row.converged, "{mode:?}: {row:?}");
+    }
     // Too short a run is still turning in: not converged, by its position.
-    let rows = run(&[on_circle(controller(Mode::Tracking))], 60.0, &options(1), &Control::default()).unwrap();
+    let rows = run(&[on_circle(controller(Mode::Tracking), 30.0)], 60.0, &options(1), &Control::default()).unwrap();
     let row = rows[0].as_ref().unwrap();
     assert!(!row.converged && row.failed == Failed::Position, "{row:?}");
 }

@@ -175,6 +175,23 @@ impl<T: Real> Autopilot<T> {
         }
     }
 
+    /// Whether a curved path's feed-forward is set (a controller given a curve's frame).
+    pub(crate) fn on_curve_frame(&self) -> bool {
+        match self {
+            Autopilot::HandPosition(c) => c.has_feed_forward(),
+            Autopilot::Ilos(c) => c.has_course_rate(),
+        }
+    }
+
+    /// Drops a curved path's feed-forward or course rate: a controller copied from a simulator
+    /// on a curve flies its line as the paper's law.
+    pub(crate) fn clear_curve_frame(&mut self) {
+        match self {
+            Autopilot::HandPosition(c) => c.clear_feed_forward(),
+            Autopilot::Ilos(c) => c.clear_course_rate(),
+        }
+    }
+
     /// How the controller steers, for the steady state on a curved path
     /// ([`crate::curve::steady_on_path`]).
     pub fn steering(&self) -> Steering<T> {

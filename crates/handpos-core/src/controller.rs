@@ -287,6 +287,10 @@ impl<T: Real> Controller<T> {
     pub(crate) fn check_restored(&self) -> Result<(), Error> {
         self.line.check_restored()?;
         self.k.check_finite()?;
+        if let Some(ff) = self.feed_forward_m_s2 {
+            finite("curve feed-forward along (m/s^2)", ff.x)?;
+            finite("curve feed-forward across (m/s^2)", ff.y)?;
+        }
         if Reciprocals::of(&self.k, self.hand_distance_m, &self.gains)? != self.inv {
             return Err(Error::InvalidParameter {
                 name: "controller reciprocals",
@@ -359,6 +363,7 @@ impl<T: Real> Controller<T> {
             self.schedule_delay_s = 0.0;
         }
         self.approach_active = false;
+        self.feed_forward_m_s2 = None;
     }
 
     /// Anti-windup: tells the controller which applied input was held at which limit over the
@@ -460,7 +465,21 @@ impl<T: Real> Controller<T> {
         self.line = line;
         self.integral_m_s = self.integral_for_current(&current_ned);
         self.last = None;
+        // A straight leg: no curve's feed-forward (crate::curve) carries over.
+        self.feed_forward_m_s2 = None;
         Ok(())
+    }
+
+    /// Whether a curved path's feed-forward is set ([`crate::curve`]): only a simulator on a
+    /// curve has one.
+    pub(crate) fn has_feed_forward(&self) -> bool {
+        self.feed_forward_m_s2.is_some()
+    }
+
+    /// Drops a curved path's feed-forward (a copy taken from a simulator on a curve, flown on
+    /// its line).
+    pub(crate) fn clear_feed_forward(&mut self) {
+        self.feed_forward_m_s2 = None;
     }
 
     /// Moves the controller onto the local frame `line` of a curved path ([`crate::curve`]),

@@ -50,6 +50,9 @@
 //! `v_r = -X(u_r) r / Y(u_r)` (eq. 3e with `v_r' = 0`). The heading is then the direction of
 //! the water-relative velocity of `h` less the angle of `[u_r, v_r + l r]` in the body frame
 //! (`xi_34 = R(psi) [u_r, v_r + l r]`, eq. 6), `u_r` found so that the two have the same length.
+//! In a current the crab angle turns as the tangent turns against the current, and the yaw rate
+//! is the course rate times `1 + d delta / d chi` (`delta` the direction of `xi_34` from the
+//! tangent; derived at [`steady_on_path`]).
 //! On a line it is the crab angle of Theorem 1 / Corollary 1 exactly; on a circle in still
 //! water it is the exact steady turn; in a current on a curve it neglects the accelerations of
 //! the turning crab angle (of order `kappa u_d |V|`), and a run is judged against it with the
@@ -117,7 +120,9 @@ pub struct LocalFrame<T: Real> {
     pub converged: bool,
 }
 
-/// The quasi-steady state on a path at one point (module documentation).
+/// The quasi-steady state on a path at one point (module documentation): the heading, and the
+/// yaw rate at which it turns there (the course rate `kappa s'` of the path's point, plus the
+/// turning of the crab angle as the current's angle to the tangent changes).
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SteadyOnPath<T: Real> {
@@ -239,10 +244,16 @@ impl<T: Real> CurvePath<T> {
         self.path.nearest(position_m, best.1, spacing * c(2.0))
     }
 
-    /// The path-following frame for the hand position (or the pivot, ILOS) `point_m` projected
-    /// at `projection`, whose water-relative velocity is `velocity_m_s` (NED), with the current
-    /// estimate `current_m_s` (NED) for the ground velocity (module documentation).
-    pub fn following_frame(&self, projection: &Projection<T>, velocity_m_s: &Vector2<T>, current_m_s: &Vector2<T>) -> Result<LocalFrame<T>, Error> {
+    /// The path-following frame at `t_s` (s) for the hand position (or the pivot, ILOS)
+    /// projected at `projection`, whose water-relative velocity is `velocity_m_s` (NED), with
+    /// the current estimate `current_m_s` (NED) for the ground velocity (module documentation).
+    pub fn following_frame(
+        &self,
+        t_s: f64,
+        projection: &Projection<T>,
+        velocity_m_s: &Vector2<T>,
+        current_m_s: &Vector2<T>,
+    ) -> Result<LocalFrame<T>, Error> {
         let point = projection.point;
         let kappa = point.curvature_1_m;
         let tube = (T::one() - kappa * projection.cross_track_m).max(c(MIN_TUBE_FACTOR));
@@ -252,7 +263,9 @@ impl<T: Real> CurvePath<T> {
         let along_ground = ground.dot(&t);
         let s_rate = along_ground / tube;
         let acceleration = Vector2::new(-kappa * s_rate * velocity_m_s.dot(&n), kappa * along_ground * along_ground / tube);
-        let line = Line::new(point.position_m, point.course_rad, self.speed_m_s)?;
+        // The line's point at the projection now (path following has no clock along the path:
+        // the along-track error is 0 by the projection, and the recorded reference is p(s*)).
+        let line = Line::new(point.position_m, point.course_rad, self.speed_m_s)?.with_time_origin(t_s)?;
         Ok(LocalFrame { point, line, acceleration_m_s2: acceleration, course_rate_rad_s: kappa * s_rate, converged: projection.converged })
     }
 }
@@ -280,8 +293,17 @@ pub fn steady_on_path<T: Real>(
                 Mode::PathFollowing => Vector2::new(speed_m_s, -v_n),
             };
             let along_ground = xi.x + v_t;
-            let r = kappa * along_ground;
             let speed = xi.norm();
+            // The heading turns with the course chi_p (at kappa s' = kappa (t . h')) and with
+            // delta, the direction of xi from the tangent, which a current turns as the tangent
+            // does (dv_t/dchi = v_n, dv_n/dchi = -v_t): d delta/d chi = (u_d v_t - |V|^2) /
+            // |xi|^2 in tracking, u_d v_t / |xi|^2 in path following. (The body angle of
+            // [u_r, v_r + l r] changes at second order in the current, and is left out.)
+            let turning = match mode {
+                Mode::Tracking => (speed_m_s * v_t - current_m_s.norm_squared()) / (speed * speed),
+                Mode::PathFollowing => speed_m_s * v_t / (speed * speed),
+            };
+            let r = kappa * along_ground * (T::one() + turning);
             // u_r with u_r^2 + (v_r + l r)^2 = |xi|^2 and v_r = -X(u_r) r / Y(u_r): fixed-point
             // steps from |xi|. Each step shrinks the error by about (side / |xi|)^2 (1e-3 on
             // the LAUV's 10 m turn at 1 m/s), so four reach the rounding of u_r.
@@ -316,7 +338,9 @@ pub fn steady_on_path<T: Real>(
                 }
                 beta = v.atan2(u);
                 relative = sine.asin();
-                r = kappa * (w * relative.cos() + v_t);
+                // The course rate times 1 + d relative/d chi: asin(-v_n/|w|) turns with the
+                // tangent as -v_n does (d(-v_n)/d chi = v_t).
+                r = kappa * (w * relative.cos() + v_t) * (T::one() + v_t / (w * relative.cos()));
             }
             let heading = point.course_rad + relative - beta;
             heading.is_finite().then_some(SteadyOnPath { heading_rad: heading, yaw_rate_rad_s: r })

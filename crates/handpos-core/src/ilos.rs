@@ -229,6 +229,7 @@ impl<T: Real> IlosController<T> {
     pub fn reset(&mut self) {
         self.integral_s = T::zero();
         self.last = None;
+        self.course_rate_rad_s = None;
     }
 
     /// Sets `y_int` (s); the next update starts the trapezoid from it.
@@ -256,7 +257,19 @@ impl<T: Real> IlosController<T> {
         self.line = line;
         self.integral_s = self.integral_for_cross_current(self.line.vector_to_line(&cross_ned).y);
         self.last = None;
+        // A straight leg: no curve's course rate (crate::curve) carries over.
+        self.course_rate_rad_s = None;
         Ok(())
+    }
+
+    /// Whether a curved path's course rate is set ([`crate::curve`]).
+    pub(crate) fn has_course_rate(&self) -> bool {
+        self.course_rate_rad_s.is_some()
+    }
+
+    /// Drops a curved path's course rate.
+    pub(crate) fn clear_course_rate(&mut self) {
+        self.course_rate_rad_s = None;
     }
 
     /// Moves the controller onto the local frame `line` of a curved path ([`crate::curve`]):
@@ -303,6 +316,9 @@ impl<T: Real> IlosController<T> {
             });
         }
         finite("ILOS integral (s)", self.integral_s)?;
+        if let Some(rate) = self.course_rate_rad_s {
+            finite("ILOS curve course rate (rad/s)", rate)?;
+        }
         if let Some((t_s, rate)) = self.last {
             finite_time("ILOS last update t (s)", t_s)?;
             finite("ILOS last integral rate", rate)?;

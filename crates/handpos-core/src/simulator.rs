@@ -293,7 +293,7 @@ impl<T: Real> CurveFlight<T> {
                 let window = (velocity.norm() + self.path.speed_m_s()) * dt_s * c(4.0) + c(2.0);
                 self.path.project(&point, self.s_m, window)
             };
-            self.path.following_frame(&projection, &velocity, &controller.current_estimate_ned_m_s())?
+            self.path.following_frame(t_s, &projection, &velocity, &controller.current_estimate_ned_m_s())?
         };
         self.s_m = frame.point.s_m;
         Ok(frame)
@@ -552,7 +552,10 @@ impl<T: Real> Simulator<T> {
             flight = Some(Flight::new(path, leg, leg_start_s));
         }
         let frame = match &mut curve {
-            None => None,
+            None => {
+                controller.clear_curve_frame();
+                None
+            }
             Some(curve) => {
                 let frame = curve.frame(&controller, t0_s, &measured, measured.heading_rad.sin_cos(), dt_s, true)?;
                 controller.set_frame(&frame);
@@ -1142,8 +1145,22 @@ impl<T: Real> Simulator<T> {
         Envelope::new(e.max_position_m, e.max_speed_m_s, e.max_yaw_rate_rad_s, e.max_heading_rad)?;
         self.plant.check_restored()?;
         self.controller.check_restored()?;
+        if self.curve.is_none() && self.controller.on_curve_frame() {
+            return Err(Error::InvalidParameter {
+                name: "curve feed-forward",
+                value: 1.0,
+                expected: "only in a simulator flying a curved path (the saved simulator was altered)",
+            });
+        }
         if let Some(curve) = &self.curve {
             curve.path.check_restored()?;
+            if self.flight.is_some() {
+                return Err(Error::InvalidParameter {
+                    name: "waypoint flight beside a curved path",
+                    value: 1.0,
+                    expected: "one reference: a waypoint path or a curved path (the saved simulator was altered)",
+                });
+            }
             finite("path arc length s (m)", curve.s_m)?;
             if self.sampling == Sampling::Continuous {
                 return Err(Error::InvalidParameter {

@@ -201,17 +201,16 @@ impl<T: Real> ConvergenceMonitor<T> {
 
     /// [`ConvergenceMonitor::observe`] on a curved path: the sample's heading and yaw rate
     /// compared with the quasi-steady state at its point of the path, `reference` =
-    /// `(heading (rad, NED), yaw rate (rad/s))` (see the module documentation). `None` (no
-    /// quasi-steady state there: the current outruns the vessel) or a non-finite reference
-    /// fails the run as a non-finite value does.
+    /// `(heading (rad, NED), yaw rate (rad/s))` (see the module documentation). Where there is
+    /// none (`None`, or not finite: the current outruns the vessel there, no heading holds the
+    /// path), a sample in the window fails the heading test: no heading can be right.
     #[inline]
     pub fn observe_on_path(&mut self, t_s: f64, error_m: Vector2<T>, heading_rad: T, yaw_rate_rad_s: T, reference: Option<(T, T)>) {
-        match reference {
-            Some((heading, rate)) if heading.is_finite() && rate.is_finite() => {
-                self.judge_rate(t_s, error_m, heading_rad, yaw_rate_rad_s, heading, rate);
-            }
-            _ => self.fail(test_names::NON_FINITE),
-        }
+        let nan = c::<T>(f64::NAN);
+        let (heading, rate) = reference.unwrap_or((nan, nan));
+        // A NaN reference passes no tolerance (the comparisons are written so), and is not
+        // taken for a non-finite value of the run, which the judge checks first.
+        self.judge_rate(t_s, error_m, heading_rad, yaw_rate_rad_s, heading, if rate.is_finite() { rate } else { T::zero() });
     }
 
     #[inline(always)]

@@ -118,7 +118,9 @@ fn tracking_settles_on_the_circle_to_a_millimetre_with_one_turn_per_lap() {
     // The quasi-steady heading and yaw rate are what the verdict judges against: within its
     // default tolerances (1 deg, 0.5 deg/s) at the end of a run in the paper's current.
     assert!(laps.worst_heading_vs_steady_rad < 1f64.to_radians(), "heading off the quasi-steady one by {} deg", laps.worst_heading_vs_steady_rad.to_degrees());
-    assert!(laps.worst_yaw_rate_vs_steady_rad_s < 0.5f64.to_radians(), "yaw rate off by {} deg/s", laps.worst_yaw_rate_vs_steady_rad_s.to_degrees());
+    // The yaw rate with the crab angle's turning (curve.rs): to 0.02 deg/s, where the course
+    // rate alone misses it by 0.14 kappa rad/s, 0.27 deg/s on this circle.
+    assert!(laps.worst_yaw_rate_vs_steady_rad_s < 0.02f64.to_radians(), "yaw rate off by {} deg/s", laps.worst_yaw_rate_vs_steady_rad_s.to_degrees());
 }
 
 #[test]
@@ -163,6 +165,29 @@ fn path_following_settles_on_the_circle_and_learns_the_current() {
     let xi = Vector2::new(u * cos - (v + r) * sin, u * sin + (v + r) * cos);
     assert!((xi.dot(&t) - 1.0).abs() < 1e-3, "water-relative speed along {}", xi.dot(&t));
     assert!(laps.worst_heading_vs_steady_rad < 1f64.to_radians(), "heading off by {} deg", laps.worst_heading_vs_steady_rad.to_degrees());
+    // What is recorded: the projection on the circle as the reference, no along-track error.
+    assert!((s.output.reference_m.norm() - RADIUS_M).abs() < 1e-9, "reference {:?}", s.output.reference_m);
+    assert!(s.error_m.x.abs() < 1e-9, "along-track error {}", s.error_m.x);
+}
+
+#[test]
+fn a_controller_taken_from_a_curve_flies_a_line_as_the_paper_s_law() {
+    // The copy carries the curve's last frame (its feed-forward): a simulator on a line
+    // drops it, so that its first output is that of a controller fresh from new().
+    let vessel = Vessel::lauv().expect("lauv");
+    let mut sim = simulator(paper_controller(&vessel, Mode::Tracking));
+    for _ in 0..500 {
+        sim.step().expect("step");
+    }
+    let carried = sim.controller().expect("hand position").clone();
+    // The same line (the curve's last tangent), integral states and last update, no curve.
+    let mut fresh = Controller::new(&vessel, *carried.line(), 1.0, Gains::uniform(0.5, 10.0, 0.007), Mode::Tracking).expect("fresh");
+    fresh.restore(carried.integral_m_s(), carried.last_update()).expect("restore");
+    let t0 = sim.sample().t_s;
+    let world = World::paper(current()).expect("world");
+    let a = Simulator::in_world(Plant::linear(vessel.clone()), carried, world.clone(), None, start(), DT_S, Sampling::Hold, t0).expect("a");
+    let b = Simulator::in_world(Plant::linear(vessel.clone()), fresh, world, None, start(), DT_S, Sampling::Hold, t0).expect("b");
+    assert_eq!(format!("{:?}", a.sample().output), format!("{:?}", b.sample().output));
 }
 
 #[test]
