@@ -187,7 +187,8 @@ pub struct Row {
     /// steady-state heading of the leg active at the end (in a drifting current, that of the
     /// last sample's current, as the verdict judges it).
     pub final_heading_error_deg: f64,
-    /// The yaw rate at the last sample (deg/s).
+    /// The yaw rate at the last sample (deg/s): `r` itself, also on a curved path, where the
+    /// verdict judges `r - r_qs` (`worst_yaw_rate_deg_s`).
     pub final_yaw_rate_deg_s: f64,
     /// Samples in the window (those the verdict judged).
     pub samples_judged: u64,

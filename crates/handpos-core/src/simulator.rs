@@ -300,13 +300,45 @@ impl<T: Real> CurveFlight<T> {
     }
 }
 
-/// The quasi-steady state at the frame's point in `current_m_s`, for the sample.
+/// The quasi-steady state at the frame's point in `current_m_s`, for the sample: of the
+/// controller's model, as a line's predicted heading is ([`crate::check_conditions`]). With a
+/// plant unlike the model (quadratic damping, another vessel) a turn's sway differs, and the
+/// heading the verdict expects on a curve with it.
 fn steady_at<T: Real>(controller: &Autopilot<T>, path: &CurvePath<T>, frame: &LocalFrame<T>, current_m_s: Vector2<T>) -> Option<SteadyOnPath<T>> {
     let k = match controller {
         Autopilot::HandPosition(c) => c.coefficients(),
         Autopilot::Ilos(c) => c.coefficients(),
     };
     steady_on_path(k, controller.steering(), &frame.point, path.speed_m_s(), current_m_s)
+}
+
+/// Refuses a controller a curved path cannot fly ([`Simulator::on_path`]), by name: the
+/// shaping for getting under way, and in tracking different gains along and across.
+fn check_curve_controller<T: Real>(controller: &Autopilot<T>) -> Result<(), Error> {
+    if let Autopilot::HandPosition(c) = controller {
+        if c.approach().is_some() {
+            return Err(Error::InvalidParameter {
+                name: "curved path: the shaping for getting under way (approach)",
+                value: 1.0,
+                expected: "none: the shaping is written for a straight line",
+            });
+        }
+        let g = c.gains();
+        if c.mode() == Mode::Tracking {
+            for (name, pair) in [("curved path tracking: k_py - k_px (1/s^2)", g.kp),
+                                 ("curved path tracking: k_vy - k_vx (1/s)", g.kv),
+                                 ("curved path tracking: k_Iy - k_Ix (1/s^3)", g.ki)] {
+                if pair.x != pair.y {
+                    return Err(Error::InvalidParameter {
+                        name,
+                        value: to_f64(pair.y - pair.x),
+                        expected: "0: the same gain along and across (a curve turns the axes, and a constant current with them)",
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A [`Plant`] (which may differ from the controller's model) and a [`Controller`], stepped at
@@ -467,29 +499,7 @@ impl<T: Real> Simulator<T> {
                 expected: "hold sampling (the path's frame moves at the controller's sampling instants)",
             });
         }
-        if let Autopilot::HandPosition(c) = &controller {
-            if c.approach().is_some() {
-                return Err(Error::InvalidParameter {
-                    name: "curved path: the shaping for getting under way (approach)",
-                    value: 1.0,
-                    expected: "none: the shaping is written for a straight line",
-                });
-            }
-            let g = c.gains();
-            if c.mode() == Mode::Tracking {
-                for (name, pair) in [("curved path tracking: k_py - k_px (1/s^2)", g.kp),
-                                     ("curved path tracking: k_vy - k_vx (1/s)", g.kv),
-                                     ("curved path tracking: k_Iy - k_Ix (1/s^3)", g.ki)] {
-                    if pair.x != pair.y {
-                        return Err(Error::InvalidParameter {
-                            name,
-                            value: to_f64(pair.y - pair.x),
-                            expected: "0: the same gain along and across (a curve turns the axes, and a constant current with them)",
-                        });
-                    }
-                }
-            }
-        }
+        check_curve_controller(&controller)?;
         let s_m = path.s0_m();
         Self::build(plant, controller, world, None, Some(CurveFlight { path, s_m }), initial, dt_s, sampling, t0_s)
     }
@@ -886,7 +896,8 @@ impl<T: Real> Simulator<T> {
     }
 
     /// Advances one step. On [`Error::Diverged`] the simulator keeps its last good sample (a
-    /// drifting current or noisy sensors will have drawn their random numbers, though).
+    /// drifting current or noisy sensors will have drawn their random numbers, though, and on a
+    /// curved path the controller is in the new step's frame already).
     pub fn step(&mut self) -> Result<&Sample<T>, Error> {
         let now = &self.sample;
         let step = now.step + 1;
@@ -1154,6 +1165,7 @@ impl<T: Real> Simulator<T> {
         }
         if let Some(curve) = &self.curve {
             curve.path.check_restored()?;
+            check_curve_controller(&self.controller)?;
             if self.flight.is_some() {
                 return Err(Error::InvalidParameter {
                     name: "waypoint flight beside a curved path",
