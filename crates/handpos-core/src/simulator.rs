@@ -341,6 +341,25 @@ fn check_curve_controller<T: Real>(controller: &Autopilot<T>) -> Result<(), Erro
     Ok(())
 }
 
+/// A sample's `path_s_m`, `path_steady` and `leg` on a curved path flown in `frame`; without
+/// one, `(0, None, leg)`.
+#[inline]
+fn on_path_fields<T: Real>(
+    controller: &Autopilot<T>,
+    curve: Option<&CurveFlight<T>>,
+    frame: Option<&LocalFrame<T>>,
+    current_m_s: Vector2<T>,
+    leg: usize,
+) -> (T, Option<SteadyOnPath<T>>, usize) {
+    match (curve, frame) {
+        (Some(curve), Some(frame)) => {
+            let s_m = frame.point.s_m;
+            (s_m, steady_at(controller, &curve.path, frame, current_m_s), curve.path.path().leg_at(s_m))
+        }
+        _ => (T::zero(), None, leg),
+    }
+}
+
 /// A [`Plant`] (which may differ from the controller's model) and a [`Controller`], stepped at
 /// a fixed `dt_s` in a [`World`], following the controller's line or a waypoint path.
 ///
@@ -597,10 +616,7 @@ impl<T: Real> Simulator<T> {
         let leg = flight.as_ref().map_or(0, |f| f.leg);
         let current_m_s = world.current.velocity_m_s();
         let (hand_position_m, error_m) = truth(&world.sensors, &filter, &controller, t0_s, &initial, &output);
-        let (path_s_m, path_steady, leg) = match (&curve, &frame) {
-            (Some(curve), Some(frame)) => (frame.point.s_m, steady_at(&controller, &curve.path, frame, current_m_s), curve.path.path().leg_at(frame.point.s_m)),
-            _ => (T::zero(), None, leg),
-        };
+        let (path_s_m, path_steady, leg) = on_path_fields(&controller, curve.as_ref(), frame.as_ref(), current_m_s, leg);
         let sample = Sample {
             step: 0,
             t_s: t0_s,
@@ -1031,12 +1047,8 @@ impl<T: Real> Simulator<T> {
         self.world.current.advance(self.dt_s);
         let current_m_s = self.world.current.velocity_m_s();
         let (hand_position_m, error_m) = truth(&self.world.sensors, &self.filter, &self.controller, t_next, &state, &output);
-        let (path_s_m, path_steady, leg) = match (&self.curve, &frame_now) {
-            (Some(curve), Some(frame)) => {
-                (frame.point.s_m, steady_at(&self.controller, &curve.path, frame, current_m_s), curve.path.path().leg_at(frame.point.s_m))
-            }
-            _ => (T::zero(), None, self.flight.as_ref().map_or(0, |f| f.leg)),
-        };
+        let leg = self.flight.as_ref().map_or(0, |f| f.leg);
+        let (path_s_m, path_steady, leg) = on_path_fields(&self.controller, self.curve.as_ref(), frame_now.as_ref(), current_m_s, leg);
         // Only now, with the step accepted: a failed step leaves the sample as it was.
         self.sample = Sample {
             step,
