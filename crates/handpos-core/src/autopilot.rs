@@ -176,6 +176,7 @@ impl<T: Real> Autopilot<T> {
     }
 
     /// Whether a curved path's feed-forward is set (a controller given a curve's frame).
+    #[cfg(feature = "serde")]
     pub(crate) fn on_curve_frame(&self) -> bool {
         match self {
             Autopilot::HandPosition(c) => c.has_feed_forward(),

@@ -472,6 +472,7 @@ impl<T: Real> Controller<T> {
 
     /// Whether a curved path's feed-forward is set ([`crate::curve`]): only a simulator on a
     /// curve has one.
+    #[cfg(feature = "serde")]
     pub(crate) fn has_feed_forward(&self) -> bool {
         self.feed_forward_m_s2.is_some()
     }

@@ -263,6 +263,7 @@ impl<T: Real> IlosController<T> {
     }
 
     /// Whether a curved path's course rate is set ([`crate::curve`]).
+    #[cfg(feature = "serde")]
     pub(crate) fn has_course_rate(&self) -> bool {
         self.course_rate_rad_s.is_some()
     }
