@@ -26,6 +26,8 @@ __all__ = [
     "Simulator",
     "check_conditions",
     "turn_conditions",
+    "path_projection",
+    "path_points",
     "min_turn_radius_m",
     "smallest_turn_radius_m",
     "judge_convergence",
