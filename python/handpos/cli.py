@@ -425,10 +425,13 @@ def _cmd_check(args: argparse.Namespace) -> int:
               f"{_steady_text(report['steady_state'], report['conditions'])}")
         turns = cast(Mapping[str, Any], report)["turns"]
         pieces = len({t["piece"] for t in turns})
-        print(f"turn conditions: {len(turns)} ({len(turns) // max(pieces, 1)} on each of the path's "
-              f"{pieces} pieces), each shown above "
-              "on the first piece it fails on, else the tightest; on the curve the heading turns "
-              "with the path (the verdict compares it with the quasi-steady state there)")
+        if not turns:
+            print(f"turn conditions: {cast(Mapping[str, Any], report).get('turns_note', 'none')}")
+        else:
+            print(f"turn conditions: {len(turns)} ({len(turns) // max(pieces, 1)} on each of the "
+                  f"path's {pieces} pieces), each shown above on the first piece it fails on, "
+                  "else the tightest; on the curve the heading turns with the path (the verdict "
+                  "compares it with the quasi-steady state there)")
     else:
         print("predicted steady state: "
               f"{_steady_text(report['steady_state'], report['conditions'])}")

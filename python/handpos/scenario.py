@@ -1277,9 +1277,17 @@ class Scenario:
 
         report = with_line_entry(flown, controller.line)
         mode = self.controller.mode
+        if mode == "ilos":
+            # The turn conditions are derived for the hand position l > 0 ahead of the pivot
+            # (its steady turn, the heading left free with h on the turn); ILOS steers the pivot
+            # itself, and has none here: the report says so instead of failing.
+            report["turns"] = []
+            report["turns_note"] = ("no turn conditions for ILOS: they are derived for the hand "
+                                    "position (l > 0), ILOS steers the pivot")
+            return cast("ConditionReport", report)
         start_m = None
         if mode != "tracking":
-            # The point path following projects: h, or the pivot for ILOS (l = 0).
+            # The point path following projects: h.
             start = self.initial.state(controller.hand_distance_m)
             l_m = controller.hand_distance_m
             start_m = [start[0] + l_m * math.cos(start[2]), start[1] + l_m * math.sin(start[2])]

@@ -440,3 +440,21 @@ def test_tune_refuses_a_curved_path_by_name() -> None:
         tune(Scenario.from_name("lauv-survey-rounded"), verify=False)
     assert "[trajectory] kind = 'waypoints' with turn_radius" in str(info.value)
     assert "not tuned yet" in str(info.value)
+
+
+def test_check_and_run_of_ilos_on_a_curve_in_the_centre_frame_at_10_hz(tmp_path: Path) -> None:
+    """As a user flies it: the shipped USV (given about its centre, 10 Hz, thrust ahead only,
+    rudder +-30 deg) with ILOS on a circle. check gives its report, saying that the turn
+    conditions (derived for a hand position l > 0) are not ILOS's, instead of failing on l = 0;
+    run flies it."""
+    data = tomllib.loads((PAPER_FILE.parent / "usv.toml").read_text(encoding="utf-8"))
+    data["controller"] = {"mode": "ilos"}
+    data["trajectory"] = {"kind": "circle", "centre": [0.0, 0.0], "radius": 20.0, "speed": 1.0,
+                          "clockwise": True}
+    data["initial"] = {"position": [22.0, 0.0], "heading_deg": 90.0, "velocity": [0.0, 0.0, 0.0]}
+    data["simulation"] = {**data["simulation"], "duration": 200.0}
+    scenario = Scenario.from_dict(data, source="usv-ilos-circle.toml")
+    report = scenario.check()
+    assert report["turns"] == [] and "ILOS" in report["turns_note"]  # type: ignore[typeddict-item]
+    result = scenario.run()
+    assert len(result["t"]) == 2001 and not result.diverged
